@@ -1,0 +1,242 @@
+//! The C ABI: a thin layer over the safe Rust API.
+//!
+//! Conventions, followed by every `vq_*` function:
+//!
+//! * Every fallible function returns a [`vq_status`]; `VQ_STATUS_OK` (0) is success. Results are
+//!   written through out-parameters, and only on success (on failure, handle out-parameters are
+//!   set to NULL where the pointer itself is valid).
+//! * On failure, [`vq_last_error_message`] returns a message describing the error; it is
+//!   thread-local and stays valid until the next failing call on the same thread.
+//! * No panic crosses the boundary: it is caught and reported as `VQ_STATUS_INTERNAL`.
+//! * Null pointers, zero or overflowing sizes and NaN/inf values give an error status.
+//! * Opaque handles are created by a `vq_*_new` function and released by the matching
+//!   `vq_*_free`, which accepts NULL.
+//! * Pointers returned by accessors borrow from the handle and stay valid until it is freed.
+
+#![allow(non_camel_case_types)]
+#![allow(clippy::missing_safety_doc)]
+
+pub mod quality;
+pub mod tessellation;
+
+use crate::error::{Error, ErrorKind};
+use std::cell::RefCell;
+use std::ffi::{c_char, CString};
+use std::panic::{catch_unwind, AssertUnwindSafe};
+
+/// Status code returned by every fallible `vq_*` function.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum vq_status {
+    /// Success.
+    VQ_STATUS_OK = 0,
+    /// A required pointer argument was NULL.
+    VQ_STATUS_NULL_POINTER = 1,
+    /// An argument is out of its documented range (zero sizes, bad parameters).
+    VQ_STATUS_INVALID_ARGUMENT = 2,
+    /// A coordinate or parameter is NaN or infinite.
+    VQ_STATUS_NON_FINITE = 3,
+    /// A site lies outside the domain rectangle.
+    VQ_STATUS_OUTSIDE_DOMAIN = 4,
+    /// A size computation overflows.
+    VQ_STATUS_OVERFLOW = 5,
+    /// An index (cell, site, bin) is out of range.
+    VQ_STATUS_INDEX_OUT_OF_RANGE = 6,
+    /// A caller-supplied output buffer is too small.
+    VQ_STATUS_BUFFER_TOO_SMALL = 7,
+    /// Reading or writing a file failed.
+    VQ_STATUS_IO = 8,
+    /// A file could not be decoded or exceeds the decoding limits.
+    VQ_STATUS_DECODE = 9,
+    /// Memory could not be allocated.
+    VQ_STATUS_OUT_OF_MEMORY = 10,
+    /// An internal error (a bug in the library, e.g. a caught panic).
+    VQ_STATUS_INTERNAL = 11,
+}
+
+impl From<ErrorKind> for vq_status {
+    fn from(kind: ErrorKind) -> Self {
+        match kind {
+            ErrorKind::NullPointer => vq_status::VQ_STATUS_NULL_POINTER,
+            ErrorKind::InvalidArgument => vq_status::VQ_STATUS_INVALID_ARGUMENT,
+            ErrorKind::NonFinite => vq_status::VQ_STATUS_NON_FINITE,
+            ErrorKind::OutsideDomain => vq_status::VQ_STATUS_OUTSIDE_DOMAIN,
+            ErrorKind::Overflow => vq_status::VQ_STATUS_OVERFLOW,
+            ErrorKind::IndexOutOfRange => vq_status::VQ_STATUS_INDEX_OUT_OF_RANGE,
+            ErrorKind::BufferTooSmall => vq_status::VQ_STATUS_BUFFER_TOO_SMALL,
+            ErrorKind::Io => vq_status::VQ_STATUS_IO,
+            ErrorKind::Decode => vq_status::VQ_STATUS_DECODE,
+            ErrorKind::OutOfMemory => vq_status::VQ_STATUS_OUT_OF_MEMORY,
+            ErrorKind::Internal => vq_status::VQ_STATUS_INTERNAL,
+        }
+    }
+}
+
+thread_local! {
+    static LAST_ERROR: RefCell<CString> = RefCell::new(CString::default());
+}
+
+fn set_last_error(message: &str) {
+    // Interior NULs cannot be represented in a C string; replace them.
+    let msg = CString::new(message.replace('\0', "?")).unwrap_or_default();
+    LAST_ERROR.with(|e| *e.borrow_mut() = msg);
+}
+
+/// Runs `f`, converting its error or panic into a status and the thread's last error message.
+/// Every exported function that can fail goes through this.
+pub(crate) fn guard(f: impl FnOnce() -> Result<(), Error>) -> vq_status {
+    match catch_unwind(AssertUnwindSafe(f)) {
+        Ok(Ok(())) => vq_status::VQ_STATUS_OK,
+        Ok(Err(e)) => {
+            set_last_error(e.message());
+            e.kind().into()
+        }
+        Err(payload) => {
+            let what = payload
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| payload.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "unknown panic".to_string());
+            set_last_error(&format!("internal error (caught panic): {what}"));
+            vq_status::VQ_STATUS_INTERNAL
+        }
+    }
+}
+
+/// Runs an infallible accessor, returning `fallback` if it panics (it never should).
+pub(crate) fn guard_value<T>(fallback: T, f: impl FnOnce() -> T) -> T {
+    catch_unwind(AssertUnwindSafe(f)).unwrap_or(fallback)
+}
+
+/// Error for a NULL argument named `name`.
+pub(crate) fn null_error(name: &str) -> Error {
+    Error::new(ErrorKind::NullPointer, format!("argument `{name}` is NULL"))
+}
+
+/// Borrows `*p`, or fails when `p` is NULL.
+pub(crate) unsafe fn borrow<'a, T>(p: *const T, name: &str) -> Result<&'a T, Error> {
+    if p.is_null() {
+        Err(null_error(name))
+    } else {
+        Ok(&*p)
+    }
+}
+
+/// Borrows a C array of `n` elements. A zero-length array may be NULL; a non-empty one may not,
+/// and its byte size must fit in `isize`.
+pub(crate) unsafe fn borrow_slice<'a, T>(p: *const T, n: usize, name: &str) -> Result<&'a [T], Error> {
+    if n == 0 {
+        return Ok(&[]);
+    }
+    if p.is_null() {
+        return Err(null_error(name));
+    }
+    let bytes = n
+        .checked_mul(std::mem::size_of::<T>().max(1))
+        .filter(|&b| b <= isize::MAX as usize)
+        .ok_or_else(|| Error::overflow(format!("`{name}`: {n} elements overflow the address space")))?;
+    let _ = bytes;
+    if (p as usize) % std::mem::align_of::<T>() != 0 {
+        return Err(Error::invalid(format!("`{name}` is not aligned for its element type")));
+    }
+    Ok(std::slice::from_raw_parts(p, n))
+}
+
+/// Borrows a mutable C array of `n` elements (same rules as [`borrow_slice`]).
+pub(crate) unsafe fn borrow_slice_mut<'a, T>(
+    p: *mut T,
+    n: usize,
+    name: &str,
+) -> Result<&'a mut [T], Error> {
+    borrow_slice(p as *const T, n, name)?;
+    if n == 0 {
+        return Ok(&mut []);
+    }
+    Ok(std::slice::from_raw_parts_mut(p, n))
+}
+
+/// Writes `value` through the out-parameter `p`, or fails when it is NULL.
+pub(crate) unsafe fn write_out<T>(p: *mut T, value: T, name: &str) -> Result<(), Error> {
+    if p.is_null() {
+        return Err(null_error(name));
+    }
+    p.write(value);
+    Ok(())
+}
+
+/// Fails when the out-parameter `p` is NULL (checked before doing any work).
+pub(crate) fn check_out<T>(p: *mut T, name: &str) -> Result<(), Error> {
+    if p.is_null() {
+        Err(null_error(name))
+    } else {
+        Ok(())
+    }
+}
+
+/// The message of the most recent failed `vq_*` call on the calling thread, or an empty string
+/// if none has failed. The pointer stays valid until the next failing call on this thread;
+/// never NULL, never to be freed.
+#[no_mangle]
+pub extern "C" fn vq_last_error_message() -> *const c_char {
+    guard_value(c"".as_ptr(), || LAST_ERROR.with(|e| e.borrow().as_ptr()))
+}
+
+/// The library version as a static NUL-terminated string, e.g. `"0.1.0"`.
+#[no_mangle]
+pub extern "C" fn vq_version() -> *const c_char {
+    concat!(env!("CARGO_PKG_VERSION"), "\0").as_ptr() as *const c_char
+}
+
+/// The short name of a status code, e.g. `"VQ_STATUS_NULL_POINTER"` (static, never NULL).
+#[no_mangle]
+pub extern "C" fn vq_status_name(status: vq_status) -> *const c_char {
+    let s: &'static std::ffi::CStr = match status {
+        vq_status::VQ_STATUS_OK => c"VQ_STATUS_OK",
+        vq_status::VQ_STATUS_NULL_POINTER => c"VQ_STATUS_NULL_POINTER",
+        vq_status::VQ_STATUS_INVALID_ARGUMENT => c"VQ_STATUS_INVALID_ARGUMENT",
+        vq_status::VQ_STATUS_NON_FINITE => c"VQ_STATUS_NON_FINITE",
+        vq_status::VQ_STATUS_OUTSIDE_DOMAIN => c"VQ_STATUS_OUTSIDE_DOMAIN",
+        vq_status::VQ_STATUS_OVERFLOW => c"VQ_STATUS_OVERFLOW",
+        vq_status::VQ_STATUS_INDEX_OUT_OF_RANGE => c"VQ_STATUS_INDEX_OUT_OF_RANGE",
+        vq_status::VQ_STATUS_BUFFER_TOO_SMALL => c"VQ_STATUS_BUFFER_TOO_SMALL",
+        vq_status::VQ_STATUS_IO => c"VQ_STATUS_IO",
+        vq_status::VQ_STATUS_DECODE => c"VQ_STATUS_DECODE",
+        vq_status::VQ_STATUS_OUT_OF_MEMORY => c"VQ_STATUS_OUT_OF_MEMORY",
+        vq_status::VQ_STATUS_INTERNAL => c"VQ_STATUS_INTERNAL",
+    };
+    s.as_ptr()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::ffi::CStr;
+
+    #[test]
+    fn panics_become_internal_errors() {
+        let st = guard(|| panic!("boom"));
+        assert_eq!(st, vq_status::VQ_STATUS_INTERNAL);
+        let msg = unsafe { CStr::from_ptr(vq_last_error_message()) };
+        assert!(msg.to_str().unwrap().contains("boom"));
+    }
+
+    #[test]
+    fn errors_set_the_message_per_thread() {
+        let st = guard(|| Err(Error::invalid("bad width")));
+        assert_eq!(st, vq_status::VQ_STATUS_INVALID_ARGUMENT);
+        std::thread::spawn(|| {
+            let msg = unsafe { CStr::from_ptr(vq_last_error_message()) };
+            assert_eq!(msg.to_bytes(), b"");
+        })
+        .join()
+        .unwrap();
+        let msg = unsafe { CStr::from_ptr(vq_last_error_message()) };
+        assert_eq!(msg.to_str().unwrap(), "bad width");
+    }
+
+    #[test]
+    fn version_matches_cargo() {
+        let v = unsafe { CStr::from_ptr(vq_version()) };
+        assert_eq!(v.to_str().unwrap(), env!("CARGO_PKG_VERSION"));
+    }
+}

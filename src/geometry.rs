@@ -1,0 +1,366 @@
+//! Points, rectangles, exact predicates and convex polygon clipping.
+//!
+//! # Pixel coordinate convention
+//!
+//! Used everywhere in the library: the pixel in column `i`, row `j` is the unit square centred on
+//! the point `(i, j)`. The domain of a `W x H` image is therefore the rectangle
+//! `[-0.5, W - 0.5] x [-0.5, H - 0.5]` ([`Rect::for_image`]), `x` grows to the right and `y`
+//! grows downwards (row index), and OpenCV's integer pixel coordinates (corners, edge pixels)
+//! are pixel centres, used as they are. A polygon is counter-clockwise when its signed area
+//! (the shoelace formula in these `x, y` coordinates) is positive.
+//!
+//! # Exactness
+//!
+//! Combinatorial decisions (is a point left of a line, are four points co-circular) are taken by
+//! Shewchuk's adaptive exact predicates ([`orient2d`], [`incircle`]) on the input coordinates.
+//! Constructions (circumcentres, intersection points, areas) are floating point, computed in a
+//! frame local to each site so that large offsets (1e9) cost no precision.
+
+use crate::error::{Error, ErrorKind, Result};
+
+/// A point or vector in the plane.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[repr(C)]
+pub struct Point {
+    /// Horizontal coordinate (pixel column for images).
+    pub x: f64,
+    /// Vertical coordinate (pixel row for images).
+    pub y: f64,
+}
+
+impl Point {
+    /// A point from its coordinates.
+    pub const fn new(x: f64, y: f64) -> Self {
+        Point { x, y }
+    }
+
+    /// `self - o`.
+    #[inline]
+    pub fn sub(self, o: Point) -> Point {
+        Point::new(self.x - o.x, self.y - o.y)
+    }
+
+    /// `self + o`.
+    #[inline]
+    pub fn add(self, o: Point) -> Point {
+        Point::new(self.x + o.x, self.y + o.y)
+    }
+
+    /// Dot product.
+    #[inline]
+    pub fn dot(self, o: Point) -> f64 {
+        self.x * o.x + self.y * o.y
+    }
+
+    /// Squared Euclidean norm.
+    #[inline]
+    pub fn norm2(self) -> f64 {
+        self.dot(self)
+    }
+
+    /// 2D cross product `self.x * o.y - self.y * o.x`.
+    #[inline]
+    pub fn cross(self, o: Point) -> f64 {
+        self.x * o.y - self.y * o.x
+    }
+
+    /// Whether both coordinates are finite.
+    pub fn is_finite(self) -> bool {
+        self.x.is_finite() && self.y.is_finite()
+    }
+}
+
+/// An axis-aligned rectangle `[x_min, x_max] x [y_min, y_max]` (closed).
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[repr(C)]
+pub struct Rect {
+    /// Left bound.
+    pub x_min: f64,
+    /// Top bound (smallest `y`; the first image row).
+    pub y_min: f64,
+    /// Right bound.
+    pub x_max: f64,
+    /// Bottom bound.
+    pub y_max: f64,
+}
+
+/// Spade's (and the exact predicates') supported coordinate range: magnitudes up to 2^201.
+pub const MAX_COORDINATE: f64 = spade::MAX_ALLOWED_VALUE;
+/// Smallest non-zero coordinate magnitude supported by the exact predicates (2^-142).
+pub const MIN_COORDINATE: f64 = spade::MIN_ALLOWED_VALUE;
+
+impl Rect {
+    /// A rectangle from its bounds (not validated; see [`Rect::validate`]).
+    pub const fn new(x_min: f64, y_min: f64, x_max: f64, y_max: f64) -> Self {
+        Rect {
+            x_min,
+            y_min,
+            x_max,
+            y_max,
+        }
+    }
+
+    /// The domain of a `width x height` image under the library's pixel convention:
+    /// `[-0.5, width - 0.5] x [-0.5, height - 0.5]`.
+    pub fn for_image(width: usize, height: usize) -> Self {
+        Rect::new(-0.5, -0.5, width as f64 - 0.5, height as f64 - 0.5)
+    }
+
+    /// Width `x_max - x_min`.
+    pub fn width(&self) -> f64 {
+        self.x_max - self.x_min
+    }
+
+    /// Height `y_max - y_min`.
+    pub fn height(&self) -> f64 {
+        self.y_max - self.y_min
+    }
+
+    /// Area of the rectangle.
+    pub fn area(&self) -> f64 {
+        self.width() * self.height()
+    }
+
+    /// Whether `p` lies in the closed rectangle.
+    pub fn contains(&self, p: Point) -> bool {
+        p.x >= self.x_min && p.x <= self.x_max && p.y >= self.y_min && p.y <= self.y_max
+    }
+
+    /// Checks that the bounds are finite, within the supported range, and that the rectangle
+    /// has positive width and height.
+    pub fn validate(&self) -> Result<()> {
+        for (name, v) in [
+            ("x_min", self.x_min),
+            ("y_min", self.y_min),
+            ("x_max", self.x_max),
+            ("y_max", self.y_max),
+        ] {
+            if !v.is_finite() {
+                return Err(Error::non_finite(format!("domain {name} is {v}, not finite")));
+            }
+            check_coordinate_range(v, || format!("domain {name}"))?;
+        }
+        if !(self.x_min < self.x_max && self.y_min < self.y_max) {
+            return Err(Error::invalid(format!(
+                "domain [{}, {}] x [{}, {}] is empty or inverted (need x_min < x_max and y_min < y_max)",
+                self.x_min, self.x_max, self.y_min, self.y_max
+            )));
+        }
+        if !self.width().is_finite() || !self.height().is_finite() || !self.area().is_finite() {
+            return Err(Error::overflow("domain size overflows f64".to_string()));
+        }
+        Ok(())
+    }
+
+    /// The four corners in counter-clockwise order (in a y-up frame; see the module docs):
+    /// `(x_min, y_min)`, `(x_max, y_min)`, `(x_max, y_max)`, `(x_min, y_max)`.
+    pub fn corners(&self) -> [Point; 4] {
+        [
+            Point::new(self.x_min, self.y_min),
+            Point::new(self.x_max, self.y_min),
+            Point::new(self.x_max, self.y_max),
+            Point::new(self.x_min, self.y_max),
+        ]
+    }
+}
+
+/// Checks a coordinate against the exact predicates' range (zero is allowed).
+pub(crate) fn check_coordinate_range(v: f64, what: impl FnOnce() -> String) -> Result<()> {
+    let a = v.abs();
+    if a > MAX_COORDINATE || (a != 0.0 && a < MIN_COORDINATE) {
+        return Err(Error::new(
+            ErrorKind::InvalidArgument,
+            format!(
+                "{} = {v} is outside the supported coordinate range (0 or {MIN_COORDINATE:e} <= |v| <= {MAX_COORDINATE:e})",
+                what()
+            ),
+        ));
+    }
+    Ok(())
+}
+
+#[inline]
+fn coord(p: Point) -> robust::Coord<f64> {
+    robust::Coord { x: p.x, y: p.y }
+}
+
+/// Exact orientation: positive when `a, b, c` turn counter-clockwise, negative when clockwise,
+/// zero exactly when collinear. The magnitude approximates twice the triangle's signed area.
+#[inline]
+pub fn orient2d(a: Point, b: Point, c: Point) -> f64 {
+    robust::orient2d(coord(a), coord(b), coord(c))
+}
+
+/// Exact in-circle test: positive when `d` lies inside the circle through the counter-clockwise
+/// triangle `a, b, c`, negative outside, zero exactly when the four points are co-circular.
+#[inline]
+pub fn incircle(a: Point, b: Point, c: Point, d: Point) -> f64 {
+    robust::incircle(coord(a), coord(b), coord(c), coord(d))
+}
+
+/// Signed area of a polygon (positive when counter-clockwise), by the shoelace formula taken
+/// relative to the first vertex.
+pub fn polygon_signed_area(poly: &[Point]) -> f64 {
+    if poly.len() < 3 {
+        return 0.0;
+    }
+    let o = poly[0];
+    let mut s = 0.0;
+    for w in poly[1..].windows(2) {
+        s += w[0].sub(o).cross(w[1].sub(o));
+    }
+    0.5 * s
+}
+
+/// For clip lines that are axis-aligned: the exact coordinate every intersection point gets.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) enum Snap {
+    /// A general line: keep the interpolated point.
+    None,
+    /// The line `x = v`.
+    X(f64),
+    /// The line `y = v`.
+    Y(f64),
+}
+
+/// A vertex of a labelled convex polygon: the point and the label of the edge that starts at it
+/// (going to the next vertex).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct LVertex {
+    pub p: Point,
+    pub label: i32,
+}
+
+/// Clips the convex polygon `poly` (labelled edges) to the half-plane `f(x) >= 0`, where
+/// `f(x) = c - n . x`; the new edge along the line gets `label`. `out` is cleared and filled.
+///
+/// Vertices exactly on the line are kept and produce no extra intersection point, so a line
+/// through existing vertices creates no duplicate vertices.
+pub(crate) fn clip_halfplane(
+    poly: &[LVertex],
+    n: Point,
+    c: f64,
+    label: i32,
+    snap: Snap,
+    out: &mut Vec<LVertex>,
+) {
+    out.clear();
+    let len = poly.len();
+    if len == 0 {
+        return;
+    }
+    let f = |p: Point| c - n.dot(p);
+    let mut fc = f(poly[0].p);
+    for i in 0..len {
+        let cur = poly[i];
+        let nxt = poly[if i + 1 == len { 0 } else { i + 1 }];
+        let fnx = f(nxt.p);
+        if fc >= 0.0 {
+            // A vertex on the line whose successor is outside starts an edge along the line.
+            let l = if fc == 0.0 && fnx < 0.0 { label } else { cur.label };
+            out.push(LVertex { p: cur.p, label: l });
+        }
+        if (fc > 0.0 && fnx < 0.0) || (fc < 0.0 && fnx > 0.0) {
+            let t = fc / (fc - fnx);
+            let mut x = Point::new(
+                cur.p.x + (nxt.p.x - cur.p.x) * t,
+                cur.p.y + (nxt.p.y - cur.p.y) * t,
+            );
+            match snap {
+                Snap::None => {}
+                Snap::X(v) => x.x = v,
+                Snap::Y(v) => x.y = v,
+            }
+            // Leaving: the edge from x runs along the line; entering: it continues cur -> nxt.
+            let l = if fc > 0.0 { label } else { cur.label };
+            out.push(LVertex { p: x, label: l });
+        }
+        fc = fnx;
+    }
+}
+
+/// Removes consecutive vertices that are bitwise equal (zero-length edges in floating point),
+/// keeping the label of the last one of each run (the edge that actually leaves the point).
+pub(crate) fn dedup_consecutive(poly: &mut Vec<LVertex>) {
+    if poly.len() < 2 {
+        return;
+    }
+    let mut w = 0;
+    for r in 0..poly.len() {
+        let v = poly[r];
+        if w > 0 && poly[w - 1].p == v.p {
+            poly[w - 1].label = v.label;
+        } else {
+            poly[w] = v;
+            w += 1;
+        }
+    }
+    poly.truncate(w);
+    while poly.len() >= 2 && poly[0].p == poly[poly.len() - 1].p {
+        // The run wraps around: its last vertex is poly[0], whose outgoing edge is kept.
+        poly.pop();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn square() -> Vec<LVertex> {
+        [(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)]
+            .iter()
+            .enumerate()
+            .map(|(i, &(x, y))| LVertex {
+                p: Point::new(x, y),
+                label: -(i as i32) - 1,
+            })
+            .collect()
+    }
+
+    #[test]
+    fn predicates_are_exact() {
+        let a = Point::new(0.1, 0.1);
+        let b = Point::new(0.2, 0.2);
+        let c = Point::new(0.3, 0.3);
+        assert_eq!(orient2d(a, b, c), 0.0);
+        assert!(orient2d(Point::new(0., 0.), Point::new(1., 0.), Point::new(0., 1.)) > 0.0);
+        let [p, q, r, s] = [(0., 0.), (1., 0.), (1., 1.), (0., 1.)].map(|(x, y)| Point::new(x, y));
+        assert_eq!(incircle(p, q, r, s), 0.0);
+    }
+
+    #[test]
+    fn clip_through_vertices_adds_no_duplicates() {
+        // Diagonal x + y <= 1 passes through (1,0) and (0,1).
+        let mut out = Vec::new();
+        clip_halfplane(&square(), Point::new(1.0, 1.0), 1.0, 7, Snap::None, &mut out);
+        let pts: Vec<_> = out.iter().map(|v| (v.p.x, v.p.y, v.label)).collect();
+        assert_eq!(pts, vec![(0.0, 0.0, -1), (1.0, 0.0, 7), (0.0, 1.0, -4)]);
+    }
+
+    #[test]
+    fn clip_crossing_edges_labels() {
+        // x <= 0.5
+        let mut out = Vec::new();
+        clip_halfplane(&square(), Point::new(1.0, 0.0), 0.5, 9, Snap::X(0.5), &mut out);
+        let pts: Vec<_> = out.iter().map(|v| (v.p.x, v.p.y, v.label)).collect();
+        assert_eq!(
+            pts,
+            vec![(0.0, 0.0, -1), (0.5, 0.0, 9), (0.5, 1.0, -3), (0.0, 1.0, -4)]
+        );
+        assert!((polygon_signed_area(&out.iter().map(|v| v.p).collect::<Vec<_>>()) - 0.5).abs() < 1e-15);
+    }
+
+    #[test]
+    fn rect_validation() {
+        assert!(Rect::new(0., 0., 1., 1.).validate().is_ok());
+        assert_eq!(
+            Rect::new(1., 0., 1., 1.).validate().unwrap_err().kind(),
+            ErrorKind::InvalidArgument
+        );
+        assert_eq!(
+            Rect::new(0., 0., f64::NAN, 1.).validate().unwrap_err().kind(),
+            ErrorKind::NonFinite
+        );
+        assert_eq!(Rect::for_image(4, 3), Rect::new(-0.5, -0.5, 3.5, 2.5));
+    }
+}
