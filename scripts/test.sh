@@ -1,0 +1,35 @@
+#!/usr/bin/env bash
+# Runs every test of the project on a fresh Debian 12 machine (as root, or with the packages
+# already installed): installs the Debian packages the C/C++ tests need when missing, checks
+# formatting and lints, builds the library, runs the Rust tests and the C/C++ tests against
+# CGAL and OpenCV. Exits non-zero when anything fails; a missing CGAL or OpenCV is a failure.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+packages=(libcgal-dev libgmp-dev libmpfr-dev libopencv-dev pkg-config valgrind)
+missing=()
+for p in "${packages[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if [ ${#missing[@]} -gt 0 ]; then
+  echo "== installing Debian packages: ${missing[*]}"
+  apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+fi
+
+echo "== cargo fmt --check"
+cargo fmt --all -- --check
+echo "== cargo clippy"
+cargo clippy --release --all-targets -- -D warnings
+echo "== cargo build --release"
+cargo build --release
+echo "== Rust tests"
+if cargo nextest --version >/dev/null 2>&1; then
+  cargo nextest run --release --no-fail-fast
+else
+  cargo test --release --no-fail-fast
+fi
+cargo test --release --doc
+echo "== C/C++ tests"
+make -C c_tests run
+echo "== all tests passed"
