@@ -1,0 +1,523 @@
+//! C API of the clipped Voronoi tessellation.
+
+use super::{borrow, borrow_slice, borrow_slice_mut, check_out, guard, vq_status, write_out};
+use crate::error::{Error, ErrorKind};
+use crate::geometry::{Point, Rect};
+use crate::tessellation::{Tessellation, TessellationOptions};
+
+/// A point (or vector) in the plane. Layout-compatible with `double[2]` and with OpenCV's
+/// `cv::Point2d`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct vq_point {
+    /// Horizontal coordinate (pixel column).
+    pub x: f64,
+    /// Vertical coordinate (pixel row).
+    pub y: f64,
+}
+
+/// An axis-aligned rectangle `[x_min, x_max] x [y_min, y_max]`. For a `W x H` image under the
+/// library's pixel convention: `{-0.5, -0.5, W - 0.5, H - 0.5}` (see `vq_rect_for_image`).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct vq_rect {
+    /// Left bound.
+    pub x_min: f64,
+    /// Top bound (smallest y).
+    pub y_min: f64,
+    /// Right bound.
+    pub x_max: f64,
+    /// Bottom bound (largest y).
+    pub y_max: f64,
+}
+
+const _: () = assert!(std::mem::size_of::<vq_point>() == std::mem::size_of::<Point>());
+const _: () = assert!(std::mem::align_of::<vq_point>() == std::mem::align_of::<Point>());
+
+impl From<vq_rect> for Rect {
+    fn from(r: vq_rect) -> Rect {
+        Rect::new(r.x_min, r.y_min, r.x_max, r.y_max)
+    }
+}
+
+impl From<Rect> for vq_rect {
+    fn from(r: Rect) -> vq_rect {
+        vq_rect {
+            x_min: r.x_min,
+            y_min: r.y_min,
+            x_max: r.x_max,
+            y_max: r.y_max,
+        }
+    }
+}
+
+/// Reinterprets C points as library points (identical `repr(C)` layout, checked above).
+pub(crate) fn as_points(p: &[vq_point]) -> &[Point] {
+    // SAFETY: vq_point and Point are both #[repr(C)] { f64 x; f64 y; }.
+    unsafe { std::slice::from_raw_parts(p.as_ptr() as *const Point, p.len()) }
+}
+
+fn as_vq_points(p: &[Point]) -> &[vq_point] {
+    // SAFETY: as in `as_points`.
+    unsafe { std::slice::from_raw_parts(p.as_ptr() as *const vq_point, p.len()) }
+}
+
+/// Label of a cell edge lying on the domain side `y = y_min`.
+pub const VQ_BORDER_Y_MIN: i32 = -1;
+const _: () = assert!(VQ_BORDER_Y_MIN == crate::tessellation::BORDER_Y_MIN);
+/// Label of a cell edge lying on the domain side `x = x_max`.
+pub const VQ_BORDER_X_MAX: i32 = -2;
+const _: () = assert!(VQ_BORDER_X_MAX == crate::tessellation::BORDER_X_MAX);
+/// Label of a cell edge lying on the domain side `y = y_max`.
+pub const VQ_BORDER_Y_MAX: i32 = -3;
+const _: () = assert!(VQ_BORDER_Y_MAX == crate::tessellation::BORDER_Y_MAX);
+/// Label of a cell edge lying on the domain side `x = x_min`.
+pub const VQ_BORDER_X_MIN: i32 = -4;
+const _: () = assert!(VQ_BORDER_X_MIN == crate::tessellation::BORDER_X_MIN);
+
+/// Options for `vq_tessellation_new`. Initialise with `vq_tessellation_options_default()`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy)]
+pub struct vq_tessellation_options {
+    /// Worker threads: 0 = all cores (or `RAYON_NUM_THREADS`), 1 = the calling thread only,
+    /// k = a pool of k threads.
+    pub threads: u32,
+}
+
+/// The default options (`threads = 0`: all cores).
+#[no_mangle]
+pub extern "C" fn vq_tessellation_options_default() -> vq_tessellation_options {
+    vq_tessellation_options { threads: 0 }
+}
+
+/// The domain rectangle of a `width x height` image: `{-0.5, -0.5, width - 0.5, height - 0.5}`.
+#[no_mangle]
+pub extern "C" fn vq_rect_for_image(width: usize, height: usize) -> vq_rect {
+    Rect::for_image(width, height).into()
+}
+
+/// A clipped Voronoi tessellation (opaque). Create with `vq_tessellation_new`, release with
+/// `vq_tessellation_free`.
+pub struct vq_tessellation {
+    pub(crate) inner: Tessellation,
+}
+
+/// Everything about one cell, as returned by `vq_tessellation_cell`. The pointers borrow from the
+/// tessellation and stay valid until it is freed.
+#[repr(C)]
+#[derive(Debug, Clone, Copy)]
+pub struct vq_cell {
+    /// The cell's site.
+    pub site: vq_point,
+    /// `vertex_count` vertices, counter-clockwise (positive shoelace area).
+    pub vertices: *const vq_point,
+    /// For each vertex k, the label of the edge from vertex k to vertex k+1: the index of the
+    /// neighbouring cell (>= 0), or one of the negative `VQ_BORDER_*` codes.
+    pub edge_labels: *const i32,
+    /// Number of vertices (and of edges).
+    pub vertex_count: usize,
+    /// Number of neighbouring cells (edges with a label >= 0).
+    pub neighbor_count: usize,
+    /// Area.
+    pub area: f64,
+    /// Perimeter.
+    pub perimeter: f64,
+    /// Quality `4 tan(pi/n) A / sum(l_i^2)` (1 for a regular n-gon).
+    pub quality: f64,
+    /// Whether an edge of the cell lies on the domain border (an "open border polygon").
+    pub on_border: bool,
+}
+
+/// Builds the Voronoi tessellation of `n_sites` sites in `domain`, every cell clipped to the
+/// domain. Equal sites (0.0 and -0.0 are equal) share one cell; cells are numbered in order of
+/// first appearance of their site, so without duplicates cell i belongs to site i.
+///
+/// `options` may be NULL (defaults). On success `*out` receives a new handle; on failure it is
+/// set to NULL (when `out` itself is not NULL).
+///
+/// Errors: NULL `sites` or `out`, zero sites, more than INT32_MAX sites (overflow), NaN/inf
+/// coordinates (the message names the site index), a site outside the domain, an empty,
+/// inverted or non-finite domain.
+#[no_mangle]
+pub unsafe extern "C" fn vq_tessellation_new(
+    sites: *const vq_point,
+    n_sites: usize,
+    domain: vq_rect,
+    options: *const vq_tessellation_options,
+    out: *mut *mut vq_tessellation,
+) -> vq_status {
+    if !out.is_null() {
+        *out = std::ptr::null_mut();
+    }
+    guard(|| {
+        check_out(out, "out")?;
+        if n_sites == 0 {
+            return Err(Error::invalid("n_sites is 0: a tessellation needs at least one site"));
+        }
+        let sites = borrow_slice(sites, n_sites, "sites")?;
+        let opts = if options.is_null() {
+            vq_tessellation_options_default()
+        } else {
+            *options
+        };
+        let t = Tessellation::with_options(
+            as_points(sites),
+            domain.into(),
+            &TessellationOptions {
+                threads: opts.threads as usize,
+            },
+        )?;
+        *out = Box::into_raw(Box::new(vq_tessellation { inner: t }));
+        Ok(())
+    })
+}
+
+/// Releases a tessellation. NULL is allowed.
+#[no_mangle]
+pub unsafe extern "C" fn vq_tessellation_free(t: *mut vq_tessellation) {
+    if !t.is_null() {
+        drop(Box::from_raw(t));
+    }
+}
+
+unsafe fn tess<'a>(t: *const vq_tessellation) -> Result<&'a Tessellation, Error> {
+    Ok(&borrow(t, "tessellation")?.inner)
+}
+
+fn cell_index(t: &Tessellation, cell: usize) -> Result<usize, Error> {
+    if cell < t.cell_count() {
+        Ok(cell)
+    } else {
+        Err(Error::index(format!(
+            "cell {cell} out of range (the tessellation has {} cells)",
+            t.cell_count()
+        )))
+    }
+}
+
+/// Number of cells (distinct sites).
+#[no_mangle]
+pub unsafe extern "C" fn vq_tessellation_cell_count(
+    t: *const vq_tessellation,
+    out: *mut usize,
+) -> vq_status {
+    guard(|| write_out(out, tess(t)?.cell_count(), "out"))
+}
+
+/// Number of input sites the tessellation was built from (duplicates included).
+#[no_mangle]
+pub unsafe extern "C" fn vq_tessellation_site_count(
+    t: *const vq_tessellation,
+    out: *mut usize,
+) -> vq_status {
+    guard(|| write_out(out, tess(t)?.input_count(), "out"))
+}
+
+/// The domain rectangle.
+#[no_mangle]
+pub unsafe extern "C" fn vq_tessellation_domain(
+    t: *const vq_tessellation,
+    out: *mut vq_rect,
+) -> vq_status {
+    guard(|| write_out(out, tess(t)?.domain().into(), "out"))
+}
+
+/// Everything about cell `cell` (0 <= cell < cell count) in one call; see `vq_cell`.
+#[no_mangle]
+pub unsafe extern "C" fn vq_tessellation_cell(
+    t: *const vq_tessellation,
+    cell: usize,
+    out: *mut vq_cell,
+) -> vq_status {
+    guard(|| {
+        let t = tess(t)?;
+        check_out(out, "out")?;
+        let c = t.cell(cell_index(t, cell)?).expect("checked");
+        let info = vq_cell {
+            site: vq_point {
+                x: c.site.x,
+                y: c.site.y,
+            },
+            vertices: as_vq_points(c.vertices).as_ptr(),
+            edge_labels: c.edge_labels.as_ptr(),
+            vertex_count: c.vertices.len(),
+            neighbor_count: c.neighbors().count(),
+            area: c.area,
+            perimeter: c.perimeter,
+            quality: c.quality,
+            on_border: c.on_border,
+        };
+        write_out(out, info, "out")
+    })
+}
+
+/// The vertices of cell `cell`, counter-clockwise, borrowed from the tessellation.
+#[no_mangle]
+pub unsafe extern "C" fn vq_tessellation_cell_vertices(
+    t: *const vq_tessellation,
+    cell: usize,
+    vertices: *mut *const vq_point,
+    count: *mut usize,
+) -> vq_status {
+    guard(|| {
+        let t = tess(t)?;
+        check_out(vertices, "vertices")?;
+        check_out(count, "count")?;
+        let c = t.cell(cell_index(t, cell)?).expect("checked");
+        *vertices = as_vq_points(c.vertices).as_ptr();
+        *count = c.vertices.len();
+        Ok(())
+    })
+}
+
+/// Writes the indices of the cells sharing an edge with `cell` (counter-clockwise) into
+/// `buffer` (capacity `capacity` elements) and their number into `*count`. With
+/// `capacity < *count` nothing is written to `buffer` and `VQ_STATUS_BUFFER_TOO_SMALL` is
+/// returned with `*count` set, so `buffer = NULL, capacity = 0` queries the size.
+#[no_mangle]
+pub unsafe extern "C" fn vq_tessellation_cell_neighbors(
+    t: *const vq_tessellation,
+    cell: usize,
+    buffer: *mut u32,
+    capacity: usize,
+    count: *mut usize,
+) -> vq_status {
+    guard(|| {
+        let t = tess(t)?;
+        check_out(count, "count")?;
+        let c = t.cell(cell_index(t, cell)?).expect("checked");
+        let n = c.neighbors().count();
+        *count = n;
+        if capacity < n {
+            return Err(Error::new(
+                ErrorKind::BufferTooSmall,
+                format!("cell {cell} has {n} neighbours, buffer holds {capacity}"),
+            ));
+        }
+        let buf = borrow_slice_mut(buffer, n, "buffer")?;
+        for (dst, nb) in buf.iter_mut().zip(c.neighbors()) {
+            *dst = nb as u32;
+        }
+        Ok(())
+    })
+}
+
+/// Writes the edge lengths of `cell` (edge k from vertex k to vertex k+1) into `buffer`; same
+/// size protocol as `vq_tessellation_cell_neighbors`.
+#[no_mangle]
+pub unsafe extern "C" fn vq_tessellation_cell_edge_lengths(
+    t: *const vq_tessellation,
+    cell: usize,
+    buffer: *mut f64,
+    capacity: usize,
+    count: *mut usize,
+) -> vq_status {
+    guard(|| {
+        let t = tess(t)?;
+        check_out(count, "count")?;
+        let c = t.cell(cell_index(t, cell)?).expect("checked");
+        let n = c.vertices.len();
+        *count = n;
+        if capacity < n {
+            return Err(Error::new(
+                ErrorKind::BufferTooSmall,
+                format!("cell {cell} has {n} edges, buffer holds {capacity}"),
+            ));
+        }
+        let buf = borrow_slice_mut(buffer, n, "buffer")?;
+        for (dst, l) in buf.iter_mut().zip(c.edge_lengths()) {
+            *dst = l;
+        }
+        Ok(())
+    })
+}
+
+/// The cell of input site `site` (0 <= site < site count).
+#[no_mangle]
+pub unsafe extern "C" fn vq_tessellation_site_cell(
+    t: *const vq_tessellation,
+    site: usize,
+    cell: *mut usize,
+) -> vq_status {
+    guard(|| {
+        let t = tess(t)?;
+        let map = t.input_cells();
+        let c = *map.get(site).ok_or_else(|| {
+            Error::index(format!(
+                "site {site} out of range (the tessellation has {} input sites)",
+                map.len()
+            ))
+        })?;
+        write_out(cell, c as usize, "cell")
+    })
+}
+
+/// The whole tessellation as flat arrays, borrowed from the handle: cell c owns vertices
+/// `offsets[c] .. offsets[c+1]` of `vertices` (and of `edge_labels`); `offsets` has
+/// `cell count + 1` entries; `site_cells` maps each input site to its cell (`site count`
+/// entries). Any output pointer may be NULL when not wanted.
+#[no_mangle]
+pub unsafe extern "C" fn vq_tessellation_arrays(
+    t: *const vq_tessellation,
+    offsets: *mut *const u32,
+    vertices: *mut *const vq_point,
+    edge_labels: *mut *const i32,
+    site_cells: *mut *const u32,
+) -> vq_status {
+    guard(|| {
+        let t = tess(t)?;
+        if !offsets.is_null() {
+            *offsets = t.offsets().as_ptr();
+        }
+        if !vertices.is_null() {
+            *vertices = as_vq_points(t.vertices()).as_ptr();
+        }
+        if !edge_labels.is_null() {
+            *edge_labels = t.edge_labels().as_ptr();
+        }
+        if !site_cells.is_null() {
+            *site_cells = t.input_cells().as_ptr();
+        }
+        Ok(())
+    })
+}
+
+/// Per-cell values as arrays of `cell count` doubles, borrowed from the handle: areas,
+/// perimeters and qualities. Any output pointer may be NULL when not wanted.
+#[no_mangle]
+pub unsafe extern "C" fn vq_tessellation_cell_values(
+    t: *const vq_tessellation,
+    areas: *mut *const f64,
+    perimeters: *mut *const f64,
+    qualities: *mut *const f64,
+) -> vq_status {
+    guard(|| {
+        let t = tess(t)?;
+        if !areas.is_null() {
+            *areas = t.areas().as_ptr();
+        }
+        if !perimeters.is_null() {
+            *perimeters = t.perimeters().as_ptr();
+        }
+        if !qualities.is_null() {
+            *qualities = t.qualities().as_ptr();
+        }
+        Ok(())
+    })
+}
+
+/// Quality statistics of a tessellation (see `vq_tessellation_summary`).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default)]
+pub struct vq_quality_summary {
+    /// Number of cells.
+    pub count: usize,
+    /// The paper's q_all: mean cell quality over all cells.
+    pub mean: f64,
+    /// Number of interior cells (no edge on the domain border).
+    pub interior_count: usize,
+    /// Mean quality over the interior cells (0 when there are none).
+    pub interior_mean: f64,
+    /// Smallest cell quality.
+    pub min: f64,
+    /// Largest cell quality.
+    pub max: f64,
+    /// Population standard deviation of the cell qualities.
+    pub std_dev: f64,
+}
+
+impl From<&crate::quality::QualitySummary> for vq_quality_summary {
+    fn from(s: &crate::quality::QualitySummary) -> Self {
+        vq_quality_summary {
+            count: s.count,
+            mean: s.mean,
+            interior_count: s.interior_count,
+            interior_mean: s.interior_mean,
+            min: s.min,
+            max: s.max,
+            std_dev: s.std_dev,
+        }
+    }
+}
+
+/// Summarises the cell qualities into `*out`, and when `bins > 0` writes a histogram of `bins`
+/// counts over [0, 1] into `histogram` (bin k holds k/bins <= q < (k+1)/bins; the last bin also
+/// holds q = 1). `histogram` may be NULL only when `bins` is 0.
+#[no_mangle]
+pub unsafe extern "C" fn vq_tessellation_summary(
+    t: *const vq_tessellation,
+    bins: usize,
+    histogram: *mut u64,
+    out: *mut vq_quality_summary,
+) -> vq_status {
+    guard(|| {
+        let t = tess(t)?;
+        check_out(out, "out")?;
+        let hist = borrow_slice_mut(histogram, bins, "histogram")?;
+        let s = t.summary(bins);
+        hist.copy_from_slice(&s.histogram);
+        write_out(out, (&s).into(), "out")
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ffi::vq_last_error_message;
+    use std::ffi::CStr;
+
+    fn msg() -> String {
+        unsafe { CStr::from_ptr(vq_last_error_message()) }
+            .to_string_lossy()
+            .into_owned()
+    }
+
+    #[test]
+    fn round_trip_and_errors() {
+        let sites = [vq_point { x: 1.0, y: 1.0 }, vq_point { x: 3.0, y: 2.0 }];
+        let d = vq_rect_for_image(5, 4);
+        let mut t = std::ptr::null_mut();
+        unsafe {
+            assert_eq!(
+                vq_tessellation_new(sites.as_ptr(), 2, d, std::ptr::null(), &mut t),
+                vq_status::VQ_STATUS_OK
+            );
+            let mut n = 0usize;
+            assert_eq!(vq_tessellation_cell_count(t, &mut n), vq_status::VQ_STATUS_OK);
+            assert_eq!(n, 2);
+            let mut c = std::mem::zeroed::<vq_cell>();
+            assert_eq!(vq_tessellation_cell(t, 5, &mut c), vq_status::VQ_STATUS_INDEX_OUT_OF_RANGE);
+            assert!(msg().contains("cell 5"));
+            assert_eq!(vq_tessellation_cell(t, 0, &mut c), vq_status::VQ_STATUS_OK);
+            assert_eq!(c.neighbor_count, 1);
+            let mut cnt = 0;
+            assert_eq!(
+                vq_tessellation_cell_neighbors(t, 0, std::ptr::null_mut(), 0, &mut cnt),
+                vq_status::VQ_STATUS_BUFFER_TOO_SMALL
+            );
+            assert_eq!(cnt, 1);
+            let mut h = [0u64; 4];
+            let mut s = vq_quality_summary::default();
+            assert_eq!(vq_tessellation_summary(t, 4, h.as_mut_ptr(), &mut s), vq_status::VQ_STATUS_OK);
+            assert_eq!(h.iter().sum::<u64>(), 2);
+            vq_tessellation_free(t);
+
+            let bad = [vq_point { x: f64::NAN, y: 0.0 }];
+            let mut t2 = 1usize as *mut vq_tessellation;
+            assert_eq!(
+                vq_tessellation_new(bad.as_ptr(), 1, d, std::ptr::null(), &mut t2),
+                vq_status::VQ_STATUS_NON_FINITE
+            );
+            assert!(t2.is_null());
+            assert!(msg().contains("site 0"), "{}", msg());
+            assert_eq!(
+                vq_tessellation_new(std::ptr::null(), 3, d, std::ptr::null(), &mut t2),
+                vq_status::VQ_STATUS_NULL_POINTER
+            );
+            assert_eq!(
+                vq_tessellation_new(sites.as_ptr(), usize::MAX, d, std::ptr::null(), &mut t2),
+                vq_status::VQ_STATUS_OVERFLOW
+            );
+        }
+    }
+}
