@@ -125,6 +125,7 @@ type Dt = DelaunayTriangulation<SiteVertex>;
 /// Per-cell output of the cell builder, accumulated per chunk.
 #[derive(Default)]
 struct CellChunk {
+    cells: Vec<u32>,
     counts: Vec<u32>,
     vertices: Vec<Point>,
     labels: Vec<i32>,
@@ -454,7 +455,7 @@ fn build(
                 clip_cell(sites[c], &domain, sc);
                 out.push(sites[c], &sc.a);
             };
-            run_cells(m, parallel, &cell_fn)
+            run_cells(&line, parallel, &cell_fn)
         }
         Some((a, b, c)) => {
             let dt = triangulate(sites, hilbert_cells, (a, b, c))?;
@@ -469,66 +470,87 @@ fn build(
                 delaunay_cell(sites[c], vh, &domain, sc);
                 out.push(sites[c], &sc.a);
             };
-            run_cells(m, parallel, &cell_fn)
+            run_cells(hilbert_cells, parallel, &cell_fn)
         }
     };
 
-    // Concatenate the chunks into the flat arrays.
-    let total: usize = chunks.iter().map(|c| c.vertices.len()).sum();
-    if total > u32::MAX as usize {
-        return Err(Error::overflow(format!(
-            "{total} cell vertices exceed the u32 offsets"
-        )));
+    // Scatter the chunks into the flat arrays, in cell order.
+    let mut counts = vec![0u32; m];
+    for ch in &chunks {
+        for (&c, &k) in ch.cells.iter().zip(&ch.counts) {
+            counts[c as usize] = k;
+        }
     }
-    let mut t = Tessellation {
+    let mut offsets = Vec::with_capacity(m + 1);
+    offsets.push(0u32);
+    let mut total = 0usize;
+    for &k in &counts {
+        total += k as usize;
+        if total > u32::MAX as usize {
+            return Err(Error::overflow(format!(
+                "more than {} cell vertices exceed the u32 offsets",
+                u32::MAX
+            )));
+        }
+        offsets.push(total as u32);
+    }
+    drop(counts);
+    let mut vertices = vec![Point::default(); total];
+    let mut labels = vec![0i32; total];
+    let mut area = vec![0.0; m];
+    let mut perimeter = vec![0.0; m];
+    let mut quality = vec![0.0; m];
+    let mut on_border = vec![false; m];
+    for ch in chunks {
+        let mut src = 0usize;
+        for (i, &c) in ch.cells.iter().enumerate() {
+            let c = c as usize;
+            let (dst, k) = (offsets[c] as usize, ch.counts[i] as usize);
+            vertices[dst..dst + k].copy_from_slice(&ch.vertices[src..src + k]);
+            labels[dst..dst + k].copy_from_slice(&ch.labels[src..src + k]);
+            src += k;
+            area[c] = ch.area[i];
+            perimeter[c] = ch.perimeter[i];
+            quality[c] = ch.quality[i];
+            on_border[c] = ch.on_border[i];
+        }
+    }
+    Ok(Tessellation {
         domain,
         sites: sites.to_vec(),
         input_cell: input_cell.to_vec(),
-        offsets: Vec::with_capacity(m + 1),
-        vertices: Vec::with_capacity(total),
-        labels: Vec::with_capacity(total),
-        area: Vec::with_capacity(m),
-        perimeter: Vec::with_capacity(m),
-        quality: Vec::with_capacity(m),
-        on_border: Vec::with_capacity(m),
-    };
-    t.offsets.push(0);
-    let mut off = 0u32;
-    for ch in chunks {
-        for &k in &ch.counts {
-            off += k;
-            t.offsets.push(off);
-        }
-        t.vertices.extend_from_slice(&ch.vertices);
-        t.labels.extend_from_slice(&ch.labels);
-        t.area.extend_from_slice(&ch.area);
-        t.perimeter.extend_from_slice(&ch.perimeter);
-        t.quality.extend_from_slice(&ch.quality);
-        t.on_border.extend_from_slice(&ch.on_border);
-    }
-    Ok(t)
+        offsets,
+        vertices,
+        labels,
+        area,
+        perimeter,
+        quality,
+        on_border,
+    })
 }
 
 const CHUNK: usize = 4096;
 
+/// Builds the cells listed in `order` (cell indices, in the order that is cache-friendly for
+/// the triangulation), in chunks, in parallel when asked.
 fn run_cells(
-    m: usize,
+    order: &[u32],
     parallel: bool,
     cell_fn: &(dyn Fn(usize, &mut Scratch, &mut CellChunk) + Sync),
 ) -> Vec<CellChunk> {
-    let chunk = |start: usize| {
+    let chunk = |cells: &[u32]| {
         let mut sc = Scratch::default();
         let mut out = CellChunk::default();
-        for c in start..(start + CHUNK).min(m) {
-            cell_fn(c, &mut sc, &mut out);
+        for &c in cells {
+            out.cells.push(c);
+            cell_fn(c as usize, &mut sc, &mut out);
         }
         out
     };
-    let starts: Vec<usize> = (0..m).step_by(CHUNK).collect();
     if parallel {
-        starts.into_par_iter().map(chunk).collect()
+        order.par_chunks(CHUNK).map(chunk).collect()
     } else {
-        starts.into_iter().map(chunk).collect()
+        order.chunks(CHUNK).map(chunk).collect()
     }
 }
 
