@@ -15,7 +15,7 @@ CFLAGS   := -std=c99 $(WARN) -O2 -g $(INCLUDE)
 CXXFLAGS := -std=c++17 -Wall -Wextra -O2 -DNDEBUG -DCGAL_NDEBUG $(INCLUDE) $(shell pkg-config --cflags opencv4)
 LDLIBS   := -L$(LIBDIR) -Wl,-rpath,$(LIBDIR) -lvoronoi_quality -lm
 CXXLIBS  := $(LDLIBS) $(shell pkg-config --libs opencv4) -lgmp -lmpfr -lpthread
-VALGRIND := valgrind --quiet --error-exitcode=99 --leak-check=full --errors-for-leak-kinds=definite,indirect
+VALGRIND := valgrind --quiet --error-exitcode=99 --leak-check=full --errors-for-leak-kinds=definite,indirect --show-possibly-lost=no
 
 C_TESTS   := $(patsubst %.c,$(BUILD)/%,$(wildcard test_*.c))
 CXX_TESTS := $(patsubst %.cpp,$(BUILD)/%,$(wildcard test_*.cpp))

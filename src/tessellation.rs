@@ -99,8 +99,7 @@ impl Cell<'_> {
     pub fn edge_lengths(&self) -> impl Iterator<Item = f64> + '_ {
         let n = self.vertices.len();
         (0..n).map(move |k| {
-            self.vertices[(k + 1) % n]
-                .sub(self.vertices[k])
+            (self.vertices[(k + 1) % n] - self.vertices[k])
                 .norm2()
                 .sqrt()
         })
@@ -146,11 +145,11 @@ impl CellChunk {
             let p = poly[k].p;
             let q = poly[if k + 1 == n { 0 } else { k + 1 }].p;
             a2 += p.cross(q);
-            let l2 = q.sub(p).norm2();
+            let l2 = (q - p).norm2();
             sum_l2 += l2;
             per += l2.sqrt();
             border |= poly[k].label < 0;
-            self.vertices.push(p.add(site));
+            self.vertices.push(p + site);
             self.labels.push(poly[k].label);
         }
         let area = 0.5 * a2;
@@ -180,10 +179,16 @@ impl Tessellation {
     }
 
     /// Builds the tessellation with explicit [`TessellationOptions`].
-    pub fn with_options(sites: &[Point], domain: Rect, options: &TessellationOptions) -> Result<Self> {
+    pub fn with_options(
+        sites: &[Point],
+        domain: Rect,
+        options: &TessellationOptions,
+    ) -> Result<Self> {
         domain.validate()?;
         if sites.is_empty() {
-            return Err(Error::invalid("no sites: a tessellation needs at least one site"));
+            return Err(Error::invalid(
+                "no sites: a tessellation needs at least one site",
+            ));
         }
         if sites.len() > MAX_SITES {
             return Err(Error::overflow(format!(
@@ -225,7 +230,10 @@ impl Tessellation {
         drop(cell_of_rep);
         drop(rep);
         // Hilbert-ordered distinct sites as cell indices.
-        let hilbert_cells: Vec<u32> = distinct_in_order.iter().map(|&r| input_cell[r as usize]).collect();
+        let hilbert_cells: Vec<u32> = distinct_in_order
+            .iter()
+            .map(|&r| input_cell[r as usize])
+            .collect();
         drop(distinct_in_order);
         drop(order);
         drop(pts);
@@ -591,8 +599,8 @@ fn p(v: Point2<f64>) -> Point {
 /// Circumcentre of the counter-clockwise triangle `(s, b, c)`, relative to `s`.
 #[inline]
 fn circumcenter_rel(s: Point, b: Point, c: Point) -> Point {
-    let u = b.sub(s);
-    let v = c.sub(s);
+    let u = b - s;
+    let v = c - s;
     // The exact orientation gives the denominator's sign and an accurate value.
     let d = 2.0 * orient2d(s, b, c);
     let (u2, v2) = (u.norm2(), v.norm2());
@@ -612,7 +620,8 @@ fn delaunay_cell(
     for e in vh.out_edges() {
         let inner = !e.face().is_outer();
         all_inner &= inner;
-        sc.nbr.push((p(e.to().position()), e.to().data().cell as i32, inner));
+        sc.nbr
+            .push((p(e.to().position()), e.to().data().cell as i32, inner));
     }
     let k = sc.nbr.len();
     // Edge j (to neighbour j) is degenerate (dual to a zero-length Voronoi edge) when both its
@@ -689,7 +698,7 @@ fn clip_cell(s: Point, domain: &Rect, sc: &mut Scratch) {
     ]);
     for idx in 0..sc.nbr.len() {
         let (w, label, _) = sc.nbr[idx];
-        let d = w.sub(s);
+        let d = w - s;
         // Points x (relative to s) closer to s than to w: d . x <= |d|^2 / 2.
         let snap = if d.y == 0.0 {
             Snap::X(0.5 * d.x)
@@ -768,7 +777,9 @@ mod tests {
 
     #[test]
     fn collinear_sites_are_strips() {
-        let sites: Vec<_> = (0..7).map(|i| Point::new(1.0 + i as f64, 1.0 + i as f64 * 0.5)).collect();
+        let sites: Vec<_> = (0..7)
+            .map(|i| Point::new(1.0 + i as f64, 1.0 + i as f64 * 0.5))
+            .collect();
         let t = Tessellation::new(&sites, rect()).unwrap();
         assert_eq!(t.cell_count(), 7);
         assert!((total_area(&t) - 60.0).abs() < 1e-12);
@@ -783,12 +794,14 @@ mod tests {
         let d = rect();
         let e = Tessellation::new(&[], d).unwrap_err();
         assert_eq!(e.kind(), ErrorKind::InvalidArgument);
-        let e = Tessellation::new(&[Point::new(1.0, 1.0), Point::new(f64::NAN, 1.0)], d).unwrap_err();
+        let e =
+            Tessellation::new(&[Point::new(1.0, 1.0), Point::new(f64::NAN, 1.0)], d).unwrap_err();
         assert_eq!(e.kind(), ErrorKind::NonFinite);
         assert!(e.message().contains("site 1"), "{e}");
         let e = Tessellation::new(&[Point::new(11.0, 1.0)], d).unwrap_err();
         assert_eq!(e.kind(), ErrorKind::OutsideDomain);
-        let e = Tessellation::new(&[Point::new(1.0, 1.0)], Rect::new(0.0, 0.0, 0.0, 1.0)).unwrap_err();
+        let e =
+            Tessellation::new(&[Point::new(1.0, 1.0)], Rect::new(0.0, 0.0, 0.0, 1.0)).unwrap_err();
         assert_eq!(e.kind(), ErrorKind::InvalidArgument);
     }
 }

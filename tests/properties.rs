@@ -16,9 +16,9 @@ fn outside_by(poly: &[Point], q: Point) -> f64 {
     let (mut fan, mut area, mut per) = (0.0, 0.0, 0.0);
     for k in 0..n {
         let (a, b) = (poly[k], poly[(k + 1) % n]);
-        fan += a.sub(q).cross(b.sub(q)).abs();
-        area += a.sub(poly[0]).cross(b.sub(poly[0]));
-        per += b.sub(a).norm2().sqrt();
+        fan += (a - q).cross(b - q).abs();
+        area += (a - poly[0]).cross(b - poly[0]);
+        per += (b - a).norm2().sqrt();
     }
     (0.5 * fan - 0.5 * area) / per
 }
@@ -40,7 +40,10 @@ fn check_invariants(sites: &[Point], d: Rect, probes: &[Point]) {
     // Each input site maps to the cell of an equal site.
     for (i, &c) in t.input_cells().iter().enumerate() {
         let cs = t.sites()[c as usize];
-        assert!(cs.x == sites[i].x && cs.y == sites[i].y, "site {i} mapped to {cs:?}");
+        assert!(
+            cs.x == sites[i].x && cs.y == sites[i].y,
+            "site {i} mapped to {cs:?}"
+        );
     }
 
     for (ci, c) in t.cells().enumerate() {
@@ -52,23 +55,36 @@ fn check_invariants(sites: &[Point], d: Rect, probes: &[Point]) {
             let a = c.vertices[k];
             let b = c.vertices[(k + 1) % n];
             let e = c.vertices[(k + 2) % n];
-            let cr = b.sub(a).cross(e.sub(b));
+            let cr = (b - a).cross(e - b);
             assert!(cr >= -1e-9 * s * s, "cell {ci} not convex at {k}: {cr}");
-            assert!(a.x >= d.x_min - tol && a.x <= d.x_max + tol, "vertex outside domain");
-            assert!(a.y >= d.y_min - tol && a.y <= d.y_max + tol, "vertex outside domain");
+            assert!(
+                a.x >= d.x_min - tol && a.x <= d.x_max + tol,
+                "vertex outside domain"
+            );
+            assert!(
+                a.y >= d.y_min - tol && a.y <= d.y_max + tol,
+                "vertex outside domain"
+            );
         }
         // The site lies in its own cell.
         let out = outside_by(c.vertices, c.site);
         assert!(out <= tol, "site of cell {ci} outside its cell by {out}");
         // Quality is in (0, 1].
-        assert!(c.quality > 0.0 && c.quality <= 1.0 + 1e-12, "q = {}", c.quality);
+        assert!(
+            c.quality > 0.0 && c.quality <= 1.0 + 1e-12,
+            "q = {}",
+            c.quality
+        );
         // Neighbours are symmetric. (An edge shorter than rounding noise, from nearly
         // co-circular sites, may be seen from one side only.)
         for (k, &nb) in c.edge_labels.iter().enumerate() {
-            let len = c.vertices[(k + 1) % n].sub(c.vertices[k]).norm2().sqrt();
+            let len = (c.vertices[(k + 1) % n] - c.vertices[k]).norm2().sqrt();
             if nb >= 0 && len > tol {
                 let other = t.cell(nb as usize).unwrap();
-                assert!(other.neighbors().any(|x| x == ci), "{ci} -> {nb} not symmetric");
+                assert!(
+                    other.neighbors().any(|x| x == ci),
+                    "{ci} -> {nb} not symmetric"
+                );
             }
         }
         // Border flag agrees with the labels.
@@ -80,7 +96,7 @@ fn check_invariants(sites: &[Point], d: Rect, probes: &[Point]) {
         let mut best = (f64::INFINITY, 0usize);
         let mut second = f64::INFINITY;
         for (i, s) in t.sites().iter().enumerate() {
-            let d2 = q.sub(*s).norm2();
+            let d2 = (q - *s).norm2();
             if d2 < best.0 {
                 second = best.0;
                 best = (d2, i);
@@ -93,7 +109,10 @@ fn check_invariants(sites: &[Point], d: Rect, probes: &[Point]) {
         }
         let c = t.cell(best.1).unwrap();
         let out = outside_by(c.vertices, q);
-        assert!(out <= tol, "probe {q:?} outside the cell of its nearest site by {out}");
+        assert!(
+            out <= tol,
+            "probe {q:?} outside the cell of its nearest site by {out}"
+        );
     }
 }
 
@@ -228,9 +247,20 @@ fn square_lattice_interior_cells_are_exact_squares() {
 fn degenerate_shapes() {
     let d = Rect::new(0.0, 0.0, 100.0, 50.0);
     let shapes: Vec<(&str, Vec<Point>)> = vec![
-        ("horizontal line", (0..50).map(|i| Point::new(i as f64 * 2.0, 25.0)).collect()),
-        ("vertical line", (0..50).map(|i| Point::new(30.0, i as f64)).collect()),
-        ("diagonal", (0..50).map(|i| Point::new(i as f64 * 2.0, i as f64)).collect()),
+        (
+            "horizontal line",
+            (0..50).map(|i| Point::new(i as f64 * 2.0, 25.0)).collect(),
+        ),
+        (
+            "vertical line",
+            (0..50).map(|i| Point::new(30.0, i as f64)).collect(),
+        ),
+        (
+            "diagonal",
+            (0..50)
+                .map(|i| Point::new(i as f64 * 2.0, i as f64))
+                .collect(),
+        ),
         (
             "collinear plus one",
             (0..50)
@@ -283,7 +313,10 @@ fn large_offsets_do_not_cost_precision() {
         .collect();
     let a = Tessellation::new(&local, Rect::new(0.0, 0.0, 64.0, 64.0)).unwrap();
     let off = 1e9;
-    let far: Vec<Point> = local.iter().map(|p| Point::new(p.x + off, p.y + off)).collect();
+    let far: Vec<Point> = local
+        .iter()
+        .map(|p| Point::new(p.x + off, p.y + off))
+        .collect();
     let b = Tessellation::new(&far, Rect::new(off, off, off + 64.0, off + 64.0)).unwrap();
     for c in 0..a.cell_count() {
         let (x, y) = (a.areas()[c], b.areas()[c]);
@@ -299,7 +332,9 @@ fn large_offsets_do_not_cost_precision() {
 fn pathological_inputs_run_in_near_linear_time() {
     // Not timed: a quadratic algorithm would take minutes here (spade's bulk_load does).
     let d = Rect::new(0.0, 0.0, 1000.0, 1000.0);
-    let mut sites: Vec<Point> = (0..50_000).map(|i| Point::new(i as f64 * 0.02, i as f64 * 0.01)).collect();
+    let mut sites: Vec<Point> = (0..50_000)
+        .map(|i| Point::new(i as f64 * 0.02, i as f64 * 0.01))
+        .collect();
     let t = Tessellation::new(&sites, d).unwrap();
     assert_eq!(t.cell_count(), 50_000);
     sites.push(Point::new(0.0, 999.0));

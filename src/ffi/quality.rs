@@ -28,7 +28,9 @@ pub unsafe extern "C" fn vq_polygon_quality(
 ) -> vq_status {
     guard(|| {
         if n < 3 {
-            return Err(Error::invalid(format!("a polygon needs at least 3 vertices, got {n}")));
+            return Err(Error::invalid(format!(
+                "a polygon needs at least 3 vertices, got {n}"
+            )));
         }
         let v = borrow_slice(vertices, n, "vertices")?;
         finite_points(v)?;
@@ -63,7 +65,11 @@ pub unsafe extern "C" fn vq_quad_quality(
 ) -> vq_status {
     guard(|| {
         finite_points(&[a, b, c, d])?;
-        write_out(out, quality::quad_quality(pt(a), pt(b), pt(c), pt(d)), "out")
+        write_out(
+            out,
+            quality::quad_quality(pt(a), pt(b), pt(c), pt(d)),
+            "out",
+        )
     })
 }
 

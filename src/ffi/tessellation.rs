@@ -152,7 +152,9 @@ pub unsafe extern "C" fn vq_tessellation_new(
     guard(|| {
         check_out(out, "out")?;
         if n_sites == 0 {
-            return Err(Error::invalid("n_sites is 0: a tessellation needs at least one site"));
+            return Err(Error::invalid(
+                "n_sites is 0: a tessellation needs at least one site",
+            ));
         }
         let sites = borrow_slice(sites, n_sites, "sites")?;
         let opts = if options.is_null() {
@@ -483,10 +485,16 @@ mod tests {
                 vq_status::VQ_STATUS_OK
             );
             let mut n = 0usize;
-            assert_eq!(vq_tessellation_cell_count(t, &mut n), vq_status::VQ_STATUS_OK);
+            assert_eq!(
+                vq_tessellation_cell_count(t, &mut n),
+                vq_status::VQ_STATUS_OK
+            );
             assert_eq!(n, 2);
             let mut c = std::mem::zeroed::<vq_cell>();
-            assert_eq!(vq_tessellation_cell(t, 5, &mut c), vq_status::VQ_STATUS_INDEX_OUT_OF_RANGE);
+            assert_eq!(
+                vq_tessellation_cell(t, 5, &mut c),
+                vq_status::VQ_STATUS_INDEX_OUT_OF_RANGE
+            );
             assert!(msg().contains("cell 5"));
             assert_eq!(vq_tessellation_cell(t, 0, &mut c), vq_status::VQ_STATUS_OK);
             assert_eq!(c.neighbor_count, 1);
@@ -498,11 +506,17 @@ mod tests {
             assert_eq!(cnt, 1);
             let mut h = [0u64; 4];
             let mut s = vq_quality_summary::default();
-            assert_eq!(vq_tessellation_summary(t, 4, h.as_mut_ptr(), &mut s), vq_status::VQ_STATUS_OK);
+            assert_eq!(
+                vq_tessellation_summary(t, 4, h.as_mut_ptr(), &mut s),
+                vq_status::VQ_STATUS_OK
+            );
             assert_eq!(h.iter().sum::<u64>(), 2);
             vq_tessellation_free(t);
 
-            let bad = [vq_point { x: f64::NAN, y: 0.0 }];
+            let bad = [vq_point {
+                x: f64::NAN,
+                y: 0.0,
+            }];
             let mut t2 = 1usize as *mut vq_tessellation;
             assert_eq!(
                 vq_tessellation_new(bad.as_ptr(), 1, d, std::ptr::null(), &mut t2),
