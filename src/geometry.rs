@@ -289,25 +289,30 @@ pub(crate) fn clip_halfplane(
     }
 }
 
-/// Removes consecutive vertices that are bitwise equal (zero-length edges in floating point),
-/// keeping the label of the last one of each run (the edge that actually leaves the point).
-pub(crate) fn dedup_consecutive(poly: &mut Vec<LVertex>) {
+/// Removes consecutive vertices whose `key` points are bitwise equal (zero-length edges in
+/// floating point), keeping the label of the last one of each run (the edge that actually
+/// leaves the point). The key is the point as it will be stored (e.g. translated back from a
+/// local frame), so that no stored edge has zero length.
+pub(crate) fn dedup_consecutive_by(poly: &mut Vec<LVertex>, key: impl Fn(Point) -> Point) {
     if poly.len() < 2 {
         return;
     }
     let mut w = 0;
+    let mut last_key = Point::default();
     for r in 0..poly.len() {
         let v = poly[r];
-        if w > 0 && poly[w - 1].p == v.p {
+        let k = key(v.p);
+        if w > 0 && last_key == k {
             poly[w - 1].label = v.label;
         } else {
             poly[w] = v;
             w += 1;
+            last_key = k;
         }
     }
     poly.truncate(w);
-    while poly.len() >= 2 && poly[0].p == poly[poly.len() - 1].p {
-        // The run wraps around: its last vertex is poly[0], whose outgoing edge is kept.
+    // A run that wraps around: its last vertex is poly[0], whose outgoing edge is kept.
+    while poly.len() >= 2 && key(poly[0].p) == key(poly[poly.len() - 1].p) {
         poly.pop();
     }
 }

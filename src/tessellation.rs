@@ -24,8 +24,8 @@
 
 use crate::error::{check_finite, Error, ErrorKind, Result};
 use crate::geometry::{
-    check_coordinate_range, clip_halfplane, dedup_consecutive, incircle, orient2d, LVertex, Point,
-    Rect, Snap,
+    check_coordinate_range, clip_halfplane, dedup_consecutive_by, incircle, orient2d, LVertex,
+    Point, Rect, Snap,
 };
 use crate::quality::{quality_from_parts, QualitySummary};
 use rayon::prelude::*;
@@ -135,7 +135,10 @@ struct CellChunk {
 }
 
 impl CellChunk {
-    fn push(&mut self, site: Point, poly: &[LVertex]) {
+    /// Appends a cell given relative to its site; vertices that coincide once translated back
+    /// to absolute coordinates are merged first.
+    fn push(&mut self, site: Point, poly: &mut Vec<LVertex>) {
+        dedup_consecutive_by(poly, |p| p + site);
         let n = poly.len();
         let mut a2 = 0.0;
         let mut per = 0.0;
@@ -461,7 +464,7 @@ fn build(
                     }
                 }
                 clip_cell(sites[c], &domain, sc);
-                out.push(sites[c], &sc.a);
+                out.push(sites[c], &mut sc.a);
             };
             run_cells(&line, parallel, &cell_fn)
         }
@@ -476,7 +479,7 @@ fn build(
                     handle_of[c] as usize,
                 ));
                 delaunay_cell(sites[c], vh, &domain, sc);
-                out.push(sites[c], &sc.a);
+                out.push(sites[c], &mut sc.a);
             };
             run_cells(hilbert_cells, parallel, &cell_fn)
         }
@@ -653,7 +656,6 @@ fn delaunay_cell(
             });
         }
         if inside && sc.a.len() >= 3 {
-            dedup_consecutive(&mut sc.a);
             return;
         }
     }
@@ -710,7 +712,6 @@ fn clip_cell(s: Point, domain: &Rect, sc: &mut Scratch) {
         clip_halfplane(&sc.a, d, 0.5 * d.norm2(), label, snap, &mut sc.b);
         std::mem::swap(&mut sc.a, &mut sc.b);
     }
-    dedup_consecutive(&mut sc.a);
 }
 
 #[cfg(test)]
