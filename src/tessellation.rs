@@ -659,6 +659,15 @@ fn delaunay_cell(
             return;
         }
     }
+    if k > HALFPLANE_MAX_DEGREE {
+        // Clipping by k bisectors one after another costs O(k^2) when the cell has O(k)
+        // vertices (the apex of collinear-plus-one-point input); walk the ring instead.
+        if !all_inner {
+            hull_chain(s, domain, sc, &degenerate);
+        }
+        clip_to_domain(s, domain, sc);
+        return;
+    }
     // Hull cell, or a ring crossing the border: clip the domain by the bisectors.
     let mut write = 0;
     for j in 0..k {
@@ -672,6 +681,133 @@ fn delaunay_cell(
         w.2 = true;
     }
     clip_cell(s, domain, sc);
+}
+
+/// Above this Delaunay degree a hull cell is built from its ring of circumcentres and rays
+/// (linear in the degree) instead of clipping the domain by every bisector (quadratic).
+const HALFPLANE_MAX_DEGREE: usize = 16;
+
+/// Label of the edges of the far bounding box in [`hull_chain`]; they are always clipped away.
+const FAR_BOX: i32 = i32::MIN;
+
+/// The unbounded cell of the hull site `s` (relative to `s`), cut to a far box that contains the
+/// domain and every circumcentre with a margin: the ring of circumcentres of the inner faces, the
+/// two rays dual to the hull edges, and the far box's corners between them. Left in `sc.a`.
+fn hull_chain(
+    s: Point,
+    domain: &Rect,
+    sc: &mut Scratch,
+    degenerate: &dyn Fn(&[(Point, i32, bool)], usize) -> bool,
+) {
+    let k = sc.nbr.len();
+    // The out-edge whose left face is the outer face.
+    let j0 = (0..k).find(|&j| !sc.nbr[j].2).expect("a hull vertex");
+    sc.a.clear();
+    let (mut bx0, mut bx1) = (domain.x_min - s.x, domain.x_max - s.x);
+    let (mut by0, mut by1) = (domain.y_min - s.y, domain.y_max - s.y);
+    // Circumcentres of the inner faces j0+1 .. j0-1 (CCW); vertex j starts the edge dual to j+1.
+    for step in 1..k {
+        let j = (j0 + step) % k;
+        let jn = (j + 1) % k;
+        if jn != j0 && degenerate(&sc.nbr, jn) {
+            continue;
+        }
+        let c = circumcenter_rel(s, sc.nbr[j].0, sc.nbr[jn].0);
+        bx0 = bx0.min(c.x);
+        bx1 = bx1.max(c.x);
+        by0 = by0.min(c.y);
+        by1 = by1.max(c.y);
+        sc.a.push(LVertex {
+            p: c,
+            label: sc.nbr[jn].1,
+        });
+    }
+    let margin = (bx1 - bx0).max(by1 - by0);
+    let (bx0, bx1, by0, by1) = (bx0 - margin, bx1 + margin, by0 - margin, by1 + margin);
+    // Where the ray from c in direction u leaves the far box, and on which side
+    // (0: y = by0, 1: x = bx1, 2: y = by1, 3: x = bx0).
+    let exit = |c: Point, u: Point| -> (Point, usize) {
+        let mut best = (f64::INFINITY, 0usize);
+        let mut consider = |t: f64, side: usize| {
+            if t < best.0 {
+                best = (t, side);
+            }
+        };
+        if u.x > 0.0 {
+            consider((bx1 - c.x) / u.x, 1);
+        } else if u.x < 0.0 {
+            consider((bx0 - c.x) / u.x, 3);
+        }
+        if u.y > 0.0 {
+            consider((by1 - c.y) / u.y, 2);
+        } else if u.y < 0.0 {
+            consider((by0 - c.y) / u.y, 0);
+        }
+        let (t, side) = best;
+        let mut e = Point::new(c.x + t * u.x, c.y + t * u.y);
+        match side {
+            0 => e.y = by0,
+            1 => e.x = bx1,
+            2 => e.y = by1,
+            _ => e.x = bx0,
+        }
+        (e, side)
+    };
+    let w_in = sc.nbr[(j0 + 1) % k].0 - s; // hull edge with the outer face on its right
+    let w_out = sc.nbr[j0].0 - s; // hull edge with the outer face on its left
+    let first = sc.a[0].p;
+    let last = sc.a[sc.a.len() - 1].p;
+    let (e1, s1) = exit(first, Point::new(w_in.y, -w_in.x));
+    let (e2, s2) = exit(last, Point::new(-w_out.y, w_out.x));
+    let in_label = sc.nbr[(j0 + 1) % k].1;
+    sc.a.last_mut().expect("non-empty").label = sc.nbr[j0].1;
+    sc.a.push(LVertex {
+        p: e2,
+        label: FAR_BOX,
+    });
+    // Far-box corners from e2 counter-clockwise to e1.
+    let corner = [
+        Point::new(bx1, by0),
+        Point::new(bx1, by1),
+        Point::new(bx0, by1),
+        Point::new(bx0, by0),
+    ];
+    let along = |e: Point, side: usize| [e.x, e.y, -e.x, -e.y][side];
+    if !(s1 == s2 && along(e1, s1) >= along(e2, s2)) {
+        let mut side = s2;
+        loop {
+            sc.a.push(LVertex {
+                p: corner[side],
+                label: FAR_BOX,
+            });
+            side = (side + 1) % 4;
+            if side == s1 {
+                break;
+            }
+        }
+    }
+    sc.a.push(LVertex {
+        p: e1,
+        label: in_label,
+    });
+    sc.a.rotate_right(1); // start at e1, for readability of the polygon
+}
+
+/// Clips the convex polygon `sc.a` (relative to `s`) to the domain.
+fn clip_to_domain(s: Point, domain: &Rect, sc: &mut Scratch) {
+    let (xl, xh) = (domain.x_min - s.x, domain.x_max - s.x);
+    let (yl, yh) = (domain.y_min - s.y, domain.y_max - s.y);
+    let sides = [
+        (Point::new(-1.0, 0.0), -xl, BORDER_X_MIN, Snap::X(xl)),
+        (Point::new(1.0, 0.0), xh, BORDER_X_MAX, Snap::X(xh)),
+        (Point::new(0.0, -1.0), -yl, BORDER_Y_MIN, Snap::Y(yl)),
+        (Point::new(0.0, 1.0), yh, BORDER_Y_MAX, Snap::Y(yh)),
+    ];
+    for (n, c, label, snap) in sides {
+        clip_halfplane(&sc.a, n, c, label, snap, &mut sc.b);
+        std::mem::swap(&mut sc.a, &mut sc.b);
+    }
+    debug_assert!(sc.a.iter().all(|v| v.label != FAR_BOX));
 }
 
 /// The domain (relative to `s`) clipped by the bisector of `s` and each point of `sc.nbr`; the
