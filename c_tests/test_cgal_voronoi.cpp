@@ -343,6 +343,12 @@ int main() {
         ds.name = "hex lattice, border through vertices";
         ds.domain = vq_rect{-0.5, -0.5, (double)cols, rows * h};
         run_dataset(ds, Expect{false, 3, 6, false});
+        // Minimal case of the same: 3 sites; the Voronoi vertex lies 3e-16 outside x = -0.5
+        // (exactly), so the cell of site 1 has a border edge far shorter than one ulp of y.
+        ds.name = "hex rows 4-6 (3 sites)";
+        ds.sites = {{0.0, 4 * h}, {0.5, 5 * h}, {0.0, 6 * h}};
+        ds.domain = vq_rect{-0.5, 3.0, 1.0, 6.0};
+        run_dataset(ds, Expect{false, 3, 4, false});
     }
     // 5. Gaussian clusters.
     {
