@@ -1,0 +1,303 @@
+// Benchmark: clipped Voronoi tessellation with cell areas, perimeters and q, CGAL vs ours.
+//
+// CGAL side (the fast standard approach): Delaunay_triangulation_2 (Epick) range insert (with
+// info), then for every vertex the ring of circumcentres t.dual(face) of its incident faces,
+// clipped to the box when it crosses it; hull vertices (unbounded cells) clip the box by the
+// bisectors of their neighbours; dimension 1 (collinear) uses the previous/next site. Polygons are
+// stored in flat arrays with area, perimeter and q, like ours.
+// Ours: vq_tessellation_new (threads = 1, 2, 0) and the per-cell value arrays.
+//
+// Every (data set, implementation) pair runs in its own forked child, which generates the data
+// itself; the parent reads the child's peak RSS from wait4(). Times are medians of 3-5 runs.
+#include <CGAL/Delaunay_triangulation_2.h>
+#include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
+#include <CGAL/Triangulation_vertex_base_with_info_2.h>
+
+#include "vq_cgal_common.hpp"
+
+#include <sys/resource.h>
+#include <sys/time.h>
+#include <sys/types.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+
+typedef CGAL::Exact_predicates_inexact_constructions_kernel K;
+typedef CGAL::Triangulation_vertex_base_with_info_2<unsigned, K> Vb;
+typedef CGAL::Triangulation_data_structure_2<Vb> Tds;
+typedef CGAL::Delaunay_triangulation_2<K, Tds> DT;
+typedef K::Point_2 Point;
+
+using namespace vqc;
+
+enum Kind { UNIFORM, COLLINEAR, COLLINEAR_PLUS_ONE, LATTICE };
+struct Spec {
+    const char* name;
+    Kind kind;
+    size_t n;
+};
+
+static Dataset make(const Spec& s) {
+    switch (s.kind) {
+        case UNIFORM: return uniform_random(s.n, s.n);
+        case COLLINEAR: return collinear_diagonal(s.n, 5);
+        case COLLINEAR_PLUS_ONE: {
+            Dataset d = collinear_diagonal(s.n, 5);
+            d.sites.push_back(vq_point{3000.0, 100.0});
+            return d;
+        }
+        case LATTICE: return square_lattice((int)s.n, (int)s.n);
+    }
+    return Dataset();
+}
+
+struct Result {
+    double ms = 0, insert_ms = 0, cells_ms = 0;
+    double qsum = 0;
+    long base_rss_kb = 0;
+    int reps = 0;
+};
+
+static double median(std::vector<double> v) {
+    std::sort(v.begin(), v.end());
+    return v[v.size() / 2];
+}
+
+// Flat output of the CGAL side.
+struct Flat {
+    std::vector<uint32_t> offsets, cell;
+    std::vector<P2> verts;
+    std::vector<double> area, perim, q;
+};
+
+static void store(Flat& F, unsigned cell, std::vector<P2>& p) {
+    dedup(p);
+    PolyStats s = poly_stats(p);
+    F.cell.push_back(cell);
+    F.verts.insert(F.verts.end(), p.begin(), p.end());
+    F.offsets.push_back((uint32_t)F.verts.size());
+    F.area.push_back(s.area);
+    F.perim.push_back(s.perimeter);
+    F.q.push_back(s.quality);
+}
+
+// framed: also insert 4 far dummy sites (a diamond at 3 box diagonals from the centre), so that
+// every real site has a closed ring of circumcentres (clipped cells are unchanged: any point of
+// the box is closer to every real site than to a dummy) and CGAL never works in dimension 1.
+static void cgal_run(const Dataset& ds, bool framed, double& insert_ms, double& cells_ms, double& qsum) {
+    double t0 = now_ms();
+    size_t n = ds.sites.size();
+    std::vector<std::pair<Point, unsigned>> pts(n);
+    for (size_t i = 0; i < n; i++) pts[i] = {Point(ds.sites[i].x, ds.sites[i].y), (unsigned)i};
+    if (framed) {
+        const vq_rect& r = ds.domain;
+        double cx = 0.5 * (r.x_min + r.x_max), cy = 0.5 * (r.y_min + r.y_max);
+        double D = 3.0 * std::hypot(r.x_max - r.x_min, r.y_max - r.y_min);
+        for (P2 q : {P2{cx - D, cy}, P2{cx + D, cy}, P2{cx, cy - D}, P2{cx, cy + D}})
+            pts.push_back({Point(q.x, q.y), ~0u});
+    }
+    DT t;
+    t.insert(pts.begin(), pts.end());
+    double t1 = now_ms();
+
+    const vq_rect& d = ds.domain;
+    Flat F;
+    size_t m = t.number_of_vertices();
+    F.offsets.reserve(m + 1);
+    F.offsets.push_back(0);
+    F.cell.reserve(m);
+    F.verts.reserve(7 * m);
+    F.area.reserve(m);
+    F.perim.reserve(m);
+    F.q.reserve(m);
+    std::vector<P2> a, b;
+    auto box = [&](std::vector<P2>& out) {
+        out.assign({{d.x_min, d.y_min}, {d.x_max, d.y_min}, {d.x_max, d.y_max}, {d.x_min, d.y_max}});
+    };
+    auto clip_bis = [&](P2 s, P2 w) {
+        // |x - s| <= |x - w|  <=>  (w - s) . x <= (|w|^2 - |s|^2) / 2
+        P2 nrm{w.x - s.x, w.y - s.y};
+        double c = 0.5 * ((w.x * w.x + w.y * w.y) - (s.x * s.x + s.y * s.y));
+        double axis = nrm.y == 0 ? 0.5 * (s.x + w.x) : 0.5 * (s.y + w.y);
+        clip(a, nrm, c, axis, b);
+        std::swap(a, b);
+    };
+    if (t.dimension() < 2) {
+        std::vector<std::vector<unsigned>> nb(n);
+        for (auto e = t.finite_edges_begin(); e != t.finite_edges_end(); ++e) {
+            unsigned u = e->first->vertex(DT::cw(e->second))->info(), v = e->first->vertex(DT::ccw(e->second))->info();
+            nb[u].push_back(v);
+            nb[v].push_back(u);
+        }
+        for (auto v = t.finite_vertices_begin(); v != t.finite_vertices_end(); ++v) {
+            unsigned c = v->info();
+            P2 s{ds.sites[c].x, ds.sites[c].y};
+            box(a);
+            for (unsigned w : nb[c]) clip_bis(s, P2{ds.sites[w].x, ds.sites[w].y});
+            store(F, c, a);
+        }
+    } else {
+        for (auto v = t.finite_vertices_begin(); v != t.finite_vertices_end(); ++v) {
+            if (v->info() == ~0u) continue;  // a dummy frame site
+            P2 s{v->point().x(), v->point().y()};
+            a.clear();
+            bool hull = false, inside = true;
+            DT::Face_circulator fc = t.incident_faces(v), done = fc;
+            do {
+                if (t.is_infinite(fc)) {
+                    hull = true;
+                    break;
+                }
+                Point c = t.dual(fc);
+                P2 p{c.x(), c.y()};
+                inside &= p.x >= d.x_min && p.x <= d.x_max && p.y >= d.y_min && p.y <= d.y_max;
+                a.push_back(p);
+            } while (++fc != done);
+            if (hull) {
+                box(a);
+                DT::Vertex_circulator vc = t.incident_vertices(v), vdone = vc;
+                do {
+                    if (!t.is_infinite(vc)) clip_bis(s, P2{vc->point().x(), vc->point().y()});
+                } while (++vc != vdone);
+            } else if (!inside) {
+                clip(a, P2{1, 0}, d.x_max, d.x_max, b), std::swap(a, b);
+                clip(a, P2{-1, 0}, -d.x_min, d.x_min, b), std::swap(a, b);
+                clip(a, P2{0, 1}, d.y_max, d.y_max, b), std::swap(a, b);
+                clip(a, P2{0, -1}, -d.y_min, d.y_min, b), std::swap(a, b);
+            }
+            store(F, v->info(), a);
+        }
+    }
+    double t2 = now_ms();
+    insert_ms = t1 - t0;
+    cells_ms = t2 - t1;
+    qsum = 0;
+    for (double x : F.q) qsum += x;
+}
+
+static void ours_run(const Dataset& ds, uint32_t threads, double& ms, double& qsum) {
+    vq_tessellation_options o = vq_tessellation_options_default();
+    o.threads = threads;
+    double t0 = now_ms();
+    vq_tessellation* t = nullptr;
+    vq_status st = vq_tessellation_new(ds.sites.data(), ds.sites.size(), ds.domain, &o, &t);
+    if (st != VQ_STATUS_OK) {
+        std::fprintf(stderr, "vq_tessellation_new: %s\n", vq_last_error_message());
+        std::exit(2);
+    }
+    const double *areas, *perims, *qs;
+    vq_tessellation_cell_values(t, &areas, &perims, &qs);
+    double t1 = now_ms();
+    size_t m = 0;
+    vq_tessellation_cell_count(t, &m);
+    qsum = 0;
+    for (size_t i = 0; i < m; i++) qsum += qs[i];
+    ms = t1 - t0;
+    vq_tessellation_free(t);
+}
+
+// impl: -1 = CGAL, -2 = CGAL framed, otherwise ours with that many threads.
+static Result child_run(const Spec& s, int impl) {
+    Dataset ds = make(s);
+    Result r;
+    struct rusage ru;
+    getrusage(RUSAGE_SELF, &ru);
+    r.base_rss_kb = ru.ru_maxrss;
+    int reps = s.n >= 1000000 || (s.kind == LATTICE && s.n >= 1000) ? 3 : 5;
+    std::vector<double> tot, ins, cel;
+    for (int k = 0; k < reps; k++) {
+        double a = 0, b = 0, q = 0;
+        if (impl < 0) {
+            cgal_run(ds, impl == -2, a, b, q);
+            ins.push_back(a);
+            cel.push_back(b);
+            tot.push_back(a + b);
+        } else {
+            ours_run(ds, (uint32_t)impl, a, q);
+            tot.push_back(a);
+        }
+        r.qsum = q;
+        r.reps++;
+        if (a + b > 5000) break;  // a pathological (quadratic) case: one run is enough
+    }
+    r.ms = median(tot);
+    if (impl < 0) {
+        r.insert_ms = median(ins);
+        r.cells_ms = median(cel);
+    }
+    return r;
+}
+
+struct Measured {
+    Result r;
+    long peak_kb = 0;
+    bool ok = false;
+};
+
+static Measured measure(const Spec& s, int impl) {
+    std::fflush(stdout);
+    int fds[2];
+    if (pipe(fds) != 0) std::abort();
+    pid_t pid = fork();
+    if (pid == 0) {
+        close(fds[0]);
+        Result r = child_run(s, impl);
+        ssize_t w = write(fds[1], &r, sizeof r);
+        (void)w;
+        close(fds[1]);
+        _exit(0);
+    }
+    close(fds[1]);
+    Measured m;
+    ssize_t got = read(fds[0], &m.r, sizeof m.r);
+    close(fds[0]);
+    int status = 0;
+    struct rusage ru;
+    std::memset(&ru, 0, sizeof ru);
+    wait4(pid, &status, 0, &ru);
+    m.peak_kb = ru.ru_maxrss;
+    m.ok = got == (ssize_t)sizeof m.r && WIFEXITED(status) && WEXITSTATUS(status) == 0;
+    return m;
+}
+
+int main() {
+    std::printf("voronoi_quality %s vs CGAL %s; %ld online CPUs; medians of 3-5 runs, each implementation in its own child process\n",
+                vq_version(), CGAL_VERSION_STR, sysconf(_SC_NPROCESSORS_ONLN));
+    std::vector<Spec> specs = {
+        {"uniform 10k", UNIFORM, 10000},
+        {"uniform 100k", UNIFORM, 100000},
+        {"uniform 1M", UNIFORM, 1000000},
+        {"collinear 100k", COLLINEAR, 100000},
+        {"collinear 100k + 1 point", COLLINEAR_PLUS_ONE, 100000},
+        {"lattice 1000x1000", LATTICE, 1000},
+    };
+    std::printf("\n%-26s %8s | %9s %9s %9s | %9s %6s | %9s %6s | %9s %6s | %9s %9s %9s %9s\n", "data set", "sites",
+                "CGAL ins", "CGAL cell", "CGAL ms", "ours 1t", "ratio", "ours 2t", "ratio", "ours 0t", "ratio",
+                "RSS CGAL", "RSS 1t", "RSS 2t", "RSS base");
+    for (const Spec& s : specs) {
+        Measured c = measure(s, -1);
+        Measured cf = measure(s, -2);
+        Measured o1 = measure(s, 1);
+        Measured o2 = measure(s, 2);
+        Measured o0 = measure(s, 0);
+        size_t n = s.kind == LATTICE ? s.n * s.n : s.n + (s.kind == COLLINEAR_PLUS_ONE);
+        if (!(c.ok && o1.ok && o2.ok && o0.ok)) {
+            std::printf("%-26s %8zu | a child failed (CGAL %d, ours %d %d %d)\n", s.name, n, c.ok, o1.ok, o2.ok, o0.ok);
+            continue;
+        }
+        std::printf("%-26s %8zu | %9.1f %9.1f %9.1f | %9.1f %6.3f | %9.1f %6.3f | %9.1f %6.3f | %7.1fMB %7.1fMB %7.1fMB %7.1fMB\n",
+                    s.name, n, c.r.insert_ms, c.r.cells_ms, c.r.ms, o1.r.ms, o1.r.ms / c.r.ms, o2.r.ms,
+                    o2.r.ms / c.r.ms, o0.r.ms, o0.r.ms / c.r.ms, c.peak_kb / 1024.0, o1.peak_kb / 1024.0,
+                    o2.peak_kb / 1024.0, c.r.base_rss_kb / 1024.0);
+        std::printf("%-26s %8s   CGAL framed (4 far dummy sites): %.1f + %.1f = %.1f ms, ours 1t / framed = %.3f, 2t / framed = %.3f, RSS %.1fMB\n",
+                    "", "", cf.r.insert_ms, cf.r.cells_ms, cf.r.ms, o1.r.ms / cf.r.ms, o2.r.ms / cf.r.ms, cf.peak_kb / 1024.0);
+        std::printf("%-26s %8s   q_all CGAL %.9f, CGAL framed %.9f, ours %.9f; runs: CGAL %d, ours %d\n", "", "",
+                    c.r.qsum / n, cf.r.qsum / n, o1.r.qsum / n, c.r.reps, o1.r.reps);
+    }
+    std::printf("\nratio = ours / CGAL (insert + cells). RSS = peak resident set of the child (ru_maxrss via wait4),\n"
+                "including the generated input; RSS base = the child's peak after generating the input, before any run.\n");
+    return 0;
+}
