@@ -661,12 +661,20 @@ fn delaunay_cell(
     }
     if k > HALFPLANE_MAX_DEGREE {
         // Clipping by k bisectors one after another costs O(k^2) when the cell has O(k)
-        // vertices (the apex of collinear-plus-one-point input); walk the ring instead.
+        // vertices (the apex of collinear-plus-one-point input); walk the ring instead, unless
+        // its circumcentres lie far outside the domain (nearly flat triangles), where the ring
+        // is ill-conditioned and the bisector clipping below stays accurate.
         if !all_inner {
             hull_chain(s, domain, sc, &degenerate);
         }
-        clip_to_domain(s, domain, sc);
-        return;
+        let reach = 4.0 * (domain.width() + domain.height());
+        let well_conditioned =
+            sc.a.iter()
+                .all(|v| v.label == FAR_BOX || v.p.norm2().sqrt() <= reach);
+        if well_conditioned {
+            clip_to_domain(s, domain, sc);
+            return;
+        }
     }
     // Hull cell, or a ring crossing the border: clip the domain by the bisectors.
     let mut write = 0;
