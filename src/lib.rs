@@ -23,8 +23,11 @@
 
 pub mod error;
 pub mod ffi;
+pub mod filters;
 pub mod geometry;
+pub mod image;
 pub mod quality;
+pub mod sites;
 pub mod tessellation;
 
 pub use error::{Error, ErrorKind, Result};

@@ -1,0 +1,520 @@
+//! 8-bit grayscale images: borrowed views, owned images, colour conversion and file loading.
+//!
+//! * [`GrayView`] borrows rows of bytes with a stride, so a `cv::Mat` or an ROI of one (whose
+//!   `step` exceeds its width) is read in place, without a copy.
+//! * [`GrayImage`] owns a contiguous buffer; [`FloatImage`] holds float32 response maps.
+//! * [`gray_from_interleaved`] converts 8-bit RGB/BGR/RGBA/BGRA to gray exactly as OpenCV's
+//!   `cvtColor(..., COLOR_BGR2GRAY)` does: fixed point with 14 fractional bits, weights
+//!   R 4899, G 9617, B 1868 (summing to 2^14), rounded half up.
+//! * [`GrayImage::load`] decodes PNG, JPEG and PNM files with decoding limits ([`LoadLimits`]), so
+//!   that a tiny file declaring a huge size fails quickly with an [`ErrorKind::Decode`] error.
+
+use crate::error::{checked_mul, Error, ErrorKind, Result};
+use std::path::Path;
+
+/// A borrowed 8-bit single-channel image: `height` rows of `width` bytes, row `y` starting at
+/// byte `y * stride` of `data`.
+#[derive(Debug, Clone, Copy)]
+pub struct GrayView<'a> {
+    data: &'a [u8],
+    width: usize,
+    height: usize,
+    stride: usize,
+}
+
+impl<'a> GrayView<'a> {
+    /// A view of `data`. Fails when a size is zero, when `stride < width`, when `stride * height`
+    /// overflows, or when `data` is shorter than `stride * (height - 1) + width` bytes.
+    pub fn new(data: &'a [u8], width: usize, height: usize, stride: usize) -> Result<Self> {
+        if width == 0 || height == 0 {
+            return Err(Error::invalid(format!(
+                "image size {width} x {height}: width and height must be positive"
+            )));
+        }
+        if stride < width {
+            return Err(Error::invalid(format!(
+                "image stride {stride} is smaller than its width {width}"
+            )));
+        }
+        checked_mul(stride, height, "image stride * height")?;
+        let needed = stride * (height - 1) + width;
+        if data.len() < needed {
+            return Err(Error::new(
+                ErrorKind::BufferTooSmall,
+                format!(
+                    "image buffer has {} bytes, a {width} x {height} image with stride {stride} needs {needed}",
+                    data.len()
+                ),
+            ));
+        }
+        Ok(GrayView {
+            data,
+            width,
+            height,
+            stride,
+        })
+    }
+
+    /// A view of a contiguous buffer (`stride == width`).
+    pub fn contiguous(data: &'a [u8], width: usize, height: usize) -> Result<Self> {
+        Self::new(data, width, height, width)
+    }
+
+    /// Width in pixels.
+    pub fn width(&self) -> usize {
+        self.width
+    }
+
+    /// Height in pixels.
+    pub fn height(&self) -> usize {
+        self.height
+    }
+
+    /// Distance between the starts of two consecutive rows, in bytes.
+    pub fn stride(&self) -> usize {
+        self.stride
+    }
+
+    /// Row `y` (`width` bytes). Panics when `y >= height`.
+    #[inline]
+    pub fn row(&self, y: usize) -> &'a [u8] {
+        assert!(y < self.height, "row {y} out of range");
+        &self.data[y * self.stride..y * self.stride + self.width]
+    }
+
+    /// The pixel in column `x`, row `y`.
+    #[inline]
+    pub fn get(&self, x: usize, y: usize) -> u8 {
+        self.row(y)[x]
+    }
+
+    /// A sub-rectangle (an ROI) of this view, without copying.
+    pub fn roi(&self, x: usize, y: usize, width: usize, height: usize) -> Result<GrayView<'a>> {
+        if x.checked_add(width).map_or(true, |e| e > self.width)
+            || y.checked_add(height).map_or(true, |e| e > self.height)
+        {
+            return Err(Error::invalid(format!(
+                "ROI {width} x {height} at ({x}, {y}) exceeds the {} x {} image",
+                self.width, self.height
+            )));
+        }
+        if width == 0 || height == 0 {
+            return Err(Error::invalid("ROI width and height must be positive"));
+        }
+        let start = y * self.stride + x;
+        GrayView::new(&self.data[start..], width, height, self.stride)
+    }
+
+    /// A contiguous copy.
+    pub fn to_image(&self) -> GrayImage {
+        let mut data = Vec::with_capacity(self.width * self.height);
+        for y in 0..self.height {
+            data.extend_from_slice(self.row(y));
+        }
+        GrayImage {
+            data,
+            width: self.width,
+            height: self.height,
+        }
+    }
+}
+
+/// An owned, contiguous 8-bit grayscale image.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct GrayImage {
+    data: Vec<u8>,
+    width: usize,
+    height: usize,
+}
+
+impl GrayImage {
+    /// An image from a contiguous row-major buffer of exactly `width * height` bytes.
+    pub fn from_vec(data: Vec<u8>, width: usize, height: usize) -> Result<Self> {
+        if width == 0 || height == 0 {
+            return Err(Error::invalid(format!(
+                "image size {width} x {height}: width and height must be positive"
+            )));
+        }
+        let n = checked_mul(width, height, "image width * height")?;
+        if data.len() != n {
+            return Err(Error::invalid(format!(
+                "image buffer has {} bytes, expected {width} * {height} = {n}",
+                data.len()
+            )));
+        }
+        Ok(GrayImage {
+            data,
+            width,
+            height,
+        })
+    }
+
+    /// A `width x height` image filled with `value`.
+    pub fn filled(width: usize, height: usize, value: u8) -> Result<Self> {
+        let n = checked_mul(width, height, "image width * height")?;
+        Self::from_vec(vec![value; n], width, height)
+    }
+
+    /// Width in pixels.
+    pub fn width(&self) -> usize {
+        self.width
+    }
+
+    /// Height in pixels.
+    pub fn height(&self) -> usize {
+        self.height
+    }
+
+    /// The pixels, row-major, `width * height` bytes.
+    pub fn as_bytes(&self) -> &[u8] {
+        &self.data
+    }
+
+    /// Mutable pixels.
+    pub fn as_bytes_mut(&mut self) -> &mut [u8] {
+        &mut self.data
+    }
+
+    /// The pixels, consuming the image.
+    pub fn into_vec(self) -> Vec<u8> {
+        self.data
+    }
+
+    /// A borrowed view of the whole image.
+    pub fn view(&self) -> GrayView<'_> {
+        GrayView {
+            data: &self.data,
+            width: self.width,
+            height: self.height,
+            stride: self.width,
+        }
+    }
+
+    /// Loads a PNG, JPEG or PNM file as 8-bit gray with the default [`LoadLimits`].
+    pub fn load(path: impl AsRef<Path>) -> Result<Self> {
+        Self::load_with_limits(path, &LoadLimits::default())
+    }
+
+    /// Loads a PNG, JPEG or PNM file as 8-bit gray. Gray files are taken as they are (16-bit
+    /// samples are reduced to 8 bits by the decoder's conversion); colour files are converted
+    /// with [`gray_from_interleaved`] (OpenCV's weights). Files exceeding `limits` fail with
+    /// [`ErrorKind::Decode`] before their pixels are allocated.
+    pub fn load_with_limits(path: impl AsRef<Path>, limits: &LoadLimits) -> Result<Self> {
+        let path = path.as_ref();
+        let mut reader = image::ImageReader::open(path)
+            .map_err(|e| {
+                Error::new(
+                    ErrorKind::Io,
+                    format!("cannot open {}: {e}", path.display()),
+                )
+            })?
+            .with_guessed_format()
+            .map_err(|e| {
+                Error::new(
+                    ErrorKind::Io,
+                    format!("cannot read {}: {e}", path.display()),
+                )
+            })?;
+        let mut l = image::Limits::default();
+        l.max_image_width = Some(limits.max_width);
+        l.max_image_height = Some(limits.max_height);
+        l.max_alloc = Some(limits.max_alloc);
+        reader.limits(l);
+        let img = reader.decode().map_err(|e| decode_error(path, limits, e))?;
+        let (w, h) = (img.width() as usize, img.height() as usize);
+        if w == 0 || h == 0 {
+            return Err(Error::new(
+                ErrorKind::Decode,
+                format!("{}: image has zero size {w} x {h}", path.display()),
+            ));
+        }
+        use image::DynamicImage as D;
+        match img {
+            D::ImageLuma8(g) => GrayImage::from_vec(g.into_raw(), w, h),
+            D::ImageRgb8(rgb) => {
+                gray_from_interleaved(rgb.as_raw(), w, h, w * 3, ChannelOrder::Rgb)
+            }
+            D::ImageRgba8(rgba) => {
+                gray_from_interleaved(rgba.as_raw(), w, h, w * 4, ChannelOrder::Rgba)
+            }
+            other if !other.color().has_color() => {
+                GrayImage::from_vec(other.to_luma8().into_raw(), w, h)
+            }
+            other => {
+                let rgb = other.to_rgb8();
+                gray_from_interleaved(rgb.as_raw(), w, h, w * 3, ChannelOrder::Rgb)
+            }
+        }
+    }
+}
+
+fn decode_error(path: &Path, limits: &LoadLimits, e: image::ImageError) -> Error {
+    match e {
+        image::ImageError::Limits(l) => Error::new(
+            ErrorKind::Decode,
+            format!(
+                "{}: exceeds the decoding limits (max {} x {} pixels, {} bytes): {l}",
+                path.display(),
+                limits.max_width,
+                limits.max_height,
+                limits.max_alloc
+            ),
+        ),
+        image::ImageError::IoError(io) => {
+            Error::new(ErrorKind::Io, format!("{}: {io}", path.display()))
+        }
+        other => Error::new(
+            ErrorKind::Decode,
+            format!("{}: cannot decode: {other}", path.display()),
+        ),
+    }
+}
+
+/// Decoding limits for [`GrayImage::load_with_limits`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct LoadLimits {
+    /// Largest accepted width in pixels.
+    pub max_width: u32,
+    /// Largest accepted height in pixels.
+    pub max_height: u32,
+    /// Largest allocation the decoder may make, in bytes.
+    pub max_alloc: u64,
+}
+
+impl Default for LoadLimits {
+    /// 16384 x 16384 pixels, 1 GiB.
+    fn default() -> Self {
+        LoadLimits {
+            max_width: 16384,
+            max_height: 16384,
+            max_alloc: 1 << 30,
+        }
+    }
+}
+
+/// Channel layout of an interleaved 8-bit colour buffer.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ChannelOrder {
+    /// Red, green, blue.
+    Rgb,
+    /// Blue, green, red (OpenCV's default).
+    Bgr,
+    /// Red, green, blue, alpha (alpha ignored).
+    Rgba,
+    /// Blue, green, red, alpha (alpha ignored).
+    Bgra,
+}
+
+impl ChannelOrder {
+    /// Bytes per pixel.
+    pub fn channels(self) -> usize {
+        match self {
+            ChannelOrder::Rgb | ChannelOrder::Bgr => 3,
+            ChannelOrder::Rgba | ChannelOrder::Bgra => 4,
+        }
+    }
+
+    fn red_first(self) -> bool {
+        matches!(self, ChannelOrder::Rgb | ChannelOrder::Rgba)
+    }
+}
+
+/// Fixed-point gray weights of OpenCV's `cvtColor` for 8-bit data (14 fractional bits).
+const GRAY_SHIFT: u32 = 14;
+const R_WEIGHT: u32 = 4899;
+const G_WEIGHT: u32 = 9617;
+const B_WEIGHT: u32 = 1868;
+
+/// Gray value of one pixel, as OpenCV's `COLOR_BGR2GRAY` / `COLOR_RGB2GRAY` computes it.
+#[inline]
+pub fn gray_of(r: u8, g: u8, b: u8) -> u8 {
+    let s =
+        r as u32 * R_WEIGHT + g as u32 * G_WEIGHT + b as u32 * B_WEIGHT + (1 << (GRAY_SHIFT - 1));
+    (s >> GRAY_SHIFT) as u8
+}
+
+/// Converts interleaved 8-bit colour (`stride` bytes per row, at least `width * channels`) to
+/// gray with OpenCV's weights and rounding.
+pub fn gray_from_interleaved(
+    data: &[u8],
+    width: usize,
+    height: usize,
+    stride: usize,
+    order: ChannelOrder,
+) -> Result<GrayImage> {
+    let cn = order.channels();
+    let row_bytes = checked_mul(width, cn, "image width * channels")?;
+    let src = GrayView::new(data, row_bytes, height, stride)?;
+    let mut out = GrayImage::filled(width, height, 0)?;
+    gray_rows_into(&src, width, order, out.as_bytes_mut(), width);
+    Ok(out)
+}
+
+/// Converts an interleaved colour view (whose `width` is in bytes) into `out` (row stride
+/// `out_stride`, at least `width` pixels). The caller checks the sizes.
+pub(crate) fn gray_rows_into(
+    src: &GrayView<'_>,
+    width: usize,
+    order: ChannelOrder,
+    out: &mut [u8],
+    out_stride: usize,
+) {
+    let cn = order.channels();
+    let (ri, bi) = if order.red_first() { (0, 2) } else { (2, 0) };
+    for y in 0..src.height() {
+        let row = src.row(y);
+        let dst = &mut out[y * out_stride..y * out_stride + width];
+        for (d, px) in dst.iter_mut().zip(row.chunks_exact(cn)) {
+            *d = gray_of(px[ri], px[1], px[bi]);
+        }
+    }
+}
+
+/// An owned float32 map (corner responses), row-major and contiguous.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FloatImage {
+    data: Vec<f32>,
+    width: usize,
+    height: usize,
+}
+
+impl FloatImage {
+    /// A zero map.
+    pub fn zeros(width: usize, height: usize) -> Result<Self> {
+        let n = checked_mul(width, height, "map width * height")?;
+        Ok(FloatImage {
+            data: vec![0.0; n],
+            width,
+            height,
+        })
+    }
+
+    /// Width in pixels.
+    pub fn width(&self) -> usize {
+        self.width
+    }
+
+    /// Height in pixels.
+    pub fn height(&self) -> usize {
+        self.height
+    }
+
+    /// The values, row-major.
+    pub fn as_slice(&self) -> &[f32] {
+        &self.data
+    }
+
+    /// Mutable values.
+    pub fn as_mut_slice(&mut self) -> &mut [f32] {
+        &mut self.data
+    }
+
+    /// The value at column `x`, row `y`.
+    pub fn get(&self, x: usize, y: usize) -> f32 {
+        self.data[y * self.width + x]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn view_rejects_bad_sizes() {
+        let buf = [0u8; 100];
+        assert_eq!(
+            GrayView::new(&buf, 0, 5, 10).unwrap_err().kind(),
+            ErrorKind::InvalidArgument
+        );
+        assert_eq!(
+            GrayView::new(&buf, 5, 0, 10).unwrap_err().kind(),
+            ErrorKind::InvalidArgument
+        );
+        let e = GrayView::new(&buf, 10, 5, 9).unwrap_err();
+        assert_eq!(e.kind(), ErrorKind::InvalidArgument);
+        assert!(e.message().contains("stride"), "{e}");
+        assert_eq!(
+            GrayView::new(&buf, 2, usize::MAX / 2, 3)
+                .unwrap_err()
+                .kind(),
+            ErrorKind::Overflow
+        );
+        assert_eq!(
+            GrayView::new(&buf, 10, 11, 10).unwrap_err().kind(),
+            ErrorKind::BufferTooSmall
+        );
+        // The last row need not be padded to the stride (an ROI at the end of a buffer).
+        let v = GrayView::new(&buf, 4, 10, 10).unwrap();
+        assert_eq!(v.row(9).len(), 4);
+        let v = GrayView::new(&buf[..94], 4, 10, 10).unwrap();
+        assert_eq!(v.height(), 10);
+        assert!(GrayView::new(&buf[..93], 4, 10, 10).is_err());
+    }
+
+    #[test]
+    fn roi_reads_in_place() {
+        let buf: Vec<u8> = (0..100).collect();
+        let v = GrayView::contiguous(&buf, 10, 10).unwrap();
+        let r = v.roi(2, 3, 4, 5).unwrap();
+        assert_eq!(r.stride(), 10);
+        assert_eq!(r.get(0, 0), 32);
+        assert_eq!(r.get(3, 4), 75);
+        assert!(v.roi(8, 0, 3, 1).is_err());
+        assert_eq!(r.to_image().as_bytes()[..4], [32, 33, 34, 35]);
+    }
+
+    #[test]
+    fn gray_matches_opencv_fixed_point() {
+        // Reference values computed by hand from OpenCV's convention:
+        // (R*4899 + G*9617 + B*1868 + 8192) >> 14.
+        assert_eq!(gray_of(255, 255, 255), 255);
+        assert_eq!(gray_of(0, 0, 0), 0);
+        assert_eq!(gray_of(255, 0, 0), 76); // 1249245 + 8192 = 1257437 >> 14 = 76
+        assert_eq!(gray_of(0, 255, 0), 150); // 2452335 + 8192 >> 14 = 150
+        assert_eq!(gray_of(0, 0, 255), 29); // 476340 + 8192 >> 14 = 29
+        let rgb = [255u8, 0, 0, 0, 255, 0, 9, 9, 9];
+        let g = gray_from_interleaved(&rgb, 3, 1, 9, ChannelOrder::Rgb).unwrap();
+        assert_eq!(g.as_bytes(), &[76, 150, 9]);
+        let bgra = [0u8, 0, 255, 7, 255, 0, 0, 7];
+        let g = gray_from_interleaved(&bgra, 2, 1, 8, ChannelOrder::Bgra).unwrap();
+        assert_eq!(g.as_bytes(), &[76, 29]);
+        assert!(gray_from_interleaved(&rgb, 3, 1, 8, ChannelOrder::Rgb).is_err());
+    }
+
+    #[test]
+    fn loads_test_images() {
+        let root = env!("CARGO_MANIFEST_DIR");
+        let g = GrayImage::load(format!("{root}/tests/data/astronaut_face_181x241.png")).unwrap();
+        assert_eq!((g.width(), g.height()), (181, 241));
+        let e = GrayImage::load(format!("{root}/tests/data/no_such_file.png")).unwrap_err();
+        assert_eq!(e.kind(), ErrorKind::Io);
+    }
+
+    #[test]
+    fn huge_declared_size_fails_fast() {
+        let dir = std::env::temp_dir().join(format!("vq_image_test_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("huge.pgm");
+        let mut bytes = b"P5\n100000 100000\n255\n".to_vec();
+        bytes.extend_from_slice(&[0u8; 16]);
+        std::fs::write(&path, &bytes).unwrap();
+        let t = std::time::Instant::now();
+        let e = GrayImage::load(&path).unwrap_err();
+        assert_eq!(e.kind(), ErrorKind::Decode, "{e}");
+        assert!(e.message().contains("limit"), "{e}");
+        assert!(t.elapsed().as_secs_f64() < 1.0);
+        // Within the size limits but above the allocation limit.
+        let limits = LoadLimits {
+            max_width: 200_000,
+            max_height: 200_000,
+            max_alloc: 1 << 20,
+        };
+        let e = GrayImage::load_with_limits(&path, &limits).unwrap_err();
+        assert_eq!(e.kind(), ErrorKind::Decode, "{e}");
+        // Garbage is a decode error too.
+        let bad = dir.join("bad.png");
+        std::fs::write(&bad, b"\x89PNG\r\n\x1a\nnot really").unwrap();
+        assert_eq!(GrayImage::load(&bad).unwrap_err().kind(), ErrorKind::Decode);
+        std::fs::remove_dir_all(&dir).ok();
+    }
+}

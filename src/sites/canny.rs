@@ -1,0 +1,592 @@
+//! Canny edges matching OpenCV 4.6's `cv::Canny(src, edges, low, high, apertureSize, L2gradient)`
+//! on 8-bit images, and edge pixels as sites.
+//!
+//! OpenCV's conventions, reproduced: Sobel derivatives of aperture 3, 5 or 7 with
+//! `BORDER_REPLICATE` as 16-bit integers (aperture 7 scaled by 1/16 with round-half-even, the
+//! thresholds divided by 16 too); magnitude `|dx| + |dy|` (L1) or `dx^2 + dy^2` (L2, thresholds
+//! clamped to 32767 and squared); thresholds swapped when `low > high` and floored to integers;
+//! non-maximum suppression in four directions chosen by fixed-point tangent comparisons
+//! (tan 22.5 deg = 13573 / 2^15), comparing strictly against one neighbour and non-strictly
+//! against the other exactly as OpenCV does; magnitudes outside the image are zero; hysteresis
+//! links candidates (local maxima above `low`) 8-connected to pixels above `high`.
+
+use super::num_threads;
+use crate::error::{check_finite, Error, ErrorKind, Result};
+use crate::filters::{
+    border_index, correlate_row, pad_row, row_chunks, sobel_kernels, Border, RowRing,
+};
+use crate::geometry::Point;
+use crate::image::{GrayImage, GrayView};
+
+/// Parameters of [`canny`], named as in OpenCV.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CannyParams {
+    /// First hysteresis threshold (the smaller of the two is used for linking).
+    pub low: f64,
+    /// Second hysteresis threshold (the larger starts edges).
+    pub high: f64,
+    /// Sobel aperture: 3, 5 or 7.
+    pub aperture_size: usize,
+    /// Use the L2 gradient magnitude instead of L1.
+    pub l2_gradient: bool,
+}
+
+impl Default for CannyParams {
+    /// `Canny(src, 50, 150, 3, false)`.
+    fn default() -> Self {
+        CannyParams {
+            low: 50.0,
+            high: 150.0,
+            aperture_size: 3,
+            l2_gradient: false,
+        }
+    }
+}
+
+/// Deterministic thinning of edge sites (edge pixels are many and clustered).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Thinning {
+    /// Every edge pixel.
+    #[default]
+    None,
+    /// Every k-th edge pixel in raster order, starting with the first (`k >= 1`).
+    EveryKth(usize),
+    /// At most `m` edge pixels spread evenly over the raster order: of `n > m` pixels, those of
+    /// index `floor(i * n / m)`, `i = 0..m`.
+    AtMost(usize),
+}
+
+/// The indices kept by `thinning` out of `n` items, increasing.
+pub fn thin_indices(n: usize, thinning: Thinning) -> Result<Vec<usize>> {
+    match thinning {
+        Thinning::None => Ok((0..n).collect()),
+        Thinning::EveryKth(0) => Err(Error::invalid("thinning step k must be at least 1")),
+        Thinning::EveryKth(k) => Ok((0..n).step_by(k).collect()),
+        Thinning::AtMost(m) if m >= n => Ok((0..n).collect()),
+        Thinning::AtMost(m) => Ok((0..m)
+            .map(|i| ((i as u128 * n as u128) / m as u128) as usize)
+            .collect()),
+    }
+}
+
+/// Integer thresholds as OpenCV derives them.
+fn thresholds(p: &CannyParams) -> Result<(i32, i32)> {
+    let mut low = check_finite(p.low, || "Canny low threshold".into())?;
+    let mut high = check_finite(p.high, || "Canny high threshold".into())?;
+    sobel_kernels(p.aperture_size)?;
+    if p.aperture_size == 7 {
+        low /= 16.0;
+        high /= 16.0;
+    }
+    if low > high {
+        std::mem::swap(&mut low, &mut high);
+    }
+    if p.l2_gradient {
+        low = low.min(32767.0);
+        high = high.min(32767.0);
+        if low > 0.0 {
+            low *= low;
+        }
+        if high > 0.0 {
+            high *= high;
+        }
+    }
+    let f = |v: f64| v.floor().clamp(i32::MIN as f64, i32::MAX as f64) as i32;
+    Ok((f(low), f(high)))
+}
+
+/// The Canny edge map (0 or 255), as `cv::Canny`.
+pub fn canny(view: &GrayView<'_>, params: &CannyParams) -> Result<GrayImage> {
+    let mut out = GrayImage::filled(view.width(), view.height(), 0)?;
+    let w = view.width();
+    canny_into(view, params, out.as_bytes_mut(), w)?;
+    Ok(out)
+}
+
+/// Writes the edge map into `out`, row `y` at `out[y * out_stride ..]`.
+pub fn canny_into(
+    view: &GrayView<'_>,
+    params: &CannyParams,
+    out: &mut [u8],
+    out_stride: usize,
+) -> Result<()> {
+    let (w, h) = (view.width(), view.height());
+    if out_stride < w {
+        return Err(Error::invalid(format!(
+            "output stride {out_stride} is smaller than the width {w}"
+        )));
+    }
+    let needed = out_stride
+        .checked_mul(h - 1)
+        .and_then(|n| n.checked_add(w))
+        .ok_or_else(|| Error::overflow("output stride * height overflows"))?;
+    if out.len() < needed {
+        return Err(Error::new(
+            ErrorKind::BufferTooSmall,
+            format!("output buffer has {} bytes, {needed} needed", out.len()),
+        ));
+    }
+    let (map, ms) = edge_map(view, params)?;
+    for y in 0..h {
+        let src = &map[(y + 1) * ms + 1..(y + 1) * ms + 1 + w];
+        let dst = &mut out[y * out_stride..y * out_stride + w];
+        for (d, &m) in dst.iter_mut().zip(src) {
+            *d = if m == 2 { 255 } else { 0 };
+        }
+    }
+    Ok(())
+}
+
+/// The edge pixels of [`canny`] in raster order, as `(column, row)`.
+pub fn canny_pixels(view: &GrayView<'_>, params: &CannyParams) -> Result<Vec<(u32, u32)>> {
+    if view.width() > u32::MAX as usize || view.height() > u32::MAX as usize {
+        return Err(Error::overflow(
+            "image too large for 32-bit pixel coordinates",
+        ));
+    }
+    let (map, ms) = edge_map(view, params)?;
+    let mut out = Vec::new();
+    for y in 0..view.height() {
+        let row = &map[(y + 1) * ms + 1..(y + 1) * ms + 1 + view.width()];
+        for (x, &m) in row.iter().enumerate() {
+            if m == 2 {
+                out.push((x as u32, y as u32));
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// Edge pixels as sites (pixel centres), thinned deterministically.
+pub fn canny_sites(
+    view: &GrayView<'_>,
+    params: &CannyParams,
+    thinning: Thinning,
+) -> Result<Vec<Point>> {
+    let px = canny_pixels(view, params)?;
+    Ok(thin_indices(px.len(), thinning)?
+        .into_iter()
+        .map(|i| Point::new(px[i].0 as f64, px[i].1 as f64))
+        .collect())
+}
+
+/// The hysteresis map, `(w + 2) x (h + 2)` with a border of 1: 0 candidate, 1 not an edge,
+/// 2 edge. Returns the map and its row step.
+fn edge_map(view: &GrayView<'_>, params: &CannyParams) -> Result<(Vec<u8>, usize)> {
+    let (low, high) = thresholds(params)?;
+    let (w, h) = (view.width(), view.height());
+    let ms = w + 2;
+    let total = crate::error::checked_mul(ms, h + 2, "Canny map size")?;
+    if total > u32::MAX as usize {
+        return Err(Error::overflow("image too large for the Canny map"));
+    }
+    let mut map = vec![1u8; total];
+    let chunks = row_chunks(h, num_threads(), 32);
+    let mut seeds: Vec<u32>;
+    {
+        let body = &mut map[ms..(h + 1) * ms];
+        if chunks.len() == 1 {
+            seeds = Vec::new();
+            nms_band(view, params, low, high, 0, h, body, &mut seeds);
+        } else {
+            let mut bands = Vec::new();
+            let mut rest: &mut [u8] = body;
+            for &(y0, y1) in &chunks {
+                let (band, tail) = std::mem::take(&mut rest).split_at_mut((y1 - y0) * ms);
+                rest = tail;
+                bands.push((y0, y1, band, Vec::new()));
+            }
+            rayon::scope(|s| {
+                for (y0, y1, band, seeds) in bands.iter_mut() {
+                    let (y0, y1) = (*y0, *y1);
+                    s.spawn(move |_| nms_band(view, params, low, high, y0, y1, band, seeds));
+                }
+            });
+            seeds = bands.into_iter().flat_map(|b| b.3).collect();
+        }
+    }
+    // Hysteresis: grow edges from the seeds through 8-connected candidates.
+    let mut stack = seeds;
+    let offs = [
+        -(ms as isize) - 1,
+        -(ms as isize),
+        -(ms as isize) + 1,
+        -1,
+        1,
+        ms as isize - 1,
+        ms as isize,
+        ms as isize + 1,
+    ];
+    while let Some(i) = stack.pop() {
+        for &o in &offs {
+            let n = (i as isize + o) as usize;
+            if map[n] == 0 {
+                map[n] = 2;
+                stack.push(n as u32);
+            }
+        }
+    }
+    Ok((map, ms))
+}
+
+#[allow(clippy::too_many_arguments)]
+fn nms_band(
+    view: &GrayView<'_>,
+    p: &CannyParams,
+    low: i32,
+    high: i32,
+    y0: usize,
+    y1: usize,
+    band: &mut [u8],
+    seeds: &mut Vec<u32>,
+) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2.
+            unsafe { nms_band_avx2(view, p, low, high, y0, y1, band, seeds) };
+            return;
+        }
+    }
+    nms_band_generic(view, p, low, high, y0, y1, band, seeds);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn nms_band_avx2(
+    view: &GrayView<'_>,
+    p: &CannyParams,
+    low: i32,
+    high: i32,
+    y0: usize,
+    y1: usize,
+    band: &mut [u8],
+    seeds: &mut Vec<u32>,
+) {
+    nms_band_generic(view, p, low, high, y0, y1, band, seeds);
+}
+
+/// Round half to even of `v / 16` (OpenCV's rounding of the aperture-7 derivatives).
+#[inline(always)]
+fn div16_round_even(v: i32) -> i32 {
+    let q = v >> 4;
+    let r = v & 15;
+    if r > 8 || (r == 8 && (q & 1) == 1) {
+        q + 1
+    } else {
+        q
+    }
+}
+
+struct Rows<'v, 'a> {
+    view: &'v GrayView<'a>,
+    ksize: usize,
+    smooth: &'static [i32],
+    deriv: &'static [i32],
+    /// Per source row: `[horizontal derivative (w) | horizontal smoothing (w)]`.
+    hrows: RowRing<i32>,
+    /// Per image row: `[0, magnitude (w), 0 | dx (w) | dy (w)]`.
+    grad: RowRing<i32>,
+    pad: Vec<i32>,
+    l2: bool,
+}
+
+impl Rows<'_, '_> {
+    #[inline(always)]
+    fn hrow(&mut self, r: usize) {
+        let w = self.view.width();
+        pad_row(
+            self.view.row(r),
+            self.ksize / 2,
+            Border::Replicate,
+            &mut self.pad,
+        );
+        let dst = self.hrows.claim(r);
+        let (d, s) = dst.split_at_mut(w);
+        correlate_row(&self.pad, self.deriv, d);
+        correlate_row(&self.pad, self.smooth, s);
+    }
+
+    #[inline(always)]
+    fn grad_row(&mut self, y: usize) {
+        let w = self.view.width();
+        let h = self.view.height();
+        let kr = self.ksize / 2;
+        let mut src = [0usize; 7];
+        for (i, s) in src.iter_mut().enumerate().take(self.ksize) {
+            let r = border_index(y as isize - kr as isize + i as isize, h, Border::Replicate);
+            if !self.hrows.has(r) {
+                self.hrow(r);
+            }
+            *s = r;
+        }
+        let mut grad = std::mem::replace(&mut self.grad, RowRing::new(0, 0));
+        {
+            let dst = grad.claim(y);
+            let (mag, rest) = dst.split_at_mut(w + 2);
+            let (dx, dy) = rest.split_at_mut(w);
+            dx.fill(0);
+            dy.fill(0);
+            for k in 0..self.ksize {
+                let row = self.hrows.row(src[k]);
+                let (hd, hs) = row.split_at(w);
+                let (cs, cd) = (self.smooth[k], self.deriv[k]);
+                for (o, &v) in dx.iter_mut().zip(hd) {
+                    *o += cs * v;
+                }
+                if cd != 0 {
+                    for (o, &v) in dy.iter_mut().zip(hs) {
+                        *o += cd * v;
+                    }
+                }
+            }
+            if self.ksize == 7 {
+                for v in dx.iter_mut().chain(dy.iter_mut()) {
+                    *v = div16_round_even(*v);
+                }
+            }
+            for v in dx.iter_mut().chain(dy.iter_mut()) {
+                *v = (*v).clamp(i16::MIN as i32, i16::MAX as i32);
+            }
+            mag[0] = 0;
+            mag[w + 1] = 0;
+            let m = &mut mag[1..w + 1];
+            if self.l2 {
+                for ((o, &a), &b) in m.iter_mut().zip(dx.iter()).zip(dy.iter()) {
+                    *o = a * a + b * b;
+                }
+            } else {
+                for ((o, &a), &b) in m.iter_mut().zip(dx.iter()).zip(dy.iter()) {
+                    *o = a.abs() + b.abs();
+                }
+            }
+        }
+        self.grad = grad;
+    }
+}
+
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn nms_band_generic(
+    view: &GrayView<'_>,
+    p: &CannyParams,
+    low: i32,
+    high: i32,
+    y0: usize,
+    y1: usize,
+    band: &mut [u8],
+    seeds: &mut Vec<u32>,
+) {
+    let (w, h) = (view.width(), view.height());
+    let ms = w + 2;
+    let (smooth, deriv) = sobel_kernels(p.aperture_size).expect("validated");
+    let mut rows = Rows {
+        view,
+        ksize: p.aperture_size,
+        smooth,
+        deriv,
+        hrows: RowRing::new(p.aperture_size + 2, 2 * w),
+        grad: RowRing::new(4, 3 * w + 2),
+        pad: vec![0; w + 2 * (p.aperture_size / 2)],
+        l2: p.l2_gradient,
+    };
+    let zero = vec![0i32; w + 2];
+    const TG22: i32 = 13573;
+    for y in y0..y1 {
+        for r in [y.wrapping_sub(1), y, y + 1] {
+            if r < h && !rows.grad.has(r) {
+                rows.grad_row(r);
+            }
+        }
+        let cur = rows.grad.row(y);
+        let mag_a = &cur[..w + 2];
+        let dx = &cur[w + 2..2 * w + 2];
+        let dy = &cur[2 * w + 2..3 * w + 2];
+        let mag_p = if y > 0 {
+            &rows.grad.row(y - 1)[..w + 2]
+        } else {
+            &zero[..]
+        };
+        let mag_n = if y + 1 < h {
+            &rows.grad.row(y + 1)[..w + 2]
+        } else {
+            &zero[..]
+        };
+        let mrow = &mut band[(y - y0) * ms..(y - y0 + 1) * ms];
+        let base = ((y + 1) * ms) as u32;
+        for j in 0..w {
+            let m = mag_a[j + 1];
+            let mut v = 1u8;
+            if m > low {
+                let xs = dx[j];
+                let ys = dy[j];
+                let x = xs.abs();
+                let yy = ys.abs() << 15;
+                let tg22x = x * TG22;
+                let keep = if yy < tg22x {
+                    m > mag_a[j] && m >= mag_a[j + 2]
+                } else {
+                    let tg67x = tg22x + (x << 16);
+                    if yy > tg67x {
+                        m > mag_p[j + 1] && m >= mag_n[j + 1]
+                    } else {
+                        let s: isize = if (xs ^ ys) < 0 { -1 } else { 1 };
+                        let jj = j as isize + 1;
+                        m > mag_p[(jj - s) as usize] && m > mag_n[(jj + s) as usize]
+                    }
+                };
+                if keep {
+                    if m > high {
+                        v = 2;
+                        seeds.push(base + j as u32 + 1);
+                    } else {
+                        v = 0;
+                    }
+                }
+            }
+            mrow[j + 1] = v;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn constant_image_has_no_edges() {
+        let img = GrayImage::filled(33, 21, 200).unwrap();
+        let e = canny(&img.view(), &CannyParams::default()).unwrap();
+        assert!(e.as_bytes().iter().all(|&v| v == 0));
+        assert!(
+            canny_sites(&img.view(), &CannyParams::default(), Thinning::None)
+                .unwrap()
+                .is_empty()
+        );
+    }
+
+    #[test]
+    fn step_edge_is_one_pixel_wide() {
+        let (w, h) = (40, 30);
+        let mut v = vec![0u8; w * h];
+        for y in 0..h {
+            for x in 20..w {
+                v[y * w + x] = 200;
+            }
+        }
+        let img = GrayImage::from_vec(v, w, h).unwrap();
+        for ap in [3, 5, 7] {
+            for l2 in [false, true] {
+                let p = CannyParams {
+                    aperture_size: ap,
+                    l2_gradient: l2,
+                    ..CannyParams::default()
+                };
+                let px = canny_pixels(&img.view(), &p).unwrap();
+                assert_eq!(px.len(), h, "aperture {ap} l2 {l2}: {px:?}");
+                let x0 = px[0].0;
+                assert!(x0 == 19 || x0 == 20);
+                assert!(px.iter().all(|&(x, _)| x == x0));
+            }
+        }
+    }
+
+    #[test]
+    fn thresholds_follow_opencv() {
+        let p = CannyParams {
+            low: 150.0,
+            high: 50.5,
+            ..CannyParams::default()
+        };
+        assert_eq!(thresholds(&p).unwrap(), (50, 150));
+        let p = CannyParams {
+            l2_gradient: true,
+            low: 10.5,
+            high: 40000.0,
+            ..CannyParams::default()
+        };
+        assert_eq!(thresholds(&p).unwrap(), (110, 32767 * 32767));
+        let p = CannyParams {
+            aperture_size: 7,
+            low: 100.0,
+            high: 300.0,
+            ..CannyParams::default()
+        };
+        assert_eq!(thresholds(&p).unwrap(), (6, 18));
+        assert!(thresholds(&CannyParams {
+            aperture_size: 4,
+            ..CannyParams::default()
+        })
+        .is_err());
+        assert_eq!(
+            thresholds(&CannyParams {
+                low: f64::NAN,
+                ..CannyParams::default()
+            })
+            .unwrap_err()
+            .kind(),
+            ErrorKind::NonFinite
+        );
+    }
+
+    #[test]
+    fn rounding_half_even() {
+        assert_eq!(div16_round_even(8), 0);
+        assert_eq!(div16_round_even(24), 2);
+        assert_eq!(div16_round_even(25), 2);
+        assert_eq!(div16_round_even(-8), 0);
+        assert_eq!(div16_round_even(-24), -2);
+        assert_eq!(div16_round_even(-25), -2);
+        assert_eq!(div16_round_even(-23), -1);
+    }
+
+    #[test]
+    fn thinning_is_deterministic() {
+        assert_eq!(
+            thin_indices(10, Thinning::EveryKth(3)).unwrap(),
+            vec![0, 3, 6, 9]
+        );
+        assert_eq!(
+            thin_indices(10, Thinning::AtMost(4)).unwrap(),
+            vec![0, 2, 5, 7]
+        );
+        assert_eq!(thin_indices(3, Thinning::AtMost(4)).unwrap(), vec![0, 1, 2]);
+        assert!(thin_indices(3, Thinning::EveryKth(0)).is_err());
+    }
+
+    #[test]
+    fn bands_and_roi_agree() {
+        let (w, h) = (120, 90);
+        let mut s = 99u32;
+        let v: Vec<u8> = (0..w * h)
+            .map(|i| {
+                s = s.wrapping_mul(1664525).wrapping_add(1013904223);
+                (((i % w) * 2 + (i / w)) as u32 ^ (s >> 28)) as u8
+            })
+            .collect();
+        let img = GrayImage::from_vec(v, w, h).unwrap();
+        let p = CannyParams {
+            low: 20.0,
+            high: 60.0,
+            ..CannyParams::default()
+        };
+        let a = canny(&img.view(), &p).unwrap();
+        super::super::set_num_threads(1);
+        let b = canny(&img.view(), &p).unwrap();
+        super::super::set_num_threads(0);
+        assert_eq!(a, b);
+        let roi = img.view().roi(10, 7, 80, 60).unwrap();
+        assert_eq!(
+            canny(&roi, &p).unwrap(),
+            canny(&roi.to_image().view(), &p).unwrap()
+        );
+        let mut small = vec![0u8; 10];
+        assert_eq!(
+            canny_into(&img.view(), &p, &mut small, w)
+                .unwrap_err()
+                .kind(),
+            ErrorKind::BufferTooSmall
+        );
+    }
+}
