@@ -16,7 +16,9 @@
 #![allow(non_camel_case_types)]
 #![allow(clippy::missing_safety_doc)]
 
+pub mod image;
 pub mod quality;
+pub mod sites;
 pub mod tessellation;
 
 use crate::error::{Error, ErrorKind};
