@@ -304,8 +304,18 @@ impl Rows<'_, '_> {
         );
         let dst = self.hrows.claim(r);
         let (d, s) = dst.split_at_mut(w);
-        correlate_row(&self.pad, self.deriv, d);
-        correlate_row(&self.pad, self.smooth, s);
+        if self.ksize == 3 {
+            // Fused aperture-3 pass: [-1, 0, 1] and [1, 2, 1].
+            let p = &self.pad;
+            for (x, (d, s)) in d.iter_mut().zip(s.iter_mut()).enumerate() {
+                let (a, b, c) = (p[x], p[x + 1], p[x + 2]);
+                *d = c - a;
+                *s = a + 2 * b + c;
+            }
+        } else {
+            correlate_row(&self.pad, self.deriv, d);
+            correlate_row(&self.pad, self.smooth, s);
+        }
     }
 
     #[inline(always)]
@@ -326,9 +336,24 @@ impl Rows<'_, '_> {
             let dst = grad.claim(y);
             let (mag, rest) = dst.split_at_mut(w + 2);
             let (dx, dy) = rest.split_at_mut(w);
-            dx.fill(0);
-            dy.fill(0);
-            for k in 0..self.ksize {
+            if self.ksize == 3 {
+                let (r0, r1, r2) = (
+                    self.hrows.row(src[0]),
+                    self.hrows.row(src[1]),
+                    self.hrows.row(src[2]),
+                );
+                let (d0, s0) = r0.split_at(w);
+                let (d1, _) = r1.split_at(w);
+                let (d2, s2) = r2.split_at(w);
+                for x in 0..w {
+                    dx[x] = d0[x] + 2 * d1[x] + d2[x];
+                    dy[x] = s2[x] - s0[x];
+                }
+            } else {
+                dx.fill(0);
+                dy.fill(0);
+            }
+            for k in 0..if self.ksize == 3 { 0 } else { self.ksize } {
                 let row = self.hrows.row(src[k]);
                 let (hd, hs) = row.split_at(w);
                 let (cs, cd) = (self.smooth[k], self.deriv[k]);
@@ -341,13 +366,16 @@ impl Rows<'_, '_> {
                     }
                 }
             }
-            if self.ksize == 7 {
-                for v in dx.iter_mut().chain(dy.iter_mut()) {
-                    *v = div16_round_even(*v);
+            // Separate loops (not a chained iterator) so that they vectorise.
+            for d in [&mut *dx, &mut *dy] {
+                if self.ksize == 7 {
+                    for v in d.iter_mut() {
+                        *v = div16_round_even(*v);
+                    }
                 }
-            }
-            for v in dx.iter_mut().chain(dy.iter_mut()) {
-                *v = (*v).clamp(i16::MIN as i32, i16::MAX as i32);
+                for v in d.iter_mut() {
+                    *v = (*v).clamp(i16::MIN as i32, i16::MAX as i32);
+                }
             }
             mag[0] = 0;
             mag[w + 1] = 0;
@@ -415,37 +443,51 @@ fn nms_band_generic(
         };
         let mrow = &mut band[(y - y0) * ms..(y - y0 + 1) * ms];
         let base = ((y + 1) * ms) as u32;
-        for j in 0..w {
-            let m = mag_a[j + 1];
-            let mut v = 1u8;
-            if m > low {
-                let xs = dx[j];
-                let ys = dy[j];
-                let x = xs.abs();
-                let yy = ys.abs() << 15;
-                let tg22x = x * TG22;
-                let keep = if yy < tg22x {
-                    m > mag_a[j] && m >= mag_a[j + 2]
-                } else {
-                    let tg67x = tg22x + (x << 16);
-                    if yy > tg67x {
-                        m > mag_p[j + 1] && m >= mag_n[j + 1]
+        let mut j0 = 0;
+        while j0 < w {
+            // Skip runs of 16 pixels with no magnitude above the low threshold.
+            let j1 = (j0 + 16).min(w);
+            if !mag_a[j0 + 1..j1 + 1]
+                .iter()
+                .fold(false, |acc, &m| acc | (m > low))
+            {
+                mrow[j0 + 1..j1 + 1].fill(1);
+                j0 = j1;
+                continue;
+            }
+            for j in j0..j1 {
+                let m = mag_a[j + 1];
+                let mut v = 1u8;
+                if m > low {
+                    let xs = dx[j];
+                    let ys = dy[j];
+                    let x = xs.abs();
+                    let yy = ys.abs() << 15;
+                    let tg22x = x * TG22;
+                    let keep = if yy < tg22x {
+                        m > mag_a[j] && m >= mag_a[j + 2]
                     } else {
-                        let s: isize = if (xs ^ ys) < 0 { -1 } else { 1 };
-                        let jj = j as isize + 1;
-                        m > mag_p[(jj - s) as usize] && m > mag_n[(jj + s) as usize]
-                    }
-                };
-                if keep {
-                    if m > high {
-                        v = 2;
-                        seeds.push(base + j as u32 + 1);
-                    } else {
-                        v = 0;
+                        let tg67x = tg22x + (x << 16);
+                        if yy > tg67x {
+                            m > mag_p[j + 1] && m >= mag_n[j + 1]
+                        } else {
+                            let s: isize = if (xs ^ ys) < 0 { -1 } else { 1 };
+                            let jj = j as isize + 1;
+                            m > mag_p[(jj - s) as usize] && m > mag_n[(jj + s) as usize]
+                        }
+                    };
+                    if keep {
+                        if m > high {
+                            v = 2;
+                            seeds.push(base + j as u32 + 1);
+                        } else {
+                            v = 0;
+                        }
                     }
                 }
+                mrow[j + 1] = v;
             }
-            mrow[j + 1] = v;
+            j0 = j1;
         }
     }
 }
