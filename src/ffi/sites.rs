@@ -241,7 +241,7 @@ pub unsafe extern "C" fn vq_harris_maxima(
         let view = gray_view(image, "image")?;
         let p = borrow(params, "params")?;
         crate::error::check_finite(quality_level, || "quality level".into())?;
-        if !(quality_level > 0.0) {
+        if quality_level <= 0.0 {
             return Err(Error::invalid("quality level must be positive"));
         }
         let map = sites::corner_harris(&view, p.block_size, p.ksize, p.harris_k)?;

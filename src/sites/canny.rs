@@ -353,8 +353,9 @@ impl Rows<'_, '_> {
                 dx.fill(0);
                 dy.fill(0);
             }
-            for k in 0..if self.ksize == 3 { 0 } else { self.ksize } {
-                let row = self.hrows.row(src[k]);
+            let general = if self.ksize == 3 { 0 } else { self.ksize };
+            for (k, &sr) in src.iter().enumerate().take(general) {
+                let row = self.hrows.row(sr);
                 let (hd, hs) = row.split_at(w);
                 let (cs, cd) = (self.smooth[k], self.deriv[k]);
                 for (o, &v) in dx.iter_mut().zip(hd) {

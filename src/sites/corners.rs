@@ -497,7 +497,7 @@ pub fn good_features_to_track(view: &GrayView<'_>, params: &GfttParams) -> Resul
 /// As [`good_features_to_track`], as integer pixel coordinates `(column, row)`.
 pub fn gftt_pixels(view: &GrayView<'_>, params: &GfttParams) -> Result<Vec<(u32, u32)>> {
     let q = crate::error::check_finite(params.quality_level, || "quality level".into())?;
-    if !(q > 0.0) {
+    if q <= 0.0 {
         return Err(Error::invalid(format!(
             "quality level {q} must be positive"
         )));
