@@ -95,10 +95,103 @@ typedef enum vq_status {
 } vq_status;
 
 /**
+ * Channel layout of interleaved 8-bit colour data.
+ */
+typedef enum vq_channel_order {
+  /**
+   * Red, green, blue.
+   */
+  VQ_CHANNELS_RGB = 0,
+  /**
+   * Blue, green, red (OpenCV's default).
+   */
+  VQ_CHANNELS_BGR = 1,
+  /**
+   * Red, green, blue, alpha.
+   */
+  VQ_CHANNELS_RGBA = 2,
+  /**
+   * Blue, green, red, alpha.
+   */
+  VQ_CHANNELS_BGRA = 3,
+} vq_channel_order;
+
+/**
+ * How edge sites are thinned.
+ */
+typedef enum vq_thinning {
+  /**
+   * All edge pixels.
+   */
+  VQ_THINNING_NONE = 0,
+  /**
+   * Every `thinning_value`-th edge pixel in raster order (value >= 1).
+   */
+  VQ_THINNING_EVERY_KTH = 1,
+  /**
+   * At most `thinning_value` edge pixels, spread evenly over the raster order.
+   */
+  VQ_THINNING_AT_MOST = 2,
+} vq_thinning;
+
+/**
+ * An owned 8-bit grayscale image (from `vq_image_load`).
+ */
+typedef struct vq_image vq_image;
+
+/**
+ * An owned array of sites (pixel centres, `x` = column, `y` = row), from the site
+ * generators. Free with `vq_points_free`.
+ */
+typedef struct vq_points vq_points;
+
+/**
  * A clipped Voronoi tessellation (opaque). Create with `vq_tessellation_new`, release with
  * `vq_tessellation_free`.
  */
 typedef struct vq_tessellation vq_tessellation;
+
+/**
+ * Decoding limits for `vq_image_load`.
+ */
+typedef struct vq_load_limits {
+  /**
+   * Largest accepted width in pixels.
+   */
+  uint32_t max_width;
+  /**
+   * Largest accepted height in pixels.
+   */
+  uint32_t max_height;
+  /**
+   * Largest allocation the decoder may make, in bytes.
+   */
+  uint64_t max_alloc;
+} vq_load_limits;
+
+/**
+ * A borrowed 8-bit grayscale image: `height` rows of `width` bytes, row `y` starting at
+ * `data + y * stride`. A `cv::Mat` of type `CV_8UC1`, or an ROI of one, is described without a
+ * copy by `{ m.data, m.cols, m.rows, m.step }`.
+ */
+typedef struct vq_gray_view {
+  /**
+   * First pixel of the first row.
+   */
+  const uint8_t *data;
+  /**
+   * Width in pixels (> 0).
+   */
+  size_t width;
+  /**
+   * Height in pixels (> 0).
+   */
+  size_t height;
+  /**
+   * Bytes from one row to the next (>= width).
+   */
+  size_t stride;
+} vq_gray_view;
 
 /**
  * A point (or vector) in the plane. Layout-compatible with `double[2]` and with OpenCV's
@@ -114,6 +207,88 @@ typedef struct vq_point {
    */
   double y;
 } vq_point;
+
+/**
+ * Parameters of the corner response maps (`cv::cornerHarris`, `cv::cornerMinEigenVal`).
+ */
+typedef struct vq_corner_params {
+  /**
+   * Neighbourhood (box) size, 1 to 255. Default 3.
+   */
+  size_t block_size;
+  /**
+   * Sobel aperture: 3, 5 or 7. Default 3.
+   */
+  size_t ksize;
+  /**
+   * Harris free parameter (ignored by the minimum eigenvalue). Default 0.04.
+   */
+  double harris_k;
+} vq_corner_params;
+
+/**
+ * Parameters of `vq_good_features_to_track` (those of `cv::goodFeaturesToTrack`, no mask).
+ */
+typedef struct vq_gftt_params {
+  /**
+   * At most this many corners, strongest first; 0 for no limit. Default 0.
+   */
+  size_t max_corners;
+  /**
+   * Relative threshold on the response, in (0, 1]. Default 0.01.
+   */
+  double quality_level;
+  /**
+   * Minimum distance between corners, pixels. Default 1.
+   */
+  double min_distance;
+  /**
+   * Neighbourhood size. Default 3.
+   */
+  size_t block_size;
+  /**
+   * Sobel aperture of the derivatives: 3, 5 or 7. Default 3.
+   */
+  size_t gradient_size;
+  /**
+   * Use the Harris response instead of the minimum eigenvalue. Default false.
+   */
+  bool use_harris;
+  /**
+   * Harris free parameter. Default 0.04.
+   */
+  double harris_k;
+} vq_gftt_params;
+
+/**
+ * Parameters of the Canny functions (those of `cv::Canny`, plus the site thinning).
+ */
+typedef struct vq_canny_params {
+  /**
+   * First hysteresis threshold. Default 50.
+   */
+  double low_threshold;
+  /**
+   * Second hysteresis threshold. Default 150.
+   */
+  double high_threshold;
+  /**
+   * Sobel aperture: 3, 5 or 7. Default 3.
+   */
+  size_t aperture_size;
+  /**
+   * L2 gradient magnitude instead of L1. Default false.
+   */
+  bool l2_gradient;
+  /**
+   * Thinning of the edge sites (`vq_canny_sites` only). Default none.
+   */
+  enum vq_thinning thinning;
+  /**
+   * The thinning's k or maximum count. Default 0.
+   */
+  size_t thinning_value;
+} vq_canny_params;
 
 /**
  * Options for `vq_tessellation_new`. Initialise with `vq_tessellation_options_default()`.
@@ -249,6 +424,45 @@ const char *vq_version(void);
 const char *vq_status_name(enum vq_status status);
 
 /**
+ * Converts interleaved 8-bit colour (`width` pixels per row, rows `stride` bytes apart) into
+ * gray exactly as OpenCV's `cvtColor(COLOR_BGR2GRAY)` (or RGB2GRAY, ...): weights 0.299,
+ * 0.587, 0.114 in 14-bit fixed point, rounded. The result goes to `out` (rows `out_stride`
+ * bytes apart, `out_len` bytes available).
+ */
+enum vq_status vq_gray_from_interleaved(const uint8_t *data,
+                                        size_t width,
+                                        size_t height,
+                                        size_t stride,
+                                        enum vq_channel_order order,
+                                        uint8_t *out,
+                                        size_t out_stride,
+                                        size_t out_len);
+
+/**
+ * The default limits: 16384 x 16384 pixels, 1 GiB.
+ */
+struct vq_load_limits vq_load_limits_default(void);
+
+/**
+ * Loads a PNG, JPEG or PNM file as 8-bit gray (colour converted with OpenCV's weights).
+ * `limits` may be NULL for `vq_load_limits_default()`; a file exceeding them fails with
+ * `VQ_STATUS_DECODE` before its pixels are allocated. Free the image with `vq_image_free`.
+ */
+enum vq_status vq_image_load(const char *path,
+                             const struct vq_load_limits *limits,
+                             struct vq_image **out);
+
+/**
+ * A view of the image's pixels, valid until the image is freed.
+ */
+enum vq_status vq_image_view(const struct vq_image *image, struct vq_gray_view *out);
+
+/**
+ * Frees an image from `vq_image_load` (NULL is allowed).
+ */
+void vq_image_free(struct vq_image *image);
+
+/**
  * Quality `4 tan(pi/n) A / sum(l_i^2)` of a simple polygon of `n >= 3` vertices in order
  * (either orientation; A is the absolute area). 1 for a regular polygon.
  */
@@ -280,6 +494,99 @@ enum vq_status vq_quad_quality(struct vq_point a,
  * inverted (as Verdict's `tet_mean_ratio`; it equals 1 / `tet_aspect_gamma` for positive ones).
  */
 enum vq_status vq_tetrahedron_quality(const double *xyz, double *out);
+
+/**
+ * The default corner parameters: block 3, aperture 3, k 0.04.
+ */
+struct vq_corner_params vq_corner_params_default(void);
+
+/**
+ * The default parameters: `goodFeaturesToTrack(img, corners, 0, 0.01, 1, noArray(), 3, 3,
+ * false, 0.04)`.
+ */
+struct vq_gftt_params vq_gftt_params_default(void);
+
+/**
+ * The default parameters: `Canny(img, edges, 50, 150, 3, false)`, no thinning.
+ */
+struct vq_canny_params vq_canny_params_default(void);
+
+/**
+ * Number of points in the array (0 for NULL).
+ */
+size_t vq_points_count(const struct vq_points *points);
+
+/**
+ * The coordinates as `2 * count` doubles `x0, y0, x1, y1, ...` (layout-compatible with an
+ * array of `{double x, y}`), valid until the array is freed; NULL when empty or NULL.
+ */
+const double *vq_points_xy(const struct vq_points *points);
+
+/**
+ * Frees a point array (NULL is allowed).
+ */
+void vq_points_free(struct vq_points *points);
+
+/**
+ * The Harris response map of `cv::cornerHarris(image, dst, block_size, ksize, harris_k)`
+ * (float32, BORDER_REFLECT_101) into `out`: rows `out_stride` floats apart, `out_len` floats
+ * available (at least `out_stride * (height - 1) + width`).
+ */
+enum vq_status vq_corner_harris(const struct vq_gray_view *image,
+                                const struct vq_corner_params *params,
+                                float *out,
+                                size_t out_stride,
+                                size_t out_len);
+
+/**
+ * The minimum-eigenvalue map of `cv::cornerMinEigenVal(image, dst, block_size, ksize)` into
+ * `out` (same buffer rules as `vq_corner_harris`).
+ */
+enum vq_status vq_corner_min_eigen_val(const struct vq_gray_view *image,
+                                       const struct vq_corner_params *params,
+                                       float *out,
+                                       size_t out_stride,
+                                       size_t out_len);
+
+/**
+ * The corners of `cv::goodFeaturesToTrack` (no mask), strongest first, as a new point array
+ * in `*out` (set to NULL on failure). `params` may be NULL for the defaults.
+ */
+enum vq_status vq_good_features_to_track(const struct vq_gray_view *image,
+                                         const struct vq_gftt_params *params,
+                                         struct vq_points **out);
+
+/**
+ * The 3x3 local maxima of the Harris response (`params`) above `quality_level` times its
+ * maximum, strongest first (ties: later raster position first), as a new point array.
+ */
+enum vq_status vq_harris_maxima(const struct vq_gray_view *image,
+                                const struct vq_corner_params *params,
+                                double quality_level,
+                                struct vq_points **out);
+
+/**
+ * The edge map of `cv::Canny(image, edges, low, high, aperture_size, l2_gradient)` (0 or 255)
+ * into `out`: rows `out_stride` bytes apart, `out_len` bytes available.
+ */
+enum vq_status vq_canny(const struct vq_gray_view *image,
+                        const struct vq_canny_params *params,
+                        uint8_t *out,
+                        size_t out_stride,
+                        size_t out_len);
+
+/**
+ * The Canny edge pixels in raster order, thinned as `params` says, as a new point array.
+ */
+enum vq_status vq_canny_sites(const struct vq_gray_view *image,
+                              const struct vq_canny_params *params,
+                              struct vq_points **out);
+
+/**
+ * Sets the number of threads of the site generators (0: all cores, the default; 1: the
+ * calling thread only).
+ */
+void vq_sites_set_num_threads(size_t n);
 
 /**
  * The default options (`threads = 0`: all cores).

@@ -164,12 +164,16 @@ impl CellChunk {
     }
 }
 
+/// A Delaunay neighbour of a cell's site: its position, its cell, and whether the face to the
+/// left of the edge towards it is an inner face.
+type Neighbor = (Point, i32, bool);
+
 /// Reusable scratch buffers of one worker.
 #[derive(Default)]
 struct Scratch {
     a: Vec<LVertex>,
     b: Vec<LVertex>,
-    nbr: Vec<(Point, i32, bool)>,
+    nbr: Vec<Neighbor>,
 }
 
 impl Tessellation {
@@ -629,7 +633,7 @@ fn delaunay_cell(
     let k = sc.nbr.len();
     // Edge j (to neighbour j) is degenerate (dual to a zero-length Voronoi edge) when both its
     // triangles are inner and co-circular: left (s, w_j, w_{j+1}), right (s, w_{j-1}, w_j).
-    let degenerate = |nbr: &[(Point, i32, bool)], j: usize| {
+    let degenerate = |nbr: &[Neighbor], j: usize| {
         let (wj, _, left_inner) = nbr[j];
         let (wprev, _, right_inner) = nbr[(j + k - 1) % k];
         let wnext = nbr[(j + 1) % k].0;
@@ -705,7 +709,7 @@ fn hull_chain(
     s: Point,
     domain: &Rect,
     sc: &mut Scratch,
-    degenerate: &dyn Fn(&[(Point, i32, bool)], usize) -> bool,
+    degenerate: &dyn Fn(&[Neighbor], usize) -> bool,
 ) {
     let k = sc.nbr.len();
     // The out-edge whose left face is the outer face.
