@@ -136,7 +136,9 @@ impl Rect {
             ("y_max", self.y_max),
         ] {
             if !v.is_finite() {
-                return Err(Error::non_finite(format!("domain {name} is {v}, not finite")));
+                return Err(Error::non_finite(format!(
+                    "domain {name} is {v}, not finite"
+                )));
             }
             check_coordinate_range(v, || format!("domain {name}"))?;
         }
@@ -257,7 +259,11 @@ pub(crate) fn clip_halfplane(
         let fnx = f(nxt.p);
         if fc >= 0.0 {
             // A vertex on the line whose successor is outside starts an edge along the line.
-            let l = if fc == 0.0 && fnx < 0.0 { label } else { cur.label };
+            let l = if fc == 0.0 && fnx < 0.0 {
+                label
+            } else {
+                cur.label
+            };
             out.push(LVertex { p: cur.p, label: l });
         }
         if (fc > 0.0 && fnx < 0.0) || (fc < 0.0 && fnx > 0.0) {
@@ -332,7 +338,14 @@ mod tests {
     fn clip_through_vertices_adds_no_duplicates() {
         // Diagonal x + y <= 1 passes through (1,0) and (0,1).
         let mut out = Vec::new();
-        clip_halfplane(&square(), Point::new(1.0, 1.0), 1.0, 7, Snap::None, &mut out);
+        clip_halfplane(
+            &square(),
+            Point::new(1.0, 1.0),
+            1.0,
+            7,
+            Snap::None,
+            &mut out,
+        );
         let pts: Vec<_> = out.iter().map(|v| (v.p.x, v.p.y, v.label)).collect();
         assert_eq!(pts, vec![(0.0, 0.0, -1), (1.0, 0.0, 7), (0.0, 1.0, -4)]);
     }
@@ -341,13 +354,27 @@ mod tests {
     fn clip_crossing_edges_labels() {
         // x <= 0.5
         let mut out = Vec::new();
-        clip_halfplane(&square(), Point::new(1.0, 0.0), 0.5, 9, Snap::X(0.5), &mut out);
+        clip_halfplane(
+            &square(),
+            Point::new(1.0, 0.0),
+            0.5,
+            9,
+            Snap::X(0.5),
+            &mut out,
+        );
         let pts: Vec<_> = out.iter().map(|v| (v.p.x, v.p.y, v.label)).collect();
         assert_eq!(
             pts,
-            vec![(0.0, 0.0, -1), (0.5, 0.0, 9), (0.5, 1.0, -3), (0.0, 1.0, -4)]
+            vec![
+                (0.0, 0.0, -1),
+                (0.5, 0.0, 9),
+                (0.5, 1.0, -3),
+                (0.0, 1.0, -4)
+            ]
         );
-        assert!((polygon_signed_area(&out.iter().map(|v| v.p).collect::<Vec<_>>()) - 0.5).abs() < 1e-15);
+        assert!(
+            (polygon_signed_area(&out.iter().map(|v| v.p).collect::<Vec<_>>()) - 0.5).abs() < 1e-15
+        );
     }
 
     #[test]
@@ -358,7 +385,10 @@ mod tests {
             ErrorKind::InvalidArgument
         );
         assert_eq!(
-            Rect::new(0., 0., f64::NAN, 1.).validate().unwrap_err().kind(),
+            Rect::new(0., 0., f64::NAN, 1.)
+                .validate()
+                .unwrap_err()
+                .kind(),
             ErrorKind::NonFinite
         );
         assert_eq!(Rect::for_image(4, 3), Rect::new(-0.5, -0.5, 3.5, 2.5));

@@ -21,10 +21,12 @@
 //! println!("q_all = {}", t.summary(10).mean);
 //! ```
 
+pub mod centroidal;
 pub mod error;
 pub mod ffi;
 pub mod geometry;
 pub mod quality;
+pub mod sites;
 pub mod tessellation;
 
 pub use error::{Error, ErrorKind, Result};

@@ -38,7 +38,7 @@ pub fn quality_from_parts(n: usize, area: f64, sum_l2: f64) -> f64 {
 /// would be 0.9999999999999999, spoiling q = 1 for squares).
 fn tan_pi_over(n: usize) -> f64 {
     match n {
-        3 => 1.7320508075688772,  // sqrt(3)
+        3 => 1.7320508075688772, // sqrt(3)
         4 => 1.0,
         6 => 0.5773502691896257,  // 1 / sqrt(3)
         8 => 0.41421356237309503, // sqrt(2) - 1
@@ -109,7 +109,9 @@ impl QualitySummary {
     /// `bins` histogram bins (0 for no histogram).
     pub fn from_qualities(qualities: &[f64], interior: &[bool], bins: usize) -> Result<Self> {
         if qualities.len() != interior.len() {
-            return Err(Error::invalid("qualities and interior flags differ in length"));
+            return Err(Error::invalid(
+                "qualities and interior flags differ in length",
+            ));
         }
         if qualities.is_empty() {
             return Err(Error::invalid("cannot summarise zero cells"));
@@ -135,12 +137,20 @@ impl QualitySummary {
             }
         }
         let mean = sum / n as f64;
-        let var = qualities.iter().map(|&q| (q - mean) * (q - mean)).sum::<f64>() / n as f64;
+        let var = qualities
+            .iter()
+            .map(|&q| (q - mean) * (q - mean))
+            .sum::<f64>()
+            / n as f64;
         Ok(QualitySummary {
             count: n,
             mean,
             interior_count: icount,
-            interior_mean: if icount > 0 { isum / icount as f64 } else { 0.0 },
+            interior_mean: if icount > 0 {
+                isum / icount as f64
+            } else {
+                0.0
+            },
             min,
             max,
             std_dev: var.sqrt(),
@@ -174,7 +184,10 @@ mod tests {
     fn tangent_table_is_correct() {
         for n in [3usize, 4, 6, 8] {
             let t = (std::f64::consts::PI / n as f64).tan();
-            assert!((tan_pi_over(n) - t).abs() <= 2.0 * f64::EPSILON * t, "n={n}");
+            assert!(
+                (tan_pi_over(n) - t).abs() <= 2.0 * f64::EPSILON * t,
+                "n={n}"
+            );
         }
         assert_eq!(quality_from_parts(4, 1.0, 4.0), 1.0);
     }
@@ -207,9 +220,17 @@ mod tests {
 
     #[test]
     fn quality_is_scale_and_translation_invariant() {
-        let p = [Point::new(0.3, 0.1), Point::new(2.0, 0.4), Point::new(1.1, 1.9), Point::new(-0.2, 1.0)];
+        let p = [
+            Point::new(0.3, 0.1),
+            Point::new(2.0, 0.4),
+            Point::new(1.1, 1.9),
+            Point::new(-0.2, 1.0),
+        ];
         let q0 = polygon_quality(&p);
-        let moved: Vec<_> = p.iter().map(|v| Point::new(1e6 + 37.0 * v.x, -5e5 + 37.0 * v.y)).collect();
+        let moved: Vec<_> = p
+            .iter()
+            .map(|v| Point::new(1e6 + 37.0 * v.x, -5e5 + 37.0 * v.y))
+            .collect();
         assert!((polygon_quality(&moved) - q0).abs() < 1e-9);
     }
 

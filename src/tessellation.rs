@@ -179,10 +179,16 @@ impl Tessellation {
     }
 
     /// Builds the tessellation with explicit [`TessellationOptions`].
-    pub fn with_options(sites: &[Point], domain: Rect, options: &TessellationOptions) -> Result<Self> {
+    pub fn with_options(
+        sites: &[Point],
+        domain: Rect,
+        options: &TessellationOptions,
+    ) -> Result<Self> {
         domain.validate()?;
         if sites.is_empty() {
-            return Err(Error::invalid("no sites: a tessellation needs at least one site"));
+            return Err(Error::invalid(
+                "no sites: a tessellation needs at least one site",
+            ));
         }
         if sites.len() > MAX_SITES {
             return Err(Error::overflow(format!(
@@ -224,7 +230,10 @@ impl Tessellation {
         drop(cell_of_rep);
         drop(rep);
         // Hilbert-ordered distinct sites as cell indices.
-        let hilbert_cells: Vec<u32> = distinct_in_order.iter().map(|&r| input_cell[r as usize]).collect();
+        let hilbert_cells: Vec<u32> = distinct_in_order
+            .iter()
+            .map(|&r| input_cell[r as usize])
+            .collect();
         drop(distinct_in_order);
         drop(order);
         drop(pts);
@@ -590,7 +599,8 @@ fn delaunay_cell(
     for e in vh.out_edges() {
         let inner = !e.face().is_outer();
         all_inner &= inner;
-        sc.nbr.push((p(e.to().position()), e.to().data().cell as i32, inner));
+        sc.nbr
+            .push((p(e.to().position()), e.to().data().cell as i32, inner));
     }
     let k = sc.nbr.len();
     // Edge j (to neighbour j) is degenerate (dual to a zero-length Voronoi edge) when both its
@@ -746,7 +756,9 @@ mod tests {
 
     #[test]
     fn collinear_sites_are_strips() {
-        let sites: Vec<_> = (0..7).map(|i| Point::new(1.0 + i as f64, 1.0 + i as f64 * 0.5)).collect();
+        let sites: Vec<_> = (0..7)
+            .map(|i| Point::new(1.0 + i as f64, 1.0 + i as f64 * 0.5))
+            .collect();
         let t = Tessellation::new(&sites, rect()).unwrap();
         assert_eq!(t.cell_count(), 7);
         assert!((total_area(&t) - 60.0).abs() < 1e-12);
@@ -761,12 +773,14 @@ mod tests {
         let d = rect();
         let e = Tessellation::new(&[], d).unwrap_err();
         assert_eq!(e.kind(), ErrorKind::InvalidArgument);
-        let e = Tessellation::new(&[Point::new(1.0, 1.0), Point::new(f64::NAN, 1.0)], d).unwrap_err();
+        let e =
+            Tessellation::new(&[Point::new(1.0, 1.0), Point::new(f64::NAN, 1.0)], d).unwrap_err();
         assert_eq!(e.kind(), ErrorKind::NonFinite);
         assert!(e.message().contains("site 1"), "{e}");
         let e = Tessellation::new(&[Point::new(11.0, 1.0)], d).unwrap_err();
         assert_eq!(e.kind(), ErrorKind::OutsideDomain);
-        let e = Tessellation::new(&[Point::new(1.0, 1.0)], Rect::new(0.0, 0.0, 0.0, 1.0)).unwrap_err();
+        let e =
+            Tessellation::new(&[Point::new(1.0, 1.0)], Rect::new(0.0, 0.0, 0.0, 1.0)).unwrap_err();
         assert_eq!(e.kind(), ErrorKind::InvalidArgument);
     }
 }

@@ -124,7 +124,11 @@ pub(crate) unsafe fn borrow<'a, T>(p: *const T, name: &str) -> Result<&'a T, Err
 
 /// Borrows a C array of `n` elements. A zero-length array may be NULL; a non-empty one may not,
 /// and its byte size must fit in `isize`.
-pub(crate) unsafe fn borrow_slice<'a, T>(p: *const T, n: usize, name: &str) -> Result<&'a [T], Error> {
+pub(crate) unsafe fn borrow_slice<'a, T>(
+    p: *const T,
+    n: usize,
+    name: &str,
+) -> Result<&'a [T], Error> {
     if n == 0 {
         return Ok(&[]);
     }
@@ -134,10 +138,14 @@ pub(crate) unsafe fn borrow_slice<'a, T>(p: *const T, n: usize, name: &str) -> R
     let bytes = n
         .checked_mul(std::mem::size_of::<T>().max(1))
         .filter(|&b| b <= isize::MAX as usize)
-        .ok_or_else(|| Error::overflow(format!("`{name}`: {n} elements overflow the address space")))?;
+        .ok_or_else(|| {
+            Error::overflow(format!("`{name}`: {n} elements overflow the address space"))
+        })?;
     let _ = bytes;
     if (p as usize) % std::mem::align_of::<T>() != 0 {
-        return Err(Error::invalid(format!("`{name}` is not aligned for its element type")));
+        return Err(Error::invalid(format!(
+            "`{name}` is not aligned for its element type"
+        )));
     }
     Ok(std::slice::from_raw_parts(p, n))
 }
