@@ -47,6 +47,24 @@ struct Entry {
     rho: f64,
 }
 
+/// A zeroed table from the allocator's zeroed pages (no first pass over the memory; the pages
+/// are touched by the parallel fill).
+fn zeroed_entries(n: usize) -> Vec<Entry> {
+    if n == 0 {
+        return Vec::new();
+    }
+    let layout = std::alloc::Layout::array::<Entry>(n).expect("size checked by check_dims");
+    // SAFETY: the layout is non-zero sized and is exactly that of `n` entries; all-zero bits are
+    // a valid `Entry` (four `0.0`); the allocation is handed to a Vec with the same layout.
+    unsafe {
+        let p = std::alloc::alloc_zeroed(layout) as *mut Entry;
+        if p.is_null() {
+            std::alloc::handle_alloc_error(layout);
+        }
+        Vec::from_raw_parts(p, n, n)
+    }
+}
+
 #[derive(Debug, Clone)]
 enum Kind {
     Uniform,
@@ -223,7 +241,7 @@ impl Density {
     /// Builds the prefix table; `fill(j, out)` writes the `width` densities of row `j`.
     fn build(width: usize, height: usize, fill: impl Fn(usize, &mut [f64]) + Sync) -> Self {
         let w1 = width + 1;
-        let mut table = vec![Entry::default(); w1 * height];
+        let mut table = zeroed_entries(w1 * height);
         let (total, max) = table
             .par_chunks_mut(w1)
             .enumerate()
@@ -381,6 +399,18 @@ struct Acc {
 }
 
 impl Acc {
+    /// Adds `sign * other` (the magnitude `scale` always adds).
+    #[inline]
+    fn add(&mut self, o: &Acc, sign: f64) {
+        self.m_prefix += sign * o.m_prefix;
+        self.m += sign * o.m;
+        self.mx += sign * o.mx;
+        self.my += sign * o.my;
+        self.mxx += sign * o.mxx;
+        self.myy += sign * o.myy;
+        self.scale += o.scale;
+    }
+
     /// Adds `∫ G dy` along the piece `(xa, ya) -> (xb, yb)` lying inside pixel `(i, j)`.
     #[inline(always)]
     fn piece(&mut self, e: &Entry, i: usize, xa: f64, ya: f64, xb: f64, yb: f64) {
@@ -423,18 +453,26 @@ fn pixel_moments(
     poly: &[Point],
     z: Point,
 ) -> CellMoments {
-    let w1 = width + 1;
-    let imax = (width - 1) as f64;
-    let jmax = (height - 1) as f64;
     let mut acc = Acc::default();
     let n = poly.len();
     for k in 0..n {
-        let p = poly[k];
         let q = poly[if k + 1 == n { 0 } else { k + 1 }];
+        edge_integral(table, width, height, poly[k], q, &mut acc);
+    }
+    finish(acc, poly, z)
+}
+
+/// Adds `∮ G dy` along the edge `p -> q` to `acc`, piece by piece of the pixel grid.
+#[inline]
+fn edge_integral(table: &[Entry], width: usize, height: usize, p: Point, q: Point, acc: &mut Acc) {
+    let w1 = width + 1;
+    let imax = width - 1;
+    let jmax = height - 1;
+    {
         let (x1, y1, x2, y2) = (p.x, p.y, q.x, q.y);
         let dy = y2 - y1;
         if dy == 0.0 {
-            continue; // G dy vanishes on horizontal edges
+            return; // G dy vanishes on horizontal edges
         }
         let dx = x2 - x1;
         // Next vertical grid line x = k + 0.5 in the direction of travel, and its parameter.
@@ -490,9 +528,10 @@ fn pixel_moments(
             if yb != ya {
                 let xm = 0.5 * (xa + xb);
                 let ym = 0.5 * (ya + yb);
-                let i = (xm + 0.5).floor().clamp(0.0, imax) as usize;
-                let j = (ym + 0.5).floor().clamp(0.0, jmax) as usize;
-                // SAFETY-free indexing: i < width, j < height.
+                // Coordinates are >= -0.5, so truncation is floor (a saturating cast maps any
+                // rounding below -0.5 to 0); no libm call.
+                let i = ((xm + 0.5) as usize).min(imax);
+                let j = ((ym + 0.5) as usize).min(jmax);
                 let e = &table[j * w1 + i];
                 acc.piece(e, i, xa, ya, xb, yb);
             }
@@ -503,7 +542,6 @@ fn pixel_moments(
             ya = yb;
         }
     }
-    finish(acc, poly, z)
 }
 
 fn finish(acc: Acc, poly: &[Point], z: Point) -> CellMoments {
@@ -558,18 +596,101 @@ fn with_threads<T: Send>(threads: usize, f: impl FnOnce(bool) -> T + Send) -> Re
 }
 
 fn moments_impl(t: &Tessellation, density: &Density, parallel: bool) -> Vec<CellMoments> {
-    let one = |c: usize| {
-        let cell = t.cell(c).expect("in range");
-        density.polygon_moments(cell.vertices, cell.site)
+    match &density.kind {
+        Kind::Uniform => {
+            let one = |c: usize| {
+                let cell = t.cell(c).expect("in range");
+                uniform_moments(cell.vertices, cell.site)
+            };
+            if parallel {
+                (0..t.cell_count())
+                    .into_par_iter()
+                    .with_min_len(64)
+                    .map(one)
+                    .collect()
+            } else {
+                (0..t.cell_count()).map(one).collect()
+            }
+        }
+        Kind::Pixels { table } => {
+            shared_edge_moments(t, table, density.width, density.height, parallel)
+        }
+    }
+}
+
+/// Pixel moments of all cells, integrating every Voronoi edge once: the edge between cells
+/// `c < d` is walked as an edge of `c`, and `d` takes its negation (the same segment traversed
+/// the other way). Border edges belong to their one cell. This halves the work and the memory
+/// traffic, and makes the cells tile the domain exactly in the integration.
+fn shared_edge_moments(
+    t: &Tessellation,
+    table: &[Entry],
+    width: usize,
+    height: usize,
+    parallel: bool,
+) -> Vec<CellMoments> {
+    let offs = t.offsets();
+    let verts = t.vertices();
+    let labels = t.edge_labels();
+    let m = t.cell_count();
+    let slot_range = |c: usize| offs[c] as usize..offs[c + 1] as usize;
+    let next = |c: usize, k: usize| {
+        if k + 1 == offs[c + 1] as usize {
+            offs[c] as usize
+        } else {
+            k + 1
+        }
     };
-    if parallel {
-        (0..t.cell_count())
+    let owned = |c: usize, k: usize| labels[k] < 0 || labels[k] as usize > c;
+    // Pass 1: the integral of every owned edge slot (zero for the others).
+    let mut cell_of_slot = Vec::with_capacity(verts.len());
+    for c in 0..m {
+        cell_of_slot.extend(slot_range(c).map(|_| c as u32));
+    }
+    let edge = |k: usize| -> Acc {
+        let c = cell_of_slot[k] as usize;
+        let mut acc = Acc::default();
+        if owned(c, k) {
+            edge_integral(table, width, height, verts[k], verts[next(c, k)], &mut acc);
+        }
+        acc
+    };
+    let slots: Vec<Acc> = if parallel {
+        (0..verts.len())
             .into_par_iter()
-            .with_min_len(64)
-            .map(one)
+            .with_min_len(256)
+            .map(edge)
             .collect()
     } else {
-        (0..t.cell_count()).map(one).collect()
+        (0..verts.len()).map(edge).collect()
+    };
+    // Pass 2: each cell sums its own edges and the negated shared edges of its neighbours.
+    let finish_cell = |c: usize| -> CellMoments {
+        let mut acc = Acc::default();
+        for k in slot_range(c) {
+            if owned(c, k) {
+                acc.add(&slots[k], 1.0);
+                continue;
+            }
+            let d = labels[k] as usize;
+            match slot_range(d).find(|&k2| labels[k2] as usize == c) {
+                Some(k2) => acc.add(&slots[k2], -1.0),
+                None => {
+                    // The neighbour does not list this cell (not expected): walk the edge here.
+                    edge_integral(table, width, height, verts[k], verts[next(c, k)], &mut acc)
+                }
+            }
+        }
+        finish(acc, &verts[slot_range(c)], t.sites()[c])
+    };
+    if parallel {
+        (0..m)
+            .into_par_iter()
+            .with_min_len(256)
+            .map(finish_cell)
+            .collect()
+    } else {
+        (0..m).map(finish_cell).collect()
     }
 }
 
@@ -664,7 +785,11 @@ pub fn lloyd(sites: &[Point], density: &Density, options: &LloydOptions) -> Resu
     let topts = TessellationOptions {
         threads: options.threads,
     };
-    let mut cur: Vec<Point> = sites.to_vec();
+    // Merge equal sites (first appearance kept) and iterate in Hilbert order, so that
+    // consecutive cells are neighbours and share the cache lines of the density table.
+    let distinct = dedup_sites(sites, &domain, &topts)?;
+    let perm = hilbert_order(&distinct, &domain);
+    let mut cur: Vec<Point> = perm.iter().map(|&k| distinct[k as usize]).collect();
     let mut steps = Vec::new();
     let mut converged = false;
     for _ in 0..options.max_iterations {
@@ -694,11 +819,77 @@ pub fn lloyd(sites: &[Point], density: &Density, options: &LloydOptions) -> Resu
             break;
         }
     }
+    let mut out = vec![Point::default(); cur.len()];
+    for (&k, p) in perm.iter().zip(cur) {
+        out[k as usize] = p;
+    }
     Ok(LloydResult {
-        sites: cur,
+        sites: out,
         steps,
         converged,
     })
+}
+
+/// The distinct sites in order of first appearance; invalid input gets the tessellation's error
+/// (which names the input index).
+fn dedup_sites(sites: &[Point], domain: &Rect, topts: &TessellationOptions) -> Result<Vec<Point>> {
+    if sites.is_empty() || !sites.iter().all(|&p| p.is_finite() && domain.contains(p)) {
+        // Not reached on valid input; reports the first problem with its input index.
+        Tessellation::with_options(sites, *domain, topts)?;
+        return Err(Error::internal(
+            "site validation disagrees with the tessellation",
+        ));
+    }
+    let mut seen = std::collections::HashSet::with_capacity(sites.len());
+    Ok(sites
+        .iter()
+        .copied()
+        .filter(|p| seen.insert(((p.x + 0.0).to_bits(), (p.y + 0.0).to_bits())))
+        .collect())
+}
+
+/// `sites` reordered along a Hilbert curve over `domain`. Cells of nearby sites touch the
+/// same rows of the density table, so [`cell_moments`] on a tessellation of sorted sites runs
+/// faster ([`lloyd`] sorts internally and restores the input order).
+pub fn hilbert_sorted(sites: &[Point], domain: &Rect) -> Vec<Point> {
+    hilbert_order(sites, domain)
+        .into_iter()
+        .map(|k| sites[k as usize])
+        .collect()
+}
+
+/// Indices of `pts` sorted along a Hilbert curve over `domain` (ties by index).
+fn hilbert_order(pts: &[Point], domain: &Rect) -> Vec<u32> {
+    const ORDER: u32 = 16;
+    let n = 1u32 << ORDER;
+    let sx = (n - 1) as f64 / domain.width();
+    let sy = (n - 1) as f64 / domain.height();
+    let mut keys: Vec<(u64, u32)> = pts
+        .iter()
+        .enumerate()
+        .map(|(k, p)| {
+            let mut x = (((p.x - domain.x_min) * sx) as u32).min(n - 1);
+            let mut y = (((p.y - domain.y_min) * sy) as u32).min(n - 1);
+            let mut d = 0u64;
+            let mut s = n >> 1;
+            while s > 0 {
+                let rx = (x & s != 0) as u32;
+                let ry = (y & s != 0) as u32;
+                d += (s as u64) * (s as u64) * ((3 * rx) ^ ry) as u64;
+                if ry == 0 {
+                    if rx == 1 {
+                        x = n - 1 - x;
+                        y = n - 1 - y;
+                    }
+                    std::mem::swap(&mut x, &mut y);
+                }
+                s >>= 1;
+            }
+            (d, k as u32)
+        })
+        .collect();
+    keys.sort_unstable();
+    keys.into_iter().map(|k| k.1).collect()
 }
 
 /// The paper's centroid sites of a generator (section 4.4): `steps` Lloyd iterations (at least
