@@ -16,6 +16,8 @@
 #![allow(non_camel_case_types)]
 #![allow(clippy::missing_safety_doc)]
 
+pub mod centroidal;
+pub mod patterns;
 pub mod quality;
 pub mod tessellation;
 

@@ -1,0 +1,291 @@
+//! C ABI of [`crate::sites::histogram`] and [`crate::sites::patterns`]: site generators that
+//! return a `vq_point_set` handle.
+
+#![allow(non_camel_case_types)]
+#![allow(clippy::missing_safety_doc)]
+
+use super::centroidal::{borrow_raster, vq_point, vq_rect};
+use super::{borrow, check_out, guard, guard_value, vq_status, write_out};
+use crate::error::Result;
+use crate::geometry::Point;
+use crate::sites::histogram::{self, SiteCap};
+use crate::sites::patterns;
+
+/// A set of sites produced by a generator (opaque). Read it with `vq_point_set_len` and
+/// `vq_point_set_data`, release it with `vq_point_set_free`.
+pub struct vq_point_set {
+    inner: Vec<vq_point>,
+}
+
+/// A deterministic cap on histogram sites, applied in raster order: first the minimum spacing
+/// (greedy), then at most `max_count` sites spread evenly over the remaining candidates.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct vq_site_cap {
+    /// At most this many sites (0: no limit).
+    pub max_count: usize,
+    /// Minimum distance between sites in pixels (0: none).
+    pub min_spacing: f64,
+}
+
+fn emit(out: *mut *mut vq_point_set, make: impl FnOnce() -> Result<Vec<Point>>) -> vq_status {
+    if !out.is_null() {
+        // SAFETY: a non-NULL out-parameter is writable by the C contract.
+        unsafe { out.write(std::ptr::null_mut()) };
+    }
+    guard(|| {
+        check_out(out, "out")?;
+        let pts = make()?;
+        let set = vq_point_set {
+            inner: pts.into_iter().map(vq_point::from).collect(),
+        };
+        unsafe { write_out(out, Box::into_raw(Box::new(set)), "out") }
+    })
+}
+
+unsafe fn cap_of(cap: *const vq_site_cap) -> SiteCap {
+    if cap.is_null() {
+        SiteCap::NONE
+    } else {
+        let c = &*cap;
+        SiteCap {
+            max_count: c.max_count,
+            min_spacing: c.min_spacing,
+        }
+    }
+}
+
+/// Number of sites in the set (0 for NULL).
+#[no_mangle]
+pub unsafe extern "C" fn vq_point_set_len(set: *const vq_point_set) -> usize {
+    guard_value(0, || if set.is_null() { 0 } else { (*set).inner.len() })
+}
+
+/// The sites of the set (`vq_point_set_len` of them), valid until the set is freed; NULL for
+/// a NULL set.
+#[no_mangle]
+pub unsafe extern "C" fn vq_point_set_data(set: *const vq_point_set) -> *const vq_point {
+    guard_value(std::ptr::null(), || {
+        if set.is_null() {
+            std::ptr::null()
+        } else {
+            (*set).inner.as_ptr()
+        }
+    })
+}
+
+/// Releases a point set (NULL is allowed).
+#[no_mangle]
+pub unsafe extern "C" fn vq_point_set_free(set: *mut vq_point_set) {
+    if !set.is_null() {
+        drop(Box::from_raw(set));
+    }
+}
+
+/// Modal sites: the pixel centres at the most frequent intensity M of the 8-bit image
+/// (`height` rows of `stride` bytes, first `width` used; ties: the smallest intensity), capped
+/// by `cap` (NULL: no cap).
+#[no_mangle]
+pub unsafe extern "C" fn vq_sites_modal(
+    data: *const u8,
+    width: usize,
+    height: usize,
+    stride: usize,
+    cap: *const vq_site_cap,
+    out: *mut *mut vq_point_set,
+) -> vq_status {
+    emit(out, || {
+        let d = borrow_raster(data, width, height, stride, "data")?;
+        histogram::modal_sites(d, width, height, stride, cap_of(cap))
+    })
+}
+
+/// Extrema sites: the pixel centres at the minimum intensity, then those at the maximum, each
+/// group capped separately by `cap` (NULL: no cap).
+#[no_mangle]
+pub unsafe extern "C" fn vq_sites_extrema(
+    data: *const u8,
+    width: usize,
+    height: usize,
+    stride: usize,
+    cap: *const vq_site_cap,
+    out: *mut *mut vq_point_set,
+) -> vq_status {
+    emit(out, || {
+        let d = borrow_raster(data, width, height, stride, "data")?;
+        histogram::extrema_sites(d, width, height, stride, cap_of(cap))
+    })
+}
+
+/// Displaced-modal ("dominant") sites: the pixel centres at intensity M - a (an error when
+/// a > M; an empty set when no pixel has that intensity), capped by `cap` (NULL: no cap).
+#[no_mangle]
+pub unsafe extern "C" fn vq_sites_dominant(
+    data: *const u8,
+    width: usize,
+    height: usize,
+    stride: usize,
+    a: u32,
+    cap: *const vq_site_cap,
+    out: *mut *mut vq_point_set,
+) -> vq_status {
+    emit(out, || {
+        let d = borrow_raster(data, width, height, stride, "data")?;
+        histogram::dominant_sites(d, width, height, stride, a, cap_of(cap))
+    })
+}
+
+/// `n` uniform random sites in `domain` from `seed` (SplitMix64; identical on every platform).
+#[no_mangle]
+pub unsafe extern "C" fn vq_sites_uniform_random(
+    domain: *const vq_rect,
+    n: usize,
+    seed: u64,
+    out: *mut *mut vq_point_set,
+) -> vq_status {
+    emit(out, || {
+        patterns::uniform_random((*borrow(domain, "domain")?).into(), n, seed)
+    })
+}
+
+/// A square grid with spacing `spacing`, centred in `domain`, row-major.
+#[no_mangle]
+pub unsafe extern "C" fn vq_sites_square_grid(
+    domain: *const vq_rect,
+    spacing: f64,
+    out: *mut *mut vq_point_set,
+) -> vq_status {
+    emit(out, || {
+        patterns::square_grid((*borrow(domain, "domain")?).into(), spacing)
+    })
+}
+
+/// A hexagonal lattice with nearest-neighbour distance `spacing`, centred in `domain`.
+#[no_mangle]
+pub unsafe extern "C" fn vq_sites_hexagonal_lattice(
+    domain: *const vq_rect,
+    spacing: f64,
+    out: *mut *mut vq_point_set,
+) -> vq_status {
+    emit(out, || {
+        patterns::hexagonal_lattice((*borrow(domain, "domain")?).into(), spacing)
+    })
+}
+
+/// A jittered grid: one site per grid cell of about `spacing` pixels, displaced from the cell
+/// centre by up to `jitter / 2` cell sizes (`jitter` in [0, 1]) from `seed`.
+#[no_mangle]
+pub unsafe extern "C" fn vq_sites_jittered_grid(
+    domain: *const vq_rect,
+    spacing: f64,
+    jitter: f64,
+    seed: u64,
+    out: *mut *mut vq_point_set,
+) -> vq_status {
+    emit(out, || {
+        patterns::jittered_grid((*borrow(domain, "domain")?).into(), spacing, jitter, seed)
+    })
+}
+
+/// Poisson-disk sites (Bridson) at least `radius` apart, `attempts` candidates per active
+/// sample (30 is customary), from `seed`.
+#[no_mangle]
+pub unsafe extern "C" fn vq_sites_poisson_disk(
+    domain: *const vq_rect,
+    radius: f64,
+    attempts: usize,
+    seed: u64,
+    out: *mut *mut vq_point_set,
+) -> vq_status {
+    emit(out, || {
+        patterns::poisson_disk((*borrow(domain, "domain")?).into(), radius, attempts, seed)
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    unsafe fn take(set: *mut vq_point_set) -> Vec<vq_point> {
+        let v = std::slice::from_raw_parts(vq_point_set_data(set), vq_point_set_len(set)).to_vec();
+        vq_point_set_free(set);
+        v
+    }
+
+    #[test]
+    fn generators_through_the_c_abi() {
+        let dom = vq_rect {
+            x_min: -0.5,
+            y_min: -0.5,
+            x_max: 99.5,
+            y_max: 49.5,
+        };
+        unsafe {
+            let mut s = std::ptr::null_mut();
+            assert_eq!(
+                vq_sites_uniform_random(&dom, 10, 7, &mut s),
+                vq_status::VQ_STATUS_OK
+            );
+            let a = take(s);
+            assert_eq!(a.len(), 10);
+            let r = patterns::uniform_random(dom.into(), 10, 7).unwrap();
+            assert!(a.iter().zip(&r).all(|(p, q)| p.x == q.x && p.y == q.y));
+            assert_eq!(
+                vq_sites_square_grid(&dom, 10.0, &mut s),
+                vq_status::VQ_STATUS_OK
+            );
+            assert_eq!(take(s).len(), 50);
+            assert_eq!(
+                vq_sites_hexagonal_lattice(&dom, 10.0, &mut s),
+                vq_status::VQ_STATUS_OK
+            );
+            assert!(!take(s).is_empty());
+            assert_eq!(
+                vq_sites_jittered_grid(&dom, 10.0, 0.5, 1, &mut s),
+                vq_status::VQ_STATUS_OK
+            );
+            assert_eq!(take(s).len(), 50);
+            assert_eq!(
+                vq_sites_poisson_disk(&dom, 5.0, 30, 1, &mut s),
+                vq_status::VQ_STATUS_OK
+            );
+            assert!(!take(s).is_empty());
+            assert_eq!(
+                vq_sites_poisson_disk(&dom, 0.0, 30, 1, &mut s),
+                vq_status::VQ_STATUS_INVALID_ARGUMENT
+            );
+            assert!(s.is_null());
+            let img = [3u8, 3, 1, 9, 3, 9];
+            let cap = vq_site_cap {
+                max_count: 2,
+                min_spacing: 0.0,
+            };
+            assert_eq!(
+                vq_sites_modal(img.as_ptr(), 3, 2, 3, &cap, &mut s),
+                vq_status::VQ_STATUS_OK
+            );
+            assert_eq!(take(s).len(), 2);
+            assert_eq!(
+                vq_sites_extrema(img.as_ptr(), 3, 2, 3, std::ptr::null(), &mut s),
+                vq_status::VQ_STATUS_OK
+            );
+            assert_eq!(take(s).len(), 3);
+            assert_eq!(
+                vq_sites_dominant(img.as_ptr(), 3, 2, 3, 2, std::ptr::null(), &mut s),
+                vq_status::VQ_STATUS_OK
+            );
+            let d = take(s);
+            assert_eq!((d.len(), d[0].x, d[0].y), (1, 2.0, 0.0));
+            assert_eq!(
+                vq_sites_dominant(img.as_ptr(), 3, 2, 3, 4, std::ptr::null(), &mut s),
+                vq_status::VQ_STATUS_INVALID_ARGUMENT
+            );
+            assert_eq!(
+                vq_sites_modal(std::ptr::null(), 3, 2, 3, std::ptr::null(), &mut s),
+                vq_status::VQ_STATUS_NULL_POINTER
+            );
+            assert_eq!(vq_point_set_len(std::ptr::null()), 0);
+            vq_point_set_free(std::ptr::null_mut());
+        }
+    }
+}
