@@ -547,7 +547,7 @@ fn edge_integral(table: &[Entry], width: usize, height: usize, p: Point, q: Poin
 fn finish(acc: Acc, poly: &[Point], z: Point) -> CellMoments {
     let mass = acc.m_prefix + acc.m;
     // Rounding noise of the prefix differences is about n * eps * scale.
-    if !(mass > 1e-11 * acc.scale) || mass <= 0.0 {
+    if mass.is_nan() || mass <= 1e-11 * acc.scale || mass <= 0.0 {
         return CellMoments {
             mass: 0.0,
             centroid: z,

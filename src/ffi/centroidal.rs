@@ -414,7 +414,7 @@ mod tests {
                 vq_status::VQ_STATUS_OK
             );
             assert_eq!(count, 3);
-            assert!(nsteps >= 1 && nsteps <= 50);
+            assert!((1..=50).contains(&nsteps));
             assert!(steps[..nsteps]
                 .windows(2)
                 .all(|s| s[1].energy <= s[0].energy * (1.0 + 1e-12)));

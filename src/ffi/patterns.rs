@@ -45,7 +45,7 @@ fn emit(out: *mut *mut vq_point_set, make: impl FnOnce() -> Result<Vec<Point>>) 
 
 unsafe fn cap_of(cap: *const vq_site_cap) -> SiteCap {
     if cap.is_null() {
-        SiteCap::NONE
+        SiteCap::none()
     } else {
         let c = &*cap;
         SiteCap {

@@ -30,10 +30,12 @@ pub struct SiteCap {
 
 impl SiteCap {
     /// No limit.
-    pub const NONE: SiteCap = SiteCap {
-        max_count: 0,
-        min_spacing: 0.0,
-    };
+    pub const fn none() -> Self {
+        SiteCap {
+            max_count: 0,
+            min_spacing: 0.0,
+        }
+    }
 
     /// At most `n` sites, spread evenly.
     pub fn count(n: usize) -> Self {
@@ -239,12 +241,12 @@ mod tests {
         assert_eq!(hist.iter().sum::<u64>(), 24);
         assert_eq!(hist[99], 0);
         assert_eq!(modal_intensity(&d, w, h, s).unwrap(), 5);
-        let m = modal_sites(&d, w, h, s, SiteCap::NONE).unwrap();
+        let m = modal_sites(&d, w, h, s, SiteCap::none()).unwrap();
         assert_eq!(m.len(), 9);
         assert_eq!(m[0], Point::new(0.0, 0.0));
         assert_eq!(m[3], Point::new(0.0, 1.0));
         assert_eq!(m[4], Point::new(3.0, 1.0));
-        let e = extrema_sites(&d, w, h, s, SiteCap::NONE).unwrap();
+        let e = extrema_sites(&d, w, h, s, SiteCap::none()).unwrap();
         assert_eq!(
             e,
             vec![
@@ -255,11 +257,11 @@ mod tests {
             ]
         );
         // M - 2 = 3: five pixels.
-        let dm = dominant_sites(&d, w, h, s, 2, SiteCap::NONE).unwrap();
+        let dm = dominant_sites(&d, w, h, s, 2, SiteCap::none()).unwrap();
         assert_eq!(dm.len(), 5);
         assert!(dm.iter().all(|p| d[p.y as usize * s + p.x as usize] == 3));
         // M - 1 = 4: no pixel.
-        assert!(dominant_sites(&d, w, h, s, 1, SiteCap::NONE)
+        assert!(dominant_sites(&d, w, h, s, 1, SiteCap::none())
             .unwrap()
             .is_empty());
         let dom = Rect::for_image(w, h);
@@ -272,7 +274,7 @@ mod tests {
         assert_eq!(modal_intensity(&d, 5, 1, 5).unwrap(), 2);
         // Constant image: one extrema group.
         assert_eq!(
-            extrema_sites(&[7u8; 6], 3, 2, 3, SiteCap::NONE)
+            extrema_sites(&[7u8; 6], 3, 2, 3, SiteCap::none())
                 .unwrap()
                 .len(),
             6
@@ -283,7 +285,7 @@ mod tests {
     fn caps_are_deterministic() {
         // 100 x 50 image, all pixels at the mode.
         let d = vec![0u8; 100 * 50];
-        let all = modal_sites(&d, 100, 50, 100, SiteCap::NONE).unwrap();
+        let all = modal_sites(&d, 100, 50, 100, SiteCap::none()).unwrap();
         assert_eq!(all.len(), 5000);
         let c = modal_sites(&d, 100, 50, 100, SiteCap::count(7)).unwrap();
         assert_eq!(c.len(), 7);
@@ -333,11 +335,11 @@ mod tests {
 
     #[test]
     fn bad_input_gives_clear_errors() {
-        let e = modal_sites(&[], 0, 0, 0, SiteCap::NONE).unwrap_err();
+        let e = modal_sites(&[], 0, 0, 0, SiteCap::none()).unwrap_err();
         assert_eq!(e.kind(), ErrorKind::InvalidArgument);
         assert!(e.message().contains("empty image"), "{e}");
         let (d, w, h, s) = img();
-        let e = dominant_sites(&d, w, h, s, 6, SiteCap::NONE).unwrap_err();
+        let e = dominant_sites(&d, w, h, s, 6, SiteCap::none()).unwrap_err();
         assert!(e.message().contains("M = 5"), "{e}");
         assert_eq!(
             histogram(&d, w, h, 5).unwrap_err().kind(),

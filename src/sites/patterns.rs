@@ -52,7 +52,7 @@ fn check_domain(domain: &Rect) -> Result<()> {
 }
 
 fn check_count(n: f64, what: &str) -> Result<usize> {
-    if !(n <= MAX_SITES as f64) {
+    if n.is_nan() || n > MAX_SITES as f64 {
         return Err(Error::overflow(format!(
             "{what}: about {n:.3e} sites exceed the maximum of {MAX_SITES}"
         )));
