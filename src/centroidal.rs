@@ -462,6 +462,20 @@ fn pixel_moments(
     finish(acc, poly, z)
 }
 
+/// Hints the CPU to load `e` into the cache (no effect on other architectures).
+#[inline(always)]
+fn prefetch(e: &Entry) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: prefetching is a hint that never faults; `e` is a valid reference anyway.
+    #[allow(unused_unsafe)]
+    unsafe {
+        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+        _mm_prefetch::<_MM_HINT_T0>(e as *const Entry as *const i8);
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = e;
+}
+
 /// Adds `∮ G dy` along the edge `p -> q` to `acc`, piece by piece of the pixel grid.
 #[inline]
 fn edge_integral(table: &[Entry], width: usize, height: usize, p: Point, q: Point, acc: &mut Acc) {
@@ -475,6 +489,19 @@ fn edge_integral(table: &[Entry], width: usize, height: usize, p: Point, q: Poin
             return; // G dy vanishes on horizontal edges
         }
         let dx = x2 - x1;
+        // The walk below is bound by cache misses on the table (one new row per step in y);
+        // request the entry of every row the edge crosses up front so the misses overlap.
+        {
+            let (ya, yb) = if dy > 0.0 { (y1, y2) } else { (y2, y1) };
+            let ja = ((ya + 0.5) as usize).min(jmax);
+            let jb = ((yb + 0.5) as usize).min(jmax);
+            let slope = dx / dy;
+            for j in ja..=jb {
+                let x = x1 + (j as f64 - y1) * slope;
+                let i = ((x + 0.5) as usize).min(imax);
+                prefetch(&table[j * w1 + i]);
+            }
+        }
         // Next vertical grid line x = k + 0.5 in the direction of travel, and its parameter.
         let (mut nbx, sx) = if dx > 0.0 {
             ((x1 + 0.5).floor() + 0.5, 1.0)
