@@ -478,7 +478,15 @@ fn prefetch(e: &Entry) {
 
 /// Adds `∮ G dy` along the edge `p -> q` to `acc`, piece by piece of the pixel grid.
 #[inline]
-fn edge_integral(table: &[Entry], width: usize, height: usize, p: Point, q: Point, acc: &mut Acc) {
+fn edge_integral(table: &[Entry], width: usize, height: usize, p: Point, q: Point, out: &mut Acc) {
+    // Accumulate in a local (kept in registers), then add once.
+    let mut acc = Acc::default();
+    edge_walk(table, width, height, p, q, &mut acc);
+    out.add(&acc, 1.0);
+}
+
+#[inline(always)]
+fn edge_walk(table: &[Entry], width: usize, height: usize, p: Point, q: Point, acc: &mut Acc) {
     let w1 = width + 1;
     let imax = width - 1;
     let jmax = height - 1;
@@ -700,10 +708,14 @@ fn shared_edge_moments(
                 continue;
             }
             let d = labels[k] as usize;
-            match slot_range(d).find(|&k2| labels[k2] as usize == c) {
-                Some(k2) => acc.add(&slots[k2], -1.0),
-                None => {
-                    // The neighbour does not list this cell (not expected): walk the edge here.
+            let mut theirs = slot_range(d).filter(|&k2| labels[k2] as usize == c);
+            let (first, second) = (theirs.next(), theirs.next());
+            let ours = slot_range(c).filter(|&k2| labels[k2] as usize == d).count();
+            match (first, second, ours) {
+                (Some(k2), None, 1) => acc.add(&slots[k2], -1.0),
+                _ => {
+                    // The neighbour does not list this cell exactly once, or the shared edge
+                    // is split into several pieces (not expected): walk our own edge.
                     edge_integral(table, width, height, verts[k], verts[next(c, k)], &mut acc)
                 }
             }
@@ -1051,6 +1063,28 @@ mod tests {
                 .sum();
             assert!(rel(total, sum) < 1e-12, "{total} vs {sum}");
         }
+    }
+
+    #[test]
+    fn results_do_not_depend_on_the_thread_count() {
+        let mut g = Gen(13);
+        let (w, h) = (70, 50);
+        let img = random_image(&mut g, w, h);
+        let d = Density::intensity(&img, w, h, w, 1.0).unwrap();
+        let sites = random_sites(&mut g, 300, w, h);
+        let t = Tessellation::new(&sites, d.domain()).unwrap();
+        let a = cell_moments(&t, &d, 1).unwrap();
+        assert_eq!(a, cell_moments(&t, &d, 2).unwrap());
+        assert_eq!(a, cell_moments(&t, &d, 0).unwrap());
+        let o = |threads| LloydOptions {
+            max_iterations: 3,
+            tolerance: 0.0,
+            threads,
+        };
+        assert_eq!(
+            lloyd(&sites, &d, &o(1)).unwrap(),
+            lloyd(&sites, &d, &o(2)).unwrap()
+        );
     }
 
     #[test]
