@@ -21,6 +21,7 @@
 //! println!("q_all = {}", t.summary(10).mean);
 //! ```
 
+pub mod centroidal;
 pub mod error;
 pub mod ffi;
 pub mod filters;
