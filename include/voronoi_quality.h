@@ -135,9 +135,21 @@ typedef enum vq_thinning {
 } vq_thinning;
 
 /**
+ * A density constant on each pixel of an image, with its prefix tables (opaque). Create with
+ * `vq_density_new_*`, release with `vq_density_free`.
+ */
+typedef struct vq_density vq_density;
+
+/**
  * An owned 8-bit grayscale image (from `vq_image_load`).
  */
 typedef struct vq_image vq_image;
+
+/**
+ * A set of sites produced by a generator (opaque). Read it with `vq_point_set_len` and
+ * `vq_point_set_data`, release it with `vq_point_set_free`.
+ */
+typedef struct vq_point_set vq_point_set;
 
 /**
  * An owned array of sites (pixel centres, `x` = column, `y` = row), from the site
@@ -150,6 +162,74 @@ typedef struct vq_points vq_points;
  * `vq_tessellation_free`.
  */
 typedef struct vq_tessellation vq_tessellation;
+
+/**
+ * A point `(x, y)`; the same layout as two consecutive doubles.
+ */
+typedef struct vq_point {
+  /**
+   * Horizontal coordinate (pixel column).
+   */
+  double x;
+  /**
+   * Vertical coordinate (pixel row).
+   */
+  double y;
+} vq_point;
+
+/**
+ * Mass, centroid and energy of one Voronoi cell under a density.
+ */
+typedef struct vq_cell_moments {
+  /**
+   * Integral of the density over the cell (0 for a cell without mass).
+   */
+  double mass;
+  /**
+   * Centre of mass; the cell's site when `mass` is 0.
+   */
+  struct vq_point centroid;
+  /**
+   * Integral of `rho |x - z|^2` over the cell about its site `z`.
+   */
+  double energy;
+} vq_cell_moments;
+
+/**
+ * Options of `vq_lloyd`.
+ */
+typedef struct vq_lloyd_options {
+  /**
+   * Largest number of iterations (at least 1).
+   */
+  size_t max_iterations;
+  /**
+   * Stop once the largest site move is below this many pixels (>= 0).
+   */
+  double tolerance;
+  /**
+   * Worker threads: 0 all cores, 1 the calling thread only, k a pool of k threads.
+   */
+  size_t threads;
+} vq_lloyd_options;
+
+/**
+ * What one Lloyd iteration measured on the tessellation of the sites it started from.
+ */
+typedef struct vq_lloyd_step {
+  /**
+   * Energy `E(z, V)` of the sites and their cells.
+   */
+  double energy;
+  /**
+   * Mean cell quality `q_all` of that tessellation.
+   */
+  double q_all;
+  /**
+   * Largest distance from a site to its cell's centroid.
+   */
+  double max_move;
+} vq_lloyd_step;
 
 /**
  * Decoding limits for `vq_image_load`.
@@ -194,19 +274,41 @@ typedef struct vq_gray_view {
 } vq_gray_view;
 
 /**
- * A point (or vector) in the plane. Layout-compatible with `double[2]` and with OpenCV's
- * `cv::Point2d`.
+ * A deterministic cap on histogram sites, applied in raster order: first the minimum spacing
+ * (greedy), then at most `max_count` sites spread evenly over the remaining candidates.
  */
-typedef struct vq_point {
+typedef struct vq_site_cap {
   /**
-   * Horizontal coordinate (pixel column).
+   * At most this many sites (0: no limit).
    */
-  double x;
+  size_t max_count;
   /**
-   * Vertical coordinate (pixel row).
+   * Minimum distance between sites in pixels (0: none).
    */
-  double y;
-} vq_point;
+  double min_spacing;
+} vq_site_cap;
+
+/**
+ * An axis-aligned rectangle `[x_min, x_max] x [y_min, y_max]`.
+ */
+typedef struct vq_rect {
+  /**
+   * Left bound.
+   */
+  double x_min;
+  /**
+   * Top bound (first image row).
+   */
+  double y_min;
+  /**
+   * Right bound.
+   */
+  double x_max;
+  /**
+   * Bottom bound.
+   */
+  double y_max;
+} vq_rect;
 
 /**
  * Parameters of the corner response maps (`cv::cornerHarris`, `cv::cornerMinEigenVal`).
@@ -300,29 +402,6 @@ typedef struct vq_tessellation_options {
    */
   uint32_t threads;
 } vq_tessellation_options;
-
-/**
- * An axis-aligned rectangle `[x_min, x_max] x [y_min, y_max]`. For a `W x H` image under the
- * library's pixel convention: `{-0.5, -0.5, W - 0.5, H - 0.5}` (see `vq_rect_for_image`).
- */
-typedef struct vq_rect {
-  /**
-   * Left bound.
-   */
-  double x_min;
-  /**
-   * Top bound (smallest y).
-   */
-  double y_min;
-  /**
-   * Right bound.
-   */
-  double x_max;
-  /**
-   * Bottom bound (largest y).
-   */
-  double y_max;
-} vq_rect;
 
 /**
  * Everything about one cell, as returned by `vq_tessellation_cell`. The pointers borrow from the
@@ -424,6 +503,93 @@ const char *vq_version(void);
 const char *vq_status_name(enum vq_status status);
 
 /**
+ * Creates the uniform density `rho = 1` on a `width x height` image domain.
+ */
+enum vq_status vq_density_new_uniform(size_t width, size_t height, struct vq_density **out);
+
+/**
+ * Creates the density of an 8-bit image: `rho = max(I, floor)`, or `max(255 - I, floor)`
+ * when `inverted`. `data` holds `height` rows of `stride` bytes (the first `width` used);
+ * the image is copied into the density's tables and may be freed afterwards. `floor >= 0`
+ * (0: no floor) keeps black regions pulling sites.
+ */
+enum vq_status vq_density_new_u8(const uint8_t *data,
+                                 size_t width,
+                                 size_t height,
+                                 size_t stride,
+                                 bool inverted,
+                                 double floor,
+                                 struct vq_density **out);
+
+/**
+ * Creates a density from a float map: `rho = max(v, floor)`. `data` holds `height` rows of
+ * `stride` floats (the first `width` used), finite and non-negative.
+ */
+enum vq_status vq_density_new_f32(const float *data,
+                                  size_t width,
+                                  size_t height,
+                                  size_t stride,
+                                  double floor,
+                                  struct vq_density **out);
+
+/**
+ * Releases a density (NULL is allowed).
+ */
+void vq_density_free(struct vq_density *density);
+
+/**
+ * Writes the integral of the density over its whole domain.
+ */
+enum vq_status vq_density_total_mass(const struct vq_density *density, double *out);
+
+/**
+ * Computes, for each of the `n` sites, the mass, centroid and energy of its Voronoi cell in
+ * the density's image domain (equal sites share a cell and get the same values) into
+ * `out[0..n]`, on `threads` threads (0: all cores).
+ */
+enum vq_status vq_cell_moments_compute(const struct vq_density *density,
+                                       const struct vq_point *sites,
+                                       size_t n,
+                                       size_t threads,
+                                       struct vq_cell_moments *out);
+
+/**
+ * The default Lloyd options: 100 iterations, tolerance 0.01 pixel, all cores.
+ */
+struct vq_lloyd_options vq_lloyd_options_default(void);
+
+/**
+ * Lloyd iterations from the `n` sites toward a centroidal tessellation under `density`
+ * (`options` NULL: the defaults). Writes the final sites (one per distinct input site, in
+ * order of first appearance; at most `n`) to `out_sites` and their count to
+ * `out_site_count`; the per-iteration figures to `out_steps` (capacity `steps_capacity`,
+ * which must be at least `max_iterations`; may be NULL when 0) and their count to
+ * `out_step_count`; whether the tolerance was reached to `out_converged` (may be NULL).
+ */
+enum vq_status vq_lloyd(const struct vq_density *density,
+                        const struct vq_point *sites,
+                        size_t n,
+                        const struct vq_lloyd_options *options,
+                        struct vq_point *out_sites,
+                        size_t *out_site_count,
+                        struct vq_lloyd_step *out_steps,
+                        size_t steps_capacity,
+                        size_t *out_step_count,
+                        bool *out_converged);
+
+/**
+ * The centroid sites of a generator: `steps` (>= 1) Lloyd iterations from the `n` sites.
+ * Writes one site per distinct input site, in order of first appearance (at most `n`), to
+ * `out` and their count to `out_count`.
+ */
+enum vq_status vq_centroid_sites(const struct vq_density *density,
+                                 const struct vq_point *sites,
+                                 size_t n,
+                                 size_t steps,
+                                 struct vq_point *out,
+                                 size_t *out_count);
+
+/**
  * Converts interleaved 8-bit colour (`width` pixels per row, rows `stride` bytes apart) into
  * gray exactly as OpenCV's `cvtColor(COLOR_BGR2GRAY)` (or RGB2GRAY, ...): weights 0.299,
  * 0.587, 0.114 in 14-bit fixed point, rounded. The result goes to `out` (rows `out_stride`
@@ -461,6 +627,99 @@ enum vq_status vq_image_view(const struct vq_image *image, struct vq_gray_view *
  * Frees an image from `vq_image_load` (NULL is allowed).
  */
 void vq_image_free(struct vq_image *image);
+
+/**
+ * Number of sites in the set (0 for NULL).
+ */
+size_t vq_point_set_len(const struct vq_point_set *set);
+
+/**
+ * The sites of the set (`vq_point_set_len` of them), valid until the set is freed; NULL for
+ * a NULL set.
+ */
+const struct vq_point *vq_point_set_data(const struct vq_point_set *set);
+
+/**
+ * Releases a point set (NULL is allowed).
+ */
+void vq_point_set_free(struct vq_point_set *set);
+
+/**
+ * Modal sites: the pixel centres at the most frequent intensity M of the 8-bit image
+ * (`height` rows of `stride` bytes, first `width` used; ties: the smallest intensity), capped
+ * by `cap` (NULL: no cap).
+ */
+enum vq_status vq_sites_modal(const uint8_t *data,
+                              size_t width,
+                              size_t height,
+                              size_t stride,
+                              const struct vq_site_cap *cap,
+                              struct vq_point_set **out);
+
+/**
+ * Extrema sites: the pixel centres at the minimum intensity, then those at the maximum, each
+ * group capped separately by `cap` (NULL: no cap).
+ */
+enum vq_status vq_sites_extrema(const uint8_t *data,
+                                size_t width,
+                                size_t height,
+                                size_t stride,
+                                const struct vq_site_cap *cap,
+                                struct vq_point_set **out);
+
+/**
+ * Displaced-modal ("dominant") sites: the pixel centres at intensity M - a (an error when
+ * a > M; an empty set when no pixel has that intensity), capped by `cap` (NULL: no cap).
+ */
+enum vq_status vq_sites_dominant(const uint8_t *data,
+                                 size_t width,
+                                 size_t height,
+                                 size_t stride,
+                                 uint32_t a,
+                                 const struct vq_site_cap *cap,
+                                 struct vq_point_set **out);
+
+/**
+ * `n` uniform random sites in `domain` from `seed` (SplitMix64; identical on every platform).
+ */
+enum vq_status vq_sites_uniform_random(const struct vq_rect *domain,
+                                       size_t n,
+                                       uint64_t seed,
+                                       struct vq_point_set **out);
+
+/**
+ * A square grid with spacing `spacing`, centred in `domain`, row-major.
+ */
+enum vq_status vq_sites_square_grid(const struct vq_rect *domain,
+                                    double spacing,
+                                    struct vq_point_set **out);
+
+/**
+ * A hexagonal lattice with nearest-neighbour distance `spacing`, centred in `domain`.
+ */
+enum vq_status vq_sites_hexagonal_lattice(const struct vq_rect *domain,
+                                          double spacing,
+                                          struct vq_point_set **out);
+
+/**
+ * A jittered grid: one site per grid cell of about `spacing` pixels, displaced from the cell
+ * centre by up to `jitter / 2` cell sizes (`jitter` in [0, 1]) from `seed`.
+ */
+enum vq_status vq_sites_jittered_grid(const struct vq_rect *domain,
+                                      double spacing,
+                                      double jitter,
+                                      uint64_t seed,
+                                      struct vq_point_set **out);
+
+/**
+ * Poisson-disk sites (Bridson) at least `radius` apart, `attempts` candidates per active
+ * sample (30 is customary), from `seed`.
+ */
+enum vq_status vq_sites_poisson_disk(const struct vq_rect *domain,
+                                     double radius,
+                                     size_t attempts,
+                                     uint64_t seed,
+                                     struct vq_point_set **out);
 
 /**
  * Quality `4 tan(pi/n) A / sum(l_i^2)` of a simple polygon of `n >= 3` vertices in order

@@ -344,8 +344,8 @@ fn uniform_moments(poly: &[Point], z: Point) -> CellMoments {
     let n = poly.len();
     let (mut a2, mut sx, mut sy, mut sxx, mut syy) = (0.0, 0.0, 0.0, 0.0, 0.0);
     for k in 0..n {
-        let p = poly[k].sub(z);
-        let q = poly[if k + 1 == n { 0 } else { k + 1 }].sub(z);
+        let p = poly[k] - z;
+        let q = poly[if k + 1 == n { 0 } else { k + 1 }] - z;
         let c = p.cross(q);
         a2 += c;
         sx += (p.x + q.x) * c;
@@ -844,7 +844,7 @@ pub fn lloyd(sites: &[Point], density: &Density, options: &LloydOptions) -> Resu
                 m.centroid.x.clamp(domain.x_min, domain.x_max),
                 m.centroid.y.clamp(domain.y_min, domain.y_max),
             );
-            max_move = max_move.max(c.sub(z).norm2().sqrt());
+            max_move = max_move.max((c - z).norm2().sqrt());
             next.push(c);
         }
         steps.push(LloydStep {
@@ -1166,8 +1166,8 @@ mod tests {
                         let p = Point::new(x, y);
                         let c = (0..k)
                             .min_by(|&u, &v| {
-                                let du = t.sites()[u].sub(p).norm2();
-                                let dv = t.sites()[v].sub(p).norm2();
+                                let du = (t.sites()[u] - p).norm2();
+                                let dv = (t.sites()[v] - p).norm2();
                                 du.partial_cmp(&dv).unwrap()
                             })
                             .unwrap();
@@ -1328,7 +1328,7 @@ mod tests {
         let t = Tessellation::new(&r.sites, d.domain()).unwrap();
         for (m, s) in cell_moments(&t, &d, 1).unwrap().iter().zip(t.sites()) {
             assert!(
-                m.centroid.sub(*s).norm2().sqrt() < tol,
+                (m.centroid - *s).norm2().sqrt() < tol,
                 "{:?} vs {s:?}",
                 m.centroid
             );

@@ -16,7 +16,9 @@
 #![allow(non_camel_case_types)]
 #![allow(clippy::missing_safety_doc)]
 
+pub mod centroidal;
 pub mod image;
+pub mod patterns;
 pub mod quality;
 pub mod sites;
 pub mod tessellation;

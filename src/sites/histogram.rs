@@ -93,7 +93,7 @@ fn min_spacing(candidates: Vec<Point>, d: f64) -> Vec<Point> {
         let near = (-1..=1).any(|oy| {
             (-1..=1).any(|ox| {
                 grid.get(&(kx + ox, ky + oy))
-                    .is_some_and(|v| v.iter().any(|q| q.sub(p).norm2() < d2))
+                    .is_some_and(|v| v.iter().any(|q| (*q - p).norm2() < d2))
             })
         });
         if !near {
@@ -298,13 +298,13 @@ mod tests {
         let sp = modal_sites(&d, 100, 50, 100, SiteCap::spacing(10.0)).unwrap();
         for (k, a) in sp.iter().enumerate() {
             for b in &sp[k + 1..] {
-                assert!(a.sub(*b).norm2() >= 100.0);
+                assert!((*a - *b).norm2() >= 100.0);
             }
         }
         // Greedy thinning is maximal: every candidate pixel is within the spacing of a kept site.
         assert!(all
             .iter()
-            .all(|p| sp.iter().any(|q| q.sub(*p).norm2() < 100.0)));
+            .all(|p| sp.iter().any(|q| (*q - *p).norm2() < 100.0)));
         assert_eq!(sp[1], Point::new(10.0, 0.0));
         assert_eq!(
             sp,

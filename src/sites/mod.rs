@@ -2,13 +2,17 @@
 //!
 //! * [`corners`]: Harris and minimum-eigenvalue corner responses and `goodFeaturesToTrack`
 //!   corner sites, as OpenCV computes them;
-//! * [`canny`]: Canny edge maps and edge-pixel sites, as OpenCV computes them.
+//! * [`canny`]: Canny edge maps and edge-pixel sites, as OpenCV computes them;
+//! * [`histogram`]: modal, extrema and displaced-modal ("dominant") sites;
+//! * [`patterns`]: baseline patterns (random, grids, hexagonal, jittered, Poisson disk).
 //!
 //! Sites are pixel centres in the library's convention (pixel `(i, j)` is the point `(i, j)`).
 //! The generators split their work into row bands over [`num_threads`] threads.
 
 pub mod canny;
 pub mod corners;
+pub mod histogram;
+pub mod patterns;
 
 use std::sync::atomic::{AtomicUsize, Ordering};
 

@@ -265,7 +265,7 @@ pub fn poisson_disk(domain: Rect, radius: f64, attempts: usize, seed: u64) -> Re
             'near: for qj in pj.saturating_sub(2)..(pj + 3).min(gy) {
                 for qi in pi.saturating_sub(2)..(pi + 3).min(gx) {
                     let g = grid[qj * gx + qi];
-                    if g != u32::MAX && pts[g as usize].sub(p).norm2() < r2 {
+                    if g != u32::MAX && (pts[g as usize] - p).norm2() < r2 {
                         ok = false;
                         break 'near;
                     }
@@ -354,7 +354,7 @@ mod tests {
                 .iter()
                 .enumerate()
                 .filter(|&(m, _)| m != k)
-                .map(|(_, q)| q.sub(*p).norm2().sqrt())
+                .map(|(_, q)| (*q - *p).norm2().sqrt())
                 .fold(f64::INFINITY, f64::min);
             assert!((nn - 10.0).abs() < 1e-9, "{nn}");
         }
@@ -401,7 +401,7 @@ mod tests {
         assert_ne!(p, poisson_disk(dom(), r, 30, 10).unwrap());
         for (k, a) in p.iter().enumerate() {
             for b in &p[k + 1..] {
-                assert!(a.sub(*b).norm2() >= r * r);
+                assert!((*a - *b).norm2() >= r * r);
             }
         }
         // Maximal-ish: the density is between the packing bounds for Bridson samples.
