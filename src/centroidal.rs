@@ -47,21 +47,99 @@ struct Entry {
     rho: f64,
 }
 
-/// A zeroed table from the allocator's zeroed pages (no first pass over the memory; the pages
-/// are touched by the parallel fill).
-fn zeroed_entries(n: usize) -> Vec<Entry> {
-    if n == 0 {
-        return Vec::new();
-    }
-    let layout = std::alloc::Layout::array::<Entry>(n).expect("size checked by check_dims");
-    // SAFETY: the layout is non-zero sized and is exactly that of `n` entries; all-zero bits are
-    // a valid `Entry` (four `0.0`); the allocation is handed to a Vec with the same layout.
-    unsafe {
-        let p = std::alloc::alloc_zeroed(layout) as *mut Entry;
-        if p.is_null() {
-            std::alloc::handle_alloc_error(layout);
+/// The prefix table: zeroed memory from the allocator (no first pass over it; the pages are
+/// touched by the parallel fill). Large tables are aligned to 2 MiB and, on Linux, advised to
+/// use transparent huge pages: the integration jumps from row to row, and with 4 KiB pages
+/// every row step would also be a TLB miss.
+struct Table {
+    ptr: std::ptr::NonNull<Entry>,
+    len: usize,
+    layout: std::alloc::Layout,
+}
+
+// SAFETY: `Table` owns its allocation exclusively, like a `Vec<Entry>`.
+unsafe impl Send for Table {}
+// SAFETY: shared access is read-only.
+unsafe impl Sync for Table {}
+
+const HUGE_PAGE: usize = 2 << 20;
+
+impl Table {
+    fn zeroed(len: usize) -> Table {
+        let bytes = len.max(1) * std::mem::size_of::<Entry>();
+        let align = if bytes >= HUGE_PAGE {
+            HUGE_PAGE
+        } else {
+            std::mem::align_of::<Entry>()
+        };
+        let layout =
+            std::alloc::Layout::from_size_align(bytes, align).expect("size checked by check_dims");
+        if align != HUGE_PAGE {
+            // SAFETY: the layout has a non-zero size.
+            let raw = unsafe { std::alloc::alloc_zeroed(layout) };
+            let Some(ptr) = std::ptr::NonNull::new(raw as *mut Entry) else {
+                std::alloc::handle_alloc_error(layout)
+            };
+            return Table { ptr, len, layout };
         }
-        Vec::from_raw_parts(p, n, n)
+        // SAFETY: the layout has a non-zero size.
+        let raw = unsafe { std::alloc::alloc(layout) };
+        let Some(ptr) = std::ptr::NonNull::new(raw as *mut Entry) else {
+            std::alloc::handle_alloc_error(layout)
+        };
+        #[cfg(target_os = "linux")]
+        // SAFETY: advisory only, on memory this table owns, before its pages are touched;
+        // failure is harmless.
+        unsafe {
+            libc::madvise(raw as *mut libc::c_void, bytes, libc::MADV_HUGEPAGE);
+        }
+        // Zero in parallel, 2 MiB at a time (the first touch allocates the pages).
+        let base = raw as usize;
+        (0..bytes.div_ceil(HUGE_PAGE))
+            .into_par_iter()
+            .for_each(|k| {
+                let start = k * HUGE_PAGE;
+                let n = HUGE_PAGE.min(bytes - start);
+                // SAFETY: `start..start + n` lies inside the allocation; chunks are disjoint.
+                unsafe { std::ptr::write_bytes((base + start) as *mut u8, 0, n) };
+            });
+        Table { ptr, len, layout }
+    }
+}
+
+impl std::ops::Deref for Table {
+    type Target = [Entry];
+    fn deref(&self) -> &[Entry] {
+        // SAFETY: `ptr` points to `len` initialised (zeroed or written) entries.
+        unsafe { std::slice::from_raw_parts(self.ptr.as_ptr(), self.len) }
+    }
+}
+
+impl std::ops::DerefMut for Table {
+    fn deref_mut(&mut self) -> &mut [Entry] {
+        // SAFETY: as in `deref`, with exclusive access.
+        unsafe { std::slice::from_raw_parts_mut(self.ptr.as_ptr(), self.len) }
+    }
+}
+
+impl Drop for Table {
+    fn drop(&mut self) {
+        // SAFETY: allocated in `zeroed` with this layout.
+        unsafe { std::alloc::dealloc(self.ptr.as_ptr() as *mut u8, self.layout) }
+    }
+}
+
+impl Clone for Table {
+    fn clone(&self) -> Table {
+        let mut t = Table::zeroed(self.len);
+        t.copy_from_slice(self);
+        t
+    }
+}
+
+impl std::fmt::Debug for Table {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Table({} entries)", self.len)
     }
 }
 
@@ -70,7 +148,7 @@ enum Kind {
     Uniform,
     Pixels {
         /// `height` rows of `width + 1` entries.
-        table: Vec<Entry>,
+        table: Table,
     },
 }
 
@@ -241,7 +319,7 @@ impl Density {
     /// Builds the prefix table; `fill(j, out)` writes the `width` densities of row `j`.
     fn build(width: usize, height: usize, fill: impl Fn(usize, &mut [f64]) + Sync) -> Self {
         let w1 = width + 1;
-        let mut table = zeroed_entries(w1 * height);
+        let mut table = Table::zeroed(w1 * height);
         let (total, max) = table
             .par_chunks_mut(w1)
             .enumerate()
