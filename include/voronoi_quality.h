@@ -164,7 +164,8 @@ typedef struct vq_points vq_points;
 typedef struct vq_tessellation vq_tessellation;
 
 /**
- * A point `(x, y)`; the same layout as two consecutive doubles.
+ * A point (or vector) in the plane. Layout-compatible with `double[2]` and with OpenCV's
+ * `cv::Point2d`.
  */
 typedef struct vq_point {
   /**
@@ -289,7 +290,8 @@ typedef struct vq_site_cap {
 } vq_site_cap;
 
 /**
- * An axis-aligned rectangle `[x_min, x_max] x [y_min, y_max]`.
+ * An axis-aligned rectangle `[x_min, x_max] x [y_min, y_max]`. For a `W x H` image under the
+ * library's pixel convention: `{-0.5, -0.5, W - 0.5, H - 0.5}` (see `vq_rect_for_image`).
  */
 typedef struct vq_rect {
   /**
@@ -297,7 +299,7 @@ typedef struct vq_rect {
    */
   double x_min;
   /**
-   * Top bound (first image row).
+   * Top bound (smallest y).
    */
   double y_min;
   /**
@@ -305,7 +307,7 @@ typedef struct vq_rect {
    */
   double x_max;
   /**
-   * Bottom bound.
+   * Bottom bound (largest y).
    */
   double y_max;
 } vq_rect;

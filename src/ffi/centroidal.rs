@@ -6,50 +6,10 @@
 use super::{borrow, borrow_slice, borrow_slice_mut, check_out, guard, vq_status, write_out};
 use crate::centroidal::{self, Density, LloydOptions};
 use crate::error::{Error, Result};
-use crate::geometry::{Point, Rect};
+use crate::geometry::Point;
 use crate::tessellation::Tessellation;
 
-/// A point `(x, y)`; the same layout as two consecutive doubles.
-#[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct vq_point {
-    /// Horizontal coordinate (pixel column).
-    pub x: f64,
-    /// Vertical coordinate (pixel row).
-    pub y: f64,
-}
-
-/// An axis-aligned rectangle `[x_min, x_max] x [y_min, y_max]`.
-#[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct vq_rect {
-    /// Left bound.
-    pub x_min: f64,
-    /// Top bound (first image row).
-    pub y_min: f64,
-    /// Right bound.
-    pub x_max: f64,
-    /// Bottom bound.
-    pub y_max: f64,
-}
-
-impl From<vq_point> for Point {
-    fn from(p: vq_point) -> Self {
-        Point::new(p.x, p.y)
-    }
-}
-
-impl From<Point> for vq_point {
-    fn from(p: Point) -> Self {
-        vq_point { x: p.x, y: p.y }
-    }
-}
-
-impl From<vq_rect> for Rect {
-    fn from(r: vq_rect) -> Self {
-        Rect::new(r.x_min, r.y_min, r.x_max, r.y_max)
-    }
-}
+pub use super::tessellation::{vq_point, vq_rect};
 
 /// A density constant on each pixel of an image, with its prefix tables (opaque). Create with
 /// `vq_density_new_*`, release with `vq_density_free`.

@@ -34,6 +34,18 @@ pub struct vq_rect {
 const _: () = assert!(std::mem::size_of::<vq_point>() == std::mem::size_of::<Point>());
 const _: () = assert!(std::mem::align_of::<vq_point>() == std::mem::align_of::<Point>());
 
+impl From<vq_point> for Point {
+    fn from(p: vq_point) -> Point {
+        Point::new(p.x, p.y)
+    }
+}
+
+impl From<Point> for vq_point {
+    fn from(p: Point) -> vq_point {
+        vq_point { x: p.x, y: p.y }
+    }
+}
+
 impl From<vq_rect> for Rect {
     fn from(r: vq_rect) -> Rect {
         Rect::new(r.x_min, r.y_min, r.x_max, r.y_max)
