@@ -1,11 +1,16 @@
 //! Prints q_all of the site generators available on this branch (baseline patterns, histogram
 //! sites) for the face image, and of their centroid sites (one Lloyd step, section 4.4), to
-//! check the paper's claim that centroids raise every generator's quality. Corner, edge and
-//! keypoint generators live on other branches; add them here when merged.
+//! check the paper's claim that centroids raise every generator's quality. Corner (OpenCV's
+//! goodFeaturesToTrack defaults) and Canny(50, 150) edge sites included; keypoint sites are
+//! added with their generator.
 
 use voronoi_quality::centroidal::{centroid_sites, Density};
+use voronoi_quality::image::GrayView;
 use voronoi_quality::sites::histogram::{dominant_sites, extrema_sites, modal_intensity, SiteCap};
 use voronoi_quality::sites::patterns;
+use voronoi_quality::sites::{
+    canny_sites, good_features_to_track, CannyParams, GfttParams, Thinning,
+};
 use voronoi_quality::{Point, Rect, Tessellation};
 
 fn load_face() -> (Vec<u8>, usize, usize) {
@@ -58,6 +63,15 @@ fn centroid_sites_raise_quality_on_the_face() {
             generators.push((format!("dominant M-{a} (M={m}) cap 500"), s));
         }
     }
+    let view = GrayView::new(&img, w, h, w).unwrap();
+    generators.push((
+        "corners gftt(0, 0.01, 1)".into(),
+        good_features_to_track(&view, &GfttParams::default()).unwrap(),
+    ));
+    generators.push((
+        "edges Canny(50, 150)".into(),
+        canny_sites(&view, &CannyParams::default(), Thinning::None).unwrap(),
+    ));
     let e = extrema_sites(&img, w, h, w, SiteCap::count(250)).unwrap();
     if e.len() >= 3 {
         generators.push(("extrema cap 250+250".into(), e));
