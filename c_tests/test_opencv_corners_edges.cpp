@@ -213,7 +213,7 @@ int main() {
                 vq_points *pts = nullptr;
                 check_status(vq_good_features_to_track(&v, &gp, &pts), "vq_good_features_to_track");
                 size_t n = vq_points_count(pts);
-                const double *xy = vq_points_xy(pts);
+                const double *xy = reinterpret_cast<const double *>(vq_points_data(pts));
                 size_t same = 0, m = std::min(n, ocv.size());
                 for (size_t i = 0; i < m; i++)
                     if (xy[2 * i] == ocv[i].x && xy[2 * i + 1] == ocv[i].y) same++;

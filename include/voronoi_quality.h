@@ -146,14 +146,8 @@ typedef struct vq_density vq_density;
 typedef struct vq_image vq_image;
 
 /**
- * A set of sites produced by a generator (opaque). Read it with `vq_point_set_len` and
- * `vq_point_set_data`, release it with `vq_point_set_free`.
- */
-typedef struct vq_point_set vq_point_set;
-
-/**
- * An owned array of sites (pixel centres, `x` = column, `y` = row), from the site
- * generators. Free with `vq_points_free`.
+ * An owned array of sites (opaque), returned by the site generators: read it with
+ * `vq_points_count` and `vq_points_data`, release it with `vq_points_free`.
  */
 typedef struct vq_points vq_points;
 
@@ -631,22 +625,6 @@ enum vq_status vq_image_view(const struct vq_image *image, struct vq_gray_view *
 void vq_image_free(struct vq_image *image);
 
 /**
- * Number of sites in the set (0 for NULL).
- */
-size_t vq_point_set_len(const struct vq_point_set *set);
-
-/**
- * The sites of the set (`vq_point_set_len` of them), valid until the set is freed; NULL for
- * a NULL set.
- */
-const struct vq_point *vq_point_set_data(const struct vq_point_set *set);
-
-/**
- * Releases a point set (NULL is allowed).
- */
-void vq_point_set_free(struct vq_point_set *set);
-
-/**
  * Modal sites: the pixel centres at the most frequent intensity M of the 8-bit image
  * (`height` rows of `stride` bytes, first `width` used; ties: the smallest intensity), capped
  * by `cap` (NULL: no cap).
@@ -656,7 +634,7 @@ enum vq_status vq_sites_modal(const uint8_t *data,
                               size_t height,
                               size_t stride,
                               const struct vq_site_cap *cap,
-                              struct vq_point_set **out);
+                              struct vq_points **out);
 
 /**
  * Extrema sites: the pixel centres at the minimum intensity, then those at the maximum, each
@@ -667,7 +645,7 @@ enum vq_status vq_sites_extrema(const uint8_t *data,
                                 size_t height,
                                 size_t stride,
                                 const struct vq_site_cap *cap,
-                                struct vq_point_set **out);
+                                struct vq_points **out);
 
 /**
  * Displaced-modal ("dominant") sites: the pixel centres at intensity M - a (an error when
@@ -679,7 +657,7 @@ enum vq_status vq_sites_dominant(const uint8_t *data,
                                  size_t stride,
                                  uint32_t a,
                                  const struct vq_site_cap *cap,
-                                 struct vq_point_set **out);
+                                 struct vq_points **out);
 
 /**
  * `n` uniform random sites in `domain` from `seed` (SplitMix64; identical on every platform).
@@ -687,21 +665,21 @@ enum vq_status vq_sites_dominant(const uint8_t *data,
 enum vq_status vq_sites_uniform_random(const struct vq_rect *domain,
                                        size_t n,
                                        uint64_t seed,
-                                       struct vq_point_set **out);
+                                       struct vq_points **out);
 
 /**
  * A square grid with spacing `spacing`, centred in `domain`, row-major.
  */
 enum vq_status vq_sites_square_grid(const struct vq_rect *domain,
                                     double spacing,
-                                    struct vq_point_set **out);
+                                    struct vq_points **out);
 
 /**
  * A hexagonal lattice with nearest-neighbour distance `spacing`, centred in `domain`.
  */
 enum vq_status vq_sites_hexagonal_lattice(const struct vq_rect *domain,
                                           double spacing,
-                                          struct vq_point_set **out);
+                                          struct vq_points **out);
 
 /**
  * A jittered grid: one site per grid cell of about `spacing` pixels, displaced from the cell
@@ -711,7 +689,7 @@ enum vq_status vq_sites_jittered_grid(const struct vq_rect *domain,
                                       double spacing,
                                       double jitter,
                                       uint64_t seed,
-                                      struct vq_point_set **out);
+                                      struct vq_points **out);
 
 /**
  * Poisson-disk sites (Bridson) at least `radius` apart, `attempts` candidates per active
@@ -721,7 +699,23 @@ enum vq_status vq_sites_poisson_disk(const struct vq_rect *domain,
                                      double radius,
                                      size_t attempts,
                                      uint64_t seed,
-                                     struct vq_point_set **out);
+                                     struct vq_points **out);
+
+/**
+ * Number of points in the array (0 for NULL).
+ */
+size_t vq_points_count(const struct vq_points *points);
+
+/**
+ * The points (`vq_points_count` of them), valid until the array is freed; NULL when the
+ * array is empty or NULL.
+ */
+const struct vq_point *vq_points_data(const struct vq_points *points);
+
+/**
+ * Frees a point array (NULL is allowed).
+ */
+void vq_points_free(struct vq_points *points);
 
 /**
  * Quality `4 tan(pi/n) A / sum(l_i^2)` of a simple polygon of `n >= 3` vertices in order
@@ -771,22 +765,6 @@ struct vq_gftt_params vq_gftt_params_default(void);
  * The default parameters: `Canny(img, edges, 50, 150, 3, false)`, no thinning.
  */
 struct vq_canny_params vq_canny_params_default(void);
-
-/**
- * Number of points in the array (0 for NULL).
- */
-size_t vq_points_count(const struct vq_points *points);
-
-/**
- * The coordinates as `2 * count` doubles `x0, y0, x1, y1, ...` (layout-compatible with an
- * array of `{double x, y}`), valid until the array is freed; NULL when empty or NULL.
- */
-const double *vq_points_xy(const struct vq_points *points);
-
-/**
- * Frees a point array (NULL is allowed).
- */
-void vq_points_free(struct vq_points *points);
 
 /**
  * The Harris response map of `cv::cornerHarris(image, dst, block_size, ksize, harris_k)`

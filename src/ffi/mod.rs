@@ -19,6 +19,7 @@
 pub mod centroidal;
 pub mod image;
 pub mod patterns;
+pub mod points;
 pub mod quality;
 pub mod sites;
 pub mod tessellation;
@@ -165,6 +166,30 @@ pub(crate) unsafe fn borrow_slice_mut<'a, T>(
         return Ok(&mut []);
     }
     Ok(std::slice::from_raw_parts_mut(p, n))
+}
+
+/// The size protocol of caller buffers: sets `*count = n`; fails with `BufferTooSmall` when
+/// `capacity < n` (so `buffer = NULL, capacity = 0` queries the size), else writes the values.
+pub(crate) unsafe fn fill_buffer<T>(
+    buffer: *mut T,
+    capacity: usize,
+    count: *mut usize,
+    n: usize,
+    values: impl Iterator<Item = T>,
+    what: impl FnOnce() -> String,
+) -> Result<(), Error> {
+    *count = n;
+    if capacity < n {
+        return Err(Error::new(
+            ErrorKind::BufferTooSmall,
+            format!("{}, buffer holds {capacity}", what()),
+        ));
+    }
+    let buf = borrow_slice_mut(buffer, n, "buffer")?;
+    for (dst, v) in buf.iter_mut().zip(values) {
+        *dst = v;
+    }
+    Ok(())
 }
 
 /// Writes `value` through the out-parameter `p`, or fails when it is NULL.

@@ -1,21 +1,16 @@
 //! C ABI of [`crate::sites::histogram`] and [`crate::sites::patterns`]: site generators that
-//! return a `vq_point_set` handle.
+//! return a `vq_points` handle.
 
 #![allow(non_camel_case_types)]
 #![allow(clippy::missing_safety_doc)]
 
-use super::centroidal::{borrow_raster, vq_point, vq_rect};
-use super::{borrow, check_out, guard, guard_value, vq_status, write_out};
+use super::centroidal::{borrow_raster, vq_rect};
+use super::points::{emit_points, vq_points};
+use super::{borrow, check_out, guard, vq_status};
 use crate::error::Result;
 use crate::geometry::Point;
 use crate::sites::histogram::{self, SiteCap};
 use crate::sites::patterns;
-
-/// A set of sites produced by a generator (opaque). Read it with `vq_point_set_len` and
-/// `vq_point_set_data`, release it with `vq_point_set_free`.
-pub struct vq_point_set {
-    inner: Vec<vq_point>,
-}
 
 /// A deterministic cap on histogram sites, applied in raster order: first the minimum spacing
 /// (greedy), then at most `max_count` sites spread evenly over the remaining candidates.
@@ -28,18 +23,14 @@ pub struct vq_site_cap {
     pub min_spacing: f64,
 }
 
-fn emit(out: *mut *mut vq_point_set, make: impl FnOnce() -> Result<Vec<Point>>) -> vq_status {
+fn emit(out: *mut *mut vq_points, make: impl FnOnce() -> Result<Vec<Point>>) -> vq_status {
     if !out.is_null() {
         // SAFETY: a non-NULL out-parameter is writable by the C contract.
         unsafe { out.write(std::ptr::null_mut()) };
     }
     guard(|| {
         check_out(out, "out")?;
-        let pts = make()?;
-        let set = vq_point_set {
-            inner: pts.into_iter().map(vq_point::from).collect(),
-        };
-        unsafe { write_out(out, Box::into_raw(Box::new(set)), "out") }
+        unsafe { emit_points(out, make()?) }
     })
 }
 
@@ -55,33 +46,6 @@ unsafe fn cap_of(cap: *const vq_site_cap) -> SiteCap {
     }
 }
 
-/// Number of sites in the set (0 for NULL).
-#[no_mangle]
-pub unsafe extern "C" fn vq_point_set_len(set: *const vq_point_set) -> usize {
-    guard_value(0, || if set.is_null() { 0 } else { (*set).inner.len() })
-}
-
-/// The sites of the set (`vq_point_set_len` of them), valid until the set is freed; NULL for
-/// a NULL set.
-#[no_mangle]
-pub unsafe extern "C" fn vq_point_set_data(set: *const vq_point_set) -> *const vq_point {
-    guard_value(std::ptr::null(), || {
-        if set.is_null() {
-            std::ptr::null()
-        } else {
-            (*set).inner.as_ptr()
-        }
-    })
-}
-
-/// Releases a point set (NULL is allowed).
-#[no_mangle]
-pub unsafe extern "C" fn vq_point_set_free(set: *mut vq_point_set) {
-    if !set.is_null() {
-        drop(Box::from_raw(set));
-    }
-}
-
 /// Modal sites: the pixel centres at the most frequent intensity M of the 8-bit image
 /// (`height` rows of `stride` bytes, first `width` used; ties: the smallest intensity), capped
 /// by `cap` (NULL: no cap).
@@ -92,7 +56,7 @@ pub unsafe extern "C" fn vq_sites_modal(
     height: usize,
     stride: usize,
     cap: *const vq_site_cap,
-    out: *mut *mut vq_point_set,
+    out: *mut *mut vq_points,
 ) -> vq_status {
     emit(out, || {
         let d = borrow_raster(data, width, height, stride, "data")?;
@@ -109,7 +73,7 @@ pub unsafe extern "C" fn vq_sites_extrema(
     height: usize,
     stride: usize,
     cap: *const vq_site_cap,
-    out: *mut *mut vq_point_set,
+    out: *mut *mut vq_points,
 ) -> vq_status {
     emit(out, || {
         let d = borrow_raster(data, width, height, stride, "data")?;
@@ -127,7 +91,7 @@ pub unsafe extern "C" fn vq_sites_dominant(
     stride: usize,
     a: u32,
     cap: *const vq_site_cap,
-    out: *mut *mut vq_point_set,
+    out: *mut *mut vq_points,
 ) -> vq_status {
     emit(out, || {
         let d = borrow_raster(data, width, height, stride, "data")?;
@@ -141,7 +105,7 @@ pub unsafe extern "C" fn vq_sites_uniform_random(
     domain: *const vq_rect,
     n: usize,
     seed: u64,
-    out: *mut *mut vq_point_set,
+    out: *mut *mut vq_points,
 ) -> vq_status {
     emit(out, || {
         patterns::uniform_random((*borrow(domain, "domain")?).into(), n, seed)
@@ -153,7 +117,7 @@ pub unsafe extern "C" fn vq_sites_uniform_random(
 pub unsafe extern "C" fn vq_sites_square_grid(
     domain: *const vq_rect,
     spacing: f64,
-    out: *mut *mut vq_point_set,
+    out: *mut *mut vq_points,
 ) -> vq_status {
     emit(out, || {
         patterns::square_grid((*borrow(domain, "domain")?).into(), spacing)
@@ -165,7 +129,7 @@ pub unsafe extern "C" fn vq_sites_square_grid(
 pub unsafe extern "C" fn vq_sites_hexagonal_lattice(
     domain: *const vq_rect,
     spacing: f64,
-    out: *mut *mut vq_point_set,
+    out: *mut *mut vq_points,
 ) -> vq_status {
     emit(out, || {
         patterns::hexagonal_lattice((*borrow(domain, "domain")?).into(), spacing)
@@ -180,7 +144,7 @@ pub unsafe extern "C" fn vq_sites_jittered_grid(
     spacing: f64,
     jitter: f64,
     seed: u64,
-    out: *mut *mut vq_point_set,
+    out: *mut *mut vq_points,
 ) -> vq_status {
     emit(out, || {
         patterns::jittered_grid((*borrow(domain, "domain")?).into(), spacing, jitter, seed)
@@ -195,7 +159,7 @@ pub unsafe extern "C" fn vq_sites_poisson_disk(
     radius: f64,
     attempts: usize,
     seed: u64,
-    out: *mut *mut vq_point_set,
+    out: *mut *mut vq_points,
 ) -> vq_status {
     emit(out, || {
         patterns::poisson_disk((*borrow(domain, "domain")?).into(), radius, attempts, seed)
@@ -205,10 +169,12 @@ pub unsafe extern "C" fn vq_sites_poisson_disk(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::ffi::points::{vq_points_count, vq_points_data, vq_points_free};
+    use crate::ffi::tessellation::vq_point;
 
-    unsafe fn take(set: *mut vq_point_set) -> Vec<vq_point> {
-        let v = std::slice::from_raw_parts(vq_point_set_data(set), vq_point_set_len(set)).to_vec();
-        vq_point_set_free(set);
+    unsafe fn take(set: *mut vq_points) -> Vec<vq_point> {
+        let v = std::slice::from_raw_parts(vq_points_data(set), vq_points_count(set)).to_vec();
+        vq_points_free(set);
         v
     }
 
@@ -284,8 +250,8 @@ mod tests {
                 vq_sites_modal(std::ptr::null(), 3, 2, 3, std::ptr::null(), &mut s),
                 vq_status::VQ_STATUS_NULL_POINTER
             );
-            assert_eq!(vq_point_set_len(std::ptr::null()), 0);
-            vq_point_set_free(std::ptr::null_mut());
+            assert_eq!(vq_points_count(std::ptr::null()), 0);
+            vq_points_free(std::ptr::null_mut());
         }
     }
 }

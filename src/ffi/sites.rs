@@ -2,7 +2,8 @@
 //! maps and edge sites.
 
 use super::image::{gray_view, out_buffer, vq_gray_view};
-use super::{borrow, check_out, guard, guard_value, vq_status, write_out};
+use super::points::{emit_points, vq_points};
+use super::{borrow, check_out, guard, vq_status};
 use crate::error::{Error, Result};
 use crate::geometry::Point;
 use crate::sites::{self, CannyParams, CornerMeasure, GfttParams, Thinning};
@@ -106,44 +107,6 @@ pub extern "C" fn vq_canny_params_default() -> vq_canny_params {
         thinning: vq_thinning::VQ_THINNING_NONE,
         thinning_value: 0,
     }
-}
-
-/// An owned array of sites (pixel centres, `x` = column, `y` = row), from the site
-/// generators. Free with `vq_points_free`.
-pub struct vq_points {
-    inner: Vec<Point>,
-}
-
-/// Number of points in the array (0 for NULL).
-#[no_mangle]
-pub unsafe extern "C" fn vq_points_count(points: *const vq_points) -> usize {
-    guard_value(0, || points.as_ref().map_or(0, |p| p.inner.len()))
-}
-
-/// The coordinates as `2 * count` doubles `x0, y0, x1, y1, ...` (layout-compatible with an
-/// array of `{double x, y}`), valid until the array is freed; NULL when empty or NULL.
-#[no_mangle]
-pub unsafe extern "C" fn vq_points_xy(points: *const vq_points) -> *const f64 {
-    guard_value(std::ptr::null(), || match points.as_ref() {
-        Some(p) if !p.inner.is_empty() => p.inner.as_ptr() as *const f64,
-        _ => std::ptr::null(),
-    })
-}
-
-/// Frees a point array (NULL is allowed).
-#[no_mangle]
-pub unsafe extern "C" fn vq_points_free(points: *mut vq_points) {
-    if !points.is_null() {
-        drop(Box::from_raw(points));
-    }
-}
-
-unsafe fn emit_points(out: *mut *mut vq_points, pts: Vec<Point>) -> Result<()> {
-    write_out(
-        out,
-        Box::into_raw(Box::new(vq_points { inner: pts })),
-        "out",
-    )
 }
 
 unsafe fn corner_map(
@@ -313,6 +276,7 @@ pub extern "C" fn vq_sites_set_num_threads(n: usize) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::ffi::points::{vq_points_count, vq_points_data, vq_points_free};
 
     #[test]
     fn c_api_round_trip() {
@@ -336,7 +300,7 @@ mod tests {
                 vq_status::VQ_STATUS_OK
             );
             assert!(vq_points_count(pts) >= 4);
-            let xy = vq_points_xy(pts);
+            let xy = vq_points_data(pts) as *const f64;
             assert!(!xy.is_null());
             vq_points_free(pts);
             let cp = vq_canny_params_default();

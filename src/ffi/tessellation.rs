@@ -1,7 +1,9 @@
 //! C API of the clipped Voronoi tessellation.
 
-use super::{borrow, borrow_slice, borrow_slice_mut, check_out, guard, vq_status, write_out};
-use crate::error::{Error, ErrorKind};
+use super::{
+    borrow, borrow_slice, borrow_slice_mut, check_out, fill_buffer, guard, vq_status, write_out,
+};
+use crate::error::Error;
 use crate::geometry::{Point, Rect};
 use crate::tessellation::{Tessellation, TessellationOptions};
 
@@ -69,7 +71,7 @@ pub(crate) fn as_points(p: &[vq_point]) -> &[Point] {
     unsafe { std::slice::from_raw_parts(p.as_ptr() as *const Point, p.len()) }
 }
 
-fn as_vq_points(p: &[Point]) -> &[vq_point] {
+pub(crate) fn as_vq_points(p: &[Point]) -> &[vq_point] {
     // SAFETY: as in `as_points`.
     unsafe { std::slice::from_raw_parts(p.as_ptr() as *const vq_point, p.len()) }
 }
@@ -301,18 +303,14 @@ pub unsafe extern "C" fn vq_tessellation_cell_neighbors(
         check_out(count, "count")?;
         let c = t.cell(cell_index(t, cell)?).expect("checked");
         let n = c.neighbors().count();
-        *count = n;
-        if capacity < n {
-            return Err(Error::new(
-                ErrorKind::BufferTooSmall,
-                format!("cell {cell} has {n} neighbours, buffer holds {capacity}"),
-            ));
-        }
-        let buf = borrow_slice_mut(buffer, n, "buffer")?;
-        for (dst, nb) in buf.iter_mut().zip(c.neighbors()) {
-            *dst = nb as u32;
-        }
-        Ok(())
+        fill_buffer(
+            buffer,
+            capacity,
+            count,
+            n,
+            c.neighbors().map(|nb| nb as u32),
+            || format!("cell {cell} has {n} neighbours"),
+        )
     })
 }
 
@@ -331,18 +329,9 @@ pub unsafe extern "C" fn vq_tessellation_cell_edge_lengths(
         check_out(count, "count")?;
         let c = t.cell(cell_index(t, cell)?).expect("checked");
         let n = c.vertices.len();
-        *count = n;
-        if capacity < n {
-            return Err(Error::new(
-                ErrorKind::BufferTooSmall,
-                format!("cell {cell} has {n} edges, buffer holds {capacity}"),
-            ));
-        }
-        let buf = borrow_slice_mut(buffer, n, "buffer")?;
-        for (dst, l) in buf.iter_mut().zip(c.edge_lengths()) {
-            *dst = l;
-        }
-        Ok(())
+        fill_buffer(buffer, capacity, count, n, c.edge_lengths(), || {
+            format!("cell {cell} has {n} edges")
+        })
     })
 }
 
