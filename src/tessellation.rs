@@ -15,6 +15,14 @@
 //!    test) are dual to zero-length Voronoi edges and are dropped, so every interior cell of a
 //!    square lattice is an exact square with four vertices.
 //!
+//! 5. With two or more threads and at least 20k sites, the Hilbert order is cut in halves that
+//!    are triangulated in parallel, each with a halo of the other half's sites near the seam; a
+//!    cell is taken from its half only when every site that could cut it is in that
+//!    triangulation, and the few other seam cells are rebuilt from a third triangulation. The
+//!    vertices of clipped cells are recomputed from the two lines meeting at each, so the result
+//!    is bitwise the same for every thread count (for input whose Delaunay triangulation is
+//!    unique, i.e. without co-circular sites).
+//!
 //! Constructions are computed relative to each cell's site (see [`crate::geometry`]).
 //!
 //! Cells are stored in flat arrays: cell `c` owns vertices `offsets[c]..offsets[c+1]` of
@@ -29,6 +37,7 @@ use crate::geometry::{
 };
 use crate::quality::{quality_from_parts, QualitySummary};
 use rayon::prelude::*;
+use spade::handles::FixedVertexHandle;
 use spade::{DelaunayTriangulation, HasPosition, Point2, Triangulation};
 
 /// Edge label: the edge lies on the domain's `y = y_min` side.
@@ -125,6 +134,7 @@ type Dt = DelaunayTriangulation<SiteVertex>;
 #[derive(Default)]
 struct CellChunk {
     cells: Vec<u32>,
+    failed: Vec<u32>,
     counts: Vec<u32>,
     vertices: Vec<Point>,
     labels: Vec<i32>,
@@ -139,6 +149,11 @@ impl CellChunk {
     /// to absolute coordinates are merged first.
     fn push(&mut self, site: Point, poly: &mut Vec<LVertex>) {
         dedup_consecutive_by(poly, |p| p + site);
+        // Start at the edge with the smallest label (labels are distinct within a cell), so the
+        // stored polygon does not depend on which triangulation or thread produced it.
+        if let Some(first) = (0..poly.len()).min_by_key(|&k| poly[k].label) {
+            poly.rotate_left(first);
+        }
         let n = poly.len();
         let mut a2 = 0.0;
         let mut per = 0.0;
@@ -433,18 +448,7 @@ fn build(
     parallel: bool,
 ) -> Result<Tessellation> {
     let m = sites.len();
-    // Find a non-degenerate triangle (exactly), in Hilbert order.
-    let a = hilbert_cells[0] as usize;
-    let seed = if m >= 3 {
-        let b = hilbert_cells[1] as usize;
-        hilbert_cells[2..]
-            .iter()
-            .map(|&c| c as usize)
-            .find(|&c| orient2d(sites[a], sites[b], sites[c]) != 0.0)
-            .map(|c| (a, b, c))
-    } else {
-        None
-    };
+    let seed = find_seed(sites, hilbert_cells);
 
     let chunks: Vec<CellChunk> = match seed {
         None => {
@@ -469,23 +473,29 @@ fn build(
                 }
                 clip_cell(sites[c], &domain, sc);
                 out.push(sites[c], &mut sc.a);
+                true
             };
             run_cells(&line, parallel, &cell_fn)
         }
-        Some((a, b, c)) => {
-            let dt = triangulate(sites, hilbert_cells, (a, b, c))?;
-            let mut handle_of = vec![0u32; m];
-            for v in dt.vertices() {
-                handle_of[v.data().cell as usize] = v.fix().index() as u32;
-            }
-            let cell_fn = |c: usize, sc: &mut Scratch, out: &mut CellChunk| {
-                let vh = dt.vertex(spade::handles::FixedVertexHandle::from_index(
-                    handle_of[c] as usize,
-                ));
-                delaunay_cell(sites[c], vh, &domain, sc);
-                out.push(sites[c], &mut sc.a);
+        Some(seed) => {
+            let split = if parallel && m >= SPLIT_MIN_SITES && rayon::current_num_threads() >= 2 {
+                split_cells(sites, hilbert_cells, &domain)?
+            } else {
+                None
             };
-            run_cells(hilbert_cells, parallel, &cell_fn)
+            match split {
+                Some(chunks) => chunks,
+                None => {
+                    let dt = triangulate(sites, hilbert_cells, seed)?;
+                    let handle_of = handles(&dt, m);
+                    let cell_fn = |c: usize, sc: &mut Scratch, out: &mut CellChunk| {
+                        delaunay_cell(sites[c], dt.vertex(handle_of[c]), &domain, sc);
+                        out.push(sites[c], &mut sc.a);
+                        true
+                    };
+                    run_cells(hilbert_cells, parallel, &cell_fn)
+                }
+            }
         }
     };
 
@@ -546,19 +556,22 @@ fn build(
 
 const CHUNK: usize = 4096;
 
+/// Builds cell `c` into the chunk and returns true, or returns false (pushing nothing) when the
+/// cell cannot be decided from the triangulation at hand (see [`split_cells`]).
+type CellFn<'a> = dyn Fn(usize, &mut Scratch, &mut CellChunk) -> bool + Sync + 'a;
+
 /// Builds the cells listed in `order` (cell indices, in the order that is cache-friendly for
 /// the triangulation), in chunks, in parallel when asked.
-fn run_cells(
-    order: &[u32],
-    parallel: bool,
-    cell_fn: &(dyn Fn(usize, &mut Scratch, &mut CellChunk) + Sync),
-) -> Vec<CellChunk> {
+fn run_cells(order: &[u32], parallel: bool, cell_fn: &CellFn<'_>) -> Vec<CellChunk> {
     let chunk = |cells: &[u32]| {
         let mut sc = Scratch::default();
         let mut out = CellChunk::default();
         for &c in cells {
-            out.cells.push(c);
-            cell_fn(c as usize, &mut sc, &mut out);
+            if cell_fn(c as usize, &mut sc, &mut out) {
+                out.cells.push(c);
+            } else {
+                out.failed.push(c);
+            }
         }
         out
     };
@@ -569,8 +582,11 @@ fn run_cells(
     }
 }
 
-fn triangulate(sites: &[Point], hilbert_cells: &[u32], seed: (usize, usize, usize)) -> Result<Dt> {
-    let mut dt = Dt::with_capacity(sites.len(), 3 * sites.len(), 2 * sites.len());
+/// Delaunay triangulation of the sites `list` (cell indices, in Hilbert order), starting from the
+/// non-degenerate triangle `seed`.
+fn triangulate(sites: &[Point], list: &[u32], seed: (usize, usize, usize)) -> Result<Dt> {
+    let n = list.len();
+    let mut dt = Dt::with_capacity(n, 3 * n, 2 * n);
     let sv = |c: usize| SiteVertex {
         pos: Point2::new(sites[c].x, sites[c].y),
         cell: c as u32,
@@ -582,20 +598,276 @@ fn triangulate(sites: &[Point], hilbert_cells: &[u32], seed: (usize, usize, usiz
     for c in [seed.0, seed.1, seed.2] {
         ins(&mut dt, c)?;
     }
-    for &c in hilbert_cells {
+    for &c in list {
         let c = c as usize;
         if c != seed.0 && c != seed.1 && c != seed.2 {
             ins(&mut dt, c)?;
         }
     }
-    if dt.num_vertices() != sites.len() {
+    if dt.num_vertices() != n {
         return Err(Error::internal(format!(
-            "triangulation has {} vertices for {} distinct sites",
-            dt.num_vertices(),
-            sites.len()
+            "triangulation has {} vertices for {n} distinct sites",
+            dt.num_vertices()
         )));
     }
     Ok(dt)
+}
+
+/// A non-degenerate triangle (decided exactly) among the sites `list`, in list order.
+fn find_seed(sites: &[Point], list: &[u32]) -> Option<(usize, usize, usize)> {
+    if list.len() < 3 {
+        return None;
+    }
+    let (a, b) = (list[0] as usize, list[1] as usize);
+    list[2..]
+        .iter()
+        .map(|&c| c as usize)
+        .find(|&c| orient2d(sites[a], sites[b], sites[c]) != 0.0)
+        .map(|c| (a, b, c))
+}
+
+/// For each of the `m` cells, its vertex handle in `dt` (unused entries for absent cells).
+fn handles(dt: &Dt, m: usize) -> Vec<FixedVertexHandle> {
+    let mut h = vec![FixedVertexHandle::from_index(0); m];
+    for v in dt.vertices() {
+        h[v.data().cell as usize] = v.fix();
+    }
+    h
+}
+
+/// Below this many sites the two-thread split does not pay for its seam work.
+const SPLIT_MIN_SITES: usize = 20_000;
+
+/// A uniform grid over the domain, used to find which triangulation holds all the sites near a
+/// point.
+struct Grid {
+    x0: f64,
+    y0: f64,
+    inv_h: f64,
+    nx: usize,
+    ny: usize,
+}
+
+impl Grid {
+    fn new(domain: &Rect, m: usize) -> Grid {
+        // About four sites per grid cell.
+        let h = (domain.area() / m as f64).sqrt() * 2.0;
+        let nx = ((domain.width() / h).ceil() as usize).clamp(1, 4096);
+        let ny = ((domain.height() / h).ceil() as usize).clamp(1, 4096);
+        Grid {
+            x0: domain.x_min,
+            y0: domain.y_min,
+            inv_h: (nx as f64 / domain.width()).min(ny as f64 / domain.height()),
+            nx,
+            ny,
+        }
+    }
+
+    fn index(&self, v: f64, lo: f64, n: usize) -> usize {
+        let t = ((v - lo) * self.inv_h).floor();
+        if t <= 0.0 {
+            0
+        } else {
+            (t as usize).min(n - 1)
+        }
+    }
+
+    fn cell(&self, p: Point) -> usize {
+        self.index(p.y, self.y0, self.ny) * self.nx + self.index(p.x, self.x0, self.nx)
+    }
+
+    /// Grid cells overlapping the square of half-side `r` around `c`: `(x0, x1, y0, y1)`.
+    fn range(&self, c: Point, r: f64) -> (usize, usize, usize, usize) {
+        (
+            self.index(c.x - r, self.x0, self.nx),
+            self.index(c.x + r, self.x0, self.nx),
+            self.index(c.y - r, self.y0, self.ny),
+            self.index(c.y + r, self.y0, self.ny),
+        )
+    }
+}
+
+/// Calls `f` with every grid cell overlapped by the closed disk through the site `s` centred on
+/// each vertex of the cell polygon `poly` (relative to `s`), slightly enlarged; stops early and
+/// returns false when `f` does. These disks hold every site that could cut the polygon.
+fn for_each_disk_cell(
+    grid: &Grid,
+    s: Point,
+    poly: &[LVertex],
+    mut f: impl FnMut(usize) -> bool,
+) -> bool {
+    for v in poly {
+        let r = v.p.norm2().sqrt() * (1.0 + 1e-9) + 1e-9 / grid.inv_h;
+        let (x0, x1, y0, y1) = grid.range(s + v.p, r);
+        for gy in y0..=y1 {
+            for gx in x0..=x1 {
+                if !f(gy * grid.nx + gx) {
+                    return false;
+                }
+            }
+        }
+    }
+    true
+}
+
+/// The two-thread construction: the Hilbert order is cut in two halves, each triangulated on
+/// its own thread together with a halo of the other half's sites near the seam. A cell is taken
+/// from its half's triangulation when every site that could cut it (those in the closed disks
+/// through the site around its vertices) is in that triangulation; the remaining seam cells
+/// are rebuilt from a third triangulation of every site near them. The result is the same
+/// tessellation as the one-triangulation construction. `None` when a half is degenerate.
+fn split_cells(
+    sites: &[Point],
+    hilbert_cells: &[u32],
+    domain: &Rect,
+) -> Result<Option<Vec<CellChunk>>> {
+    #[cfg(not(test))]
+    const HALO_RINGS: usize = 2;
+    // Tests shrink the halo to exercise the seam rebuild.
+    #[cfg(test)]
+    #[allow(non_snake_case)]
+    let HALO_RINGS: usize = tests::HALO_RINGS.load(std::sync::atomic::Ordering::Relaxed);
+    let m = sites.len();
+    let half = m / 2;
+    let (h1, h2) = hilbert_cells.split_at(half);
+    let grid = Grid::new(domain, m);
+    let ng = grid.nx * grid.ny;
+    let mut side = vec![0u8; m];
+    for &c in h2 {
+        side[c as usize] = 1;
+    }
+    // Which halves have sites in each grid cell (bit 0: first half, bit 1: second).
+    let mut has = vec![0u8; ng];
+    for (c, p) in sites.iter().enumerate() {
+        has[grid.cell(*p)] |= 1 << side[c];
+    }
+    // near[g] bit k: a site of half k lies within HALO_RINGS grid cells (a box dilation).
+    let dilate = |bits: &[u8]| -> Vec<u8> {
+        let mut tmp = vec![0u8; ng];
+        for gy in 0..grid.ny {
+            for gx in 0..grid.nx {
+                let (a, b) = (
+                    gx.saturating_sub(HALO_RINGS),
+                    (gx + HALO_RINGS).min(grid.nx - 1),
+                );
+                tmp[gy * grid.nx + gx] = (a..=b).fold(0, |acc, x| acc | bits[gy * grid.nx + x]);
+            }
+        }
+        let mut out = vec![0u8; ng];
+        for gy in 0..grid.ny {
+            let (a, b) = (
+                gy.saturating_sub(HALO_RINGS),
+                (gy + HALO_RINGS).min(grid.ny - 1),
+            );
+            for gx in 0..grid.nx {
+                out[gy * grid.nx + gx] = (a..=b).fold(0, |acc, y| acc | tmp[y * grid.nx + gx]);
+            }
+        }
+        out
+    };
+    let near = dilate(&has);
+    // Triangulation k holds its half plus the other half's sites in grid cells near half k;
+    // covered[g] bit k: every site of grid cell g is in triangulation k.
+    let mut covered = vec![0u8; ng];
+    for g in 0..ng {
+        for k in 0..2u8 {
+            let other = 1u8 << (1 - k);
+            if has[g] & other == 0 || near[g] & (1 << k) != 0 {
+                covered[g] |= 1 << k;
+            }
+        }
+    }
+    let with_halo = |own: &[u32], other: &[u32], k: u8| -> Vec<u32> {
+        let mut list = own.to_vec();
+        list.extend(
+            other
+                .iter()
+                .copied()
+                .filter(|&c| near[grid.cell(sites[c as usize])] & (1 << k) != 0),
+        );
+        list
+    };
+    let list1 = with_halo(h1, h2, 0);
+    let list2 = with_halo(h2, h1, 1);
+    let (Some(seed1), Some(seed2)) = (find_seed(sites, h1), find_seed(sites, h2)) else {
+        return Ok(None);
+    };
+    let (dt1, dt2) = rayon::join(
+        || triangulate(sites, &list1, seed1),
+        || triangulate(sites, &list2, seed2),
+    );
+    let (dt1, dt2) = (dt1?, dt2?);
+    drop((list1, list2));
+    let (hd1, hd2) = rayon::join(|| handles(&dt1, m), || handles(&dt2, m));
+    let half_cell = |dt: &Dt, hd: &[FixedVertexHandle], c: usize, sc: &mut Scratch| {
+        delaunay_cell(sites[c], dt.vertex(hd[c]), domain, sc);
+    };
+    let safe_in = |k: u8, c: usize, sc: &Scratch| {
+        for_each_disk_cell(&grid, sites[c], &sc.a, |g| covered[g] & (1 << k) != 0)
+    };
+    let f1 = |c: usize, sc: &mut Scratch, out: &mut CellChunk| {
+        half_cell(&dt1, &hd1, c, sc);
+        safe_in(0, c, sc) && {
+            out.push(sites[c], &mut sc.a);
+            true
+        }
+    };
+    let f2 = |c: usize, sc: &mut Scratch, out: &mut CellChunk| {
+        half_cell(&dt2, &hd2, c, sc);
+        safe_in(1, c, sc) && {
+            out.push(sites[c], &mut sc.a);
+            true
+        }
+    };
+    let (mut chunks, c2) = rayon::join(|| run_cells(h1, true, &f1), || run_cells(h2, true, &f2));
+    chunks.extend(c2);
+
+    // Seam cells: triangulate every site in the grid cells their disks reach.
+    let failed: Vec<u32> = chunks
+        .iter()
+        .flat_map(|ch| ch.failed.iter().copied())
+        .collect();
+    if failed.is_empty() {
+        return Ok(Some(chunks));
+    }
+    let mut needed = vec![false; ng];
+    let mut sc = Scratch::default();
+    for &c in &failed {
+        let c = c as usize;
+        if side[c] == 0 {
+            half_cell(&dt1, &hd1, c, &mut sc);
+        } else {
+            half_cell(&dt2, &hd2, c, &mut sc);
+        }
+        needed[grid.cell(sites[c])] = true;
+        for_each_disk_cell(&grid, sites[c], &sc.a, |g| {
+            needed[g] = true;
+            true
+        });
+    }
+    drop((dt1, dt2, hd1, hd2));
+    let seam: Vec<u32> = hilbert_cells
+        .iter()
+        .copied()
+        .filter(|&c| needed[grid.cell(sites[c as usize])])
+        .collect();
+    if seam.len() > m / 2 {
+        return Ok(None); // no gain over one triangulation
+    }
+    let Some(seed) = find_seed(sites, &seam) else {
+        return Ok(None);
+    };
+    #[cfg(test)]
+    tests::SEAM_REBUILDS.fetch_add(failed.len(), std::sync::atomic::Ordering::Relaxed);
+    let dt = triangulate(sites, &seam, seed)?;
+    let hd = handles(&dt, m);
+    let f = |c: usize, sc: &mut Scratch, out: &mut CellChunk| {
+        delaunay_cell(sites[c], dt.vertex(hd[c]), domain, sc);
+        out.push(sites[c], &mut sc.a);
+        true
+    };
+    chunks.extend(run_cells(&failed, true, &f));
+    Ok(Some(chunks))
 }
 
 #[inline]
@@ -689,9 +961,8 @@ fn delaunay_cell(
         }
     }
     sc.nbr.truncate(write);
-    for w in sc.nbr.iter_mut() {
-        w.2 = true;
-    }
+    // A canonical clipping order: the result does not depend on the triangulation's edge order.
+    sc.nbr.sort_unstable_by_key(|w| w.1);
     clip_cell(s, domain, sc);
 }
 
@@ -860,11 +1131,100 @@ fn clip_cell(s: Point, domain: &Rect, sc: &mut Scratch) {
         clip_halfplane(&sc.a, d, 0.5 * d.norm2(), label, snap, &mut sc.b);
         std::mem::swap(&mut sc.a, &mut sc.b);
     }
+    canonical_vertices(s, domain, sc);
+}
+
+/// Recomputes every vertex of the clipped polygon `sc.a` (relative to `s`) from the two lines
+/// that meet there (the edge labels before and after it): circumcentres for two neighbours, a
+/// bisector-border intersection, or a domain corner. The values then depend only on the cell's
+/// final combinatorics, not on the clipping history (which differs between triangulations of
+/// different site subsets), and agree with the ring construction of interior cells.
+fn canonical_vertices(s: Point, domain: &Rect, sc: &mut Scratch) {
+    let n = sc.a.len();
+    if n < 3 {
+        return;
+    }
+    let (xl, xh) = (domain.x_min - s.x, domain.x_max - s.x);
+    let (yl, yh) = (domain.y_min - s.y, domain.y_max - s.y);
+    let site_of = |label: i32| sc.nbr.iter().find(|w| w.1 == label).map(|w| w.0);
+    // A border label as the fixed coordinate of its line: (is_x, value).
+    let border = |label: i32| match label {
+        BORDER_X_MIN => (true, xl),
+        BORDER_X_MAX => (true, xh),
+        BORDER_Y_MIN => (false, yl),
+        _ => (false, yh),
+    };
+    for k in 0..n {
+        let (lin, lout) = (sc.a[(k + n - 1) % n].label, sc.a[k].label);
+        let v = match (lin >= 0, lout >= 0) {
+            (true, true) => match (site_of(lin), site_of(lout)) {
+                (Some(a), Some(b)) if orient2d(s, a, b) > 0.0 => circumcenter_rel(s, a, b),
+                _ => continue,
+            },
+            (false, false) => {
+                let ((ax, av), (bx, bv)) = (border(lin), border(lout));
+                match (ax, bx) {
+                    (true, false) => Point::new(av, bv),
+                    (false, true) => Point::new(bv, av),
+                    _ => continue,
+                }
+            }
+            _ => {
+                let (w, b) = if lin >= 0 { (lin, lout) } else { (lout, lin) };
+                let Some(wp) = site_of(w) else { continue };
+                let d = wp - s;
+                let c = 0.5 * d.norm2();
+                match border(b) {
+                    (true, x) if d.y != 0.0 => Point::new(x, (c - d.x * x) / d.y),
+                    (false, y) if d.x != 0.0 => Point::new((c - d.y * y) / d.x, y),
+                    _ => continue,
+                }
+            }
+        };
+        sc.a[k].p = v;
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::sync::atomic::{AtomicUsize, Ordering};
+
+    /// Halo width of the two-thread split in tests (see `split_cells`).
+    pub(super) static HALO_RINGS: AtomicUsize = AtomicUsize::new(2);
+    /// Number of cells rebuilt from a seam triangulation (see `split_cells`).
+    pub(super) static SEAM_REBUILDS: AtomicUsize = AtomicUsize::new(0);
+
+    #[test]
+    fn split_with_seam_rebuild_equals_one_triangulation() {
+        let d = Rect::new(0.0, 0.0, 1000.0, 700.0);
+        let mut st = 5u64;
+        let mut r = || {
+            st = st
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (st >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let sites: Vec<Point> = (0..30_000)
+            .map(|_| Point::new(r() * 1000.0, r() * 700.0))
+            .collect();
+        let one =
+            Tessellation::with_options(&sites, d, &TessellationOptions { threads: 1 }).unwrap();
+        // With a one-ring halo some seam cells reach beyond it and must be rebuilt.
+        HALO_RINGS.store(1, Ordering::Relaxed);
+        let rebuilt = SEAM_REBUILDS.load(Ordering::Relaxed);
+        let two = Tessellation::with_options(&sites, d, &TessellationOptions { threads: 2 });
+        HALO_RINGS.store(2, Ordering::Relaxed);
+        let two = two.unwrap();
+        assert!(
+            SEAM_REBUILDS.load(Ordering::Relaxed) > rebuilt,
+            "the seam rebuild did not run"
+        );
+        assert_eq!(one.offsets(), two.offsets());
+        assert_eq!(one.edge_labels(), two.edge_labels());
+        assert_eq!(one.vertices(), two.vertices());
+        assert_eq!(one.areas(), two.areas());
+    }
 
     fn rect() -> Rect {
         Rect::new(0.0, 0.0, 10.0, 6.0)

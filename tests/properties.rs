@@ -1,7 +1,7 @@
 //! Property tests of the clipped Voronoi tessellation: the invariants every input must satisfy.
 
 use proptest::prelude::*;
-use voronoi_quality::{Point, Rect, Tessellation};
+use voronoi_quality::{Point, Rect, Tessellation, TessellationOptions};
 
 /// Scale of the test coordinates, for tolerances.
 fn scale(d: &Rect) -> f64 {
@@ -342,4 +342,36 @@ fn pathological_inputs_run_in_near_linear_time() {
     assert_eq!(t.cell_count(), 50_001);
     let total: f64 = t.areas().iter().sum();
     assert!((total - 1e6).abs() < 1e-9 * 1e6);
+}
+
+#[test]
+fn two_thread_split_construction_equals_one_triangulation() {
+    let d = Rect::new(0.0, 0.0, 3840.0, 2160.0);
+    let mut st = 11;
+    let mut sites: Vec<Point> = (0..60_000)
+        .map(|_| Point::new(lcg(&mut st) * 3840.0, lcg(&mut st) * 2160.0))
+        .collect();
+    // A dense cluster and an empty band, so that seam cells have large disks.
+    for k in 0..5_000 {
+        sites.push(Point::new(
+            1900.0 + lcg(&mut st) * 40.0,
+            1000.0 + (k as f64) * 0.01,
+        ));
+    }
+    sites.retain(|p| !(p.x > 2500.0 && p.x < 3000.0));
+    let one = Tessellation::with_options(&sites, d, &TessellationOptions { threads: 1 }).unwrap();
+    let two = Tessellation::with_options(&sites, d, &TessellationOptions { threads: 2 }).unwrap();
+    assert_eq!(one.offsets(), two.offsets());
+    assert_eq!(one.edge_labels(), two.edge_labels());
+    for c in 0..one.cell_count() {
+        let (a, b) = (one.cell(c).unwrap(), two.cell(c).unwrap());
+        assert!(
+            a.vertices == b.vertices && a.area == b.area && a.quality == b.quality,
+            "cell {c} (site {:?}) differs:\n{:?}\n{:?}\nlabels {:?}",
+            a.site,
+            a.vertices,
+            b.vertices,
+            a.edge_labels
+        );
+    }
 }
