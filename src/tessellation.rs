@@ -219,7 +219,7 @@ impl Tessellation {
             )));
         }
         let pts = validate_sites(sites, &domain)?;
-        let order = hilbert_order(&pts, &domain);
+        let order = hilbert_order(&pts, &domain, options.threads != 1);
 
         // Group equal sites; cells are numbered in order of first appearance in the input.
         let n = pts.len();
@@ -414,7 +414,7 @@ fn hilbert_index(order: u32, x: u32, y: u32) -> u64 {
 }
 
 /// Input indices sorted by (Hilbert index, x, y, index).
-fn hilbert_order(pts: &[Point], domain: &Rect) -> Vec<u32> {
+fn hilbert_order(pts: &[Point], domain: &Rect, parallel: bool) -> Vec<u32> {
     const ORDER: u32 = 16;
     let cells = ((1u32 << ORDER) - 1) as f64;
     let sx = cells / domain.width();
@@ -429,14 +429,19 @@ fn hilbert_order(pts: &[Point], domain: &Rect) -> Vec<u32> {
             (hilbert_index(ORDER, hx, hy), i as u32)
         })
         .collect();
-    keys.sort_unstable_by(|a, b| {
+    let cmp = |a: &(u64, u32), b: &(u64, u32)| {
         a.0.cmp(&b.0)
             .then_with(|| {
                 let (p, q) = (pts[a.1 as usize], pts[b.1 as usize]);
                 p.x.total_cmp(&q.x).then(p.y.total_cmp(&q.y))
             })
             .then(a.1.cmp(&b.1))
-    });
+    };
+    if parallel {
+        keys.par_sort_unstable_by(cmp);
+    } else {
+        keys.sort_unstable_by(cmp);
+    }
     keys.into_iter().map(|k| k.1).collect()
 }
 
@@ -500,11 +505,18 @@ fn build(
     };
 
     // Scatter the chunks into the flat arrays, in cell order.
-    let mut counts = vec![0u32; m];
+    // Every cell must have been built exactly once (the parallel scatter relies on it).
+    let mut counts = vec![u32::MAX; m];
     for ch in &chunks {
         for (&c, &k) in ch.cells.iter().zip(&ch.counts) {
+            if counts[c as usize] != u32::MAX {
+                return Err(Error::internal(format!("cell {c} was built twice")));
+            }
             counts[c as usize] = k;
         }
+    }
+    if let Some(c) = counts.iter().position(|&k| k == u32::MAX) {
+        return Err(Error::internal(format!("cell {c} was not built")));
     }
     let mut offsets = Vec::with_capacity(m + 1);
     offsets.push(0u32);
@@ -526,18 +538,47 @@ fn build(
     let mut perimeter = vec![0.0; m];
     let mut quality = vec![0.0; m];
     let mut on_border = vec![false; m];
-    for ch in chunks {
-        let mut src = 0usize;
-        for (i, &c) in ch.cells.iter().enumerate() {
-            let c = c as usize;
-            let (dst, k) = (offsets[c] as usize, ch.counts[i] as usize);
-            vertices[dst..dst + k].copy_from_slice(&ch.vertices[src..src + k]);
-            labels[dst..dst + k].copy_from_slice(&ch.labels[src..src + k]);
-            src += k;
-            area[c] = ch.area[i];
-            perimeter[c] = ch.perimeter[i];
-            quality[c] = ch.quality[i];
-            on_border[c] = ch.on_border[i];
+    {
+        let out = ScatterTarget {
+            vertices: vertices.as_mut_ptr(),
+            labels: labels.as_mut_ptr(),
+            area: area.as_mut_ptr(),
+            perimeter: perimeter.as_mut_ptr(),
+            quality: quality.as_mut_ptr(),
+            on_border: on_border.as_mut_ptr(),
+        };
+        let out = &out; // captured whole: the struct is Sync, its raw fields are not
+        let scatter = |ch: CellChunk| {
+            let mut src = 0usize;
+            for (i, &c) in ch.cells.iter().enumerate() {
+                let c = c as usize;
+                let (dst, k) = (offsets[c] as usize, ch.counts[i] as usize);
+                // SAFETY: each cell occurs in exactly one chunk (checked above), so the ranges
+                // `dst..dst + k` (within `total`, by the offsets) and the slots `c` (< m) that
+                // different chunks write never overlap, and the arrays outlive the scatter.
+                unsafe {
+                    std::ptr::copy_nonoverlapping(
+                        ch.vertices[src..].as_ptr(),
+                        out.vertices.add(dst),
+                        k,
+                    );
+                    std::ptr::copy_nonoverlapping(
+                        ch.labels[src..].as_ptr(),
+                        out.labels.add(dst),
+                        k,
+                    );
+                    *out.area.add(c) = ch.area[i];
+                    *out.perimeter.add(c) = ch.perimeter[i];
+                    *out.quality.add(c) = ch.quality[i];
+                    *out.on_border.add(c) = ch.on_border[i];
+                }
+                src += k;
+            }
+        };
+        if parallel {
+            chunks.into_par_iter().for_each(scatter);
+        } else {
+            chunks.into_iter().for_each(scatter);
         }
     }
     Ok(Tessellation {
@@ -555,6 +596,19 @@ fn build(
 }
 
 const CHUNK: usize = 4096;
+
+/// Raw pointers to the output arrays of the scatter, shared by its workers.
+struct ScatterTarget {
+    vertices: *mut Point,
+    labels: *mut i32,
+    area: *mut f64,
+    perimeter: *mut f64,
+    quality: *mut f64,
+    on_border: *mut bool,
+}
+
+// SAFETY: the workers write disjoint elements only (see the scatter in `build`).
+unsafe impl Sync for ScatterTarget {}
 
 /// Builds cell `c` into the chunk and returns true, or returns false (pushing nothing) when the
 /// cell cannot be decided from the triangulation at hand (see [`split_cells`]).
