@@ -20,6 +20,12 @@
 #include <stddef.h>
 #include <stdint.h>
 
+/** Version of this header (from Cargo.toml); `vq_version()` gives the library's. */
+#define VQ_VERSION_MAJOR 0
+#define VQ_VERSION_MINOR 1
+#define VQ_VERSION_PATCH 0
+#define VQ_VERSION_STRING "0.1.0"
+
 /**
  * Label of a cell edge lying on the domain side `y = y_min`.
  */
