@@ -593,8 +593,8 @@ enum vq_status vq_centroid_sites(const struct vq_density *density,
 
 /**
  * Converts interleaved 8-bit colour (`width` pixels per row, rows `stride` bytes apart) into
- * gray exactly as OpenCV's `cvtColor(COLOR_BGR2GRAY)` (or RGB2GRAY, ...): weights 0.299,
- * 0.587, 0.114 in 14-bit fixed point, rounded. The result goes to `out` (rows `out_stride`
+ * gray exactly as OpenCV 4's `cvtColor(COLOR_BGR2GRAY)` (or RGB2GRAY, ...): weights 0.299,
+ * 0.587, 0.114 in 15-bit fixed point, rounded. The result goes to `out` (rows `out_stride`
  * bytes apart, `out_len` bytes available).
  */
 enum vq_status vq_gray_from_interleaved(const uint8_t *data,

@@ -4,8 +4,8 @@
 //!   `step` exceeds its width) is read in place, without a copy.
 //! * [`GrayImage`] owns a contiguous buffer; [`FloatImage`] holds float32 response maps.
 //! * [`gray_from_interleaved`] converts 8-bit RGB/BGR/RGBA/BGRA to gray exactly as OpenCV's
-//!   `cvtColor(..., COLOR_BGR2GRAY)` does: fixed point with 14 fractional bits, weights
-//!   R 4899, G 9617, B 1868 (summing to 2^14), rounded half up.
+//!   `cvtColor(..., COLOR_BGR2GRAY)` does (OpenCV 4): fixed point with 15 fractional bits,
+//!   weights R 9798, G 19235, B 3735 (summing to 2^15), rounded half up.
 //! * [`GrayImage::load`] decodes PNG, JPEG and PNM files with decoding limits ([`LoadLimits`]), so
 //!   that a tiny file declaring a huge size fails quickly with an [`ErrorKind::Decode`] error.
 
@@ -319,11 +319,13 @@ impl ChannelOrder {
     }
 }
 
-/// Fixed-point gray weights of OpenCV's `cvtColor` for 8-bit data (14 fractional bits).
-const GRAY_SHIFT: u32 = 14;
-const R_WEIGHT: u32 = 4899;
-const G_WEIGHT: u32 = 9617;
-const B_WEIGHT: u32 = 1868;
+/// Fixed-point gray weights of OpenCV 4's `cvtColor` for 8-bit data (`gray_shift = 15`,
+/// `R2Y = 9798, G2Y = 19235, B2Y = 3735` in imgproc's color_rgb). The 14-bit weights of
+/// OpenCV 2/3 (4899, 9617, 1868) differ by one on pixels near a half, e.g. BGR (75, 131, 47).
+const GRAY_SHIFT: u32 = 15;
+const R_WEIGHT: u32 = 9798;
+const G_WEIGHT: u32 = 19235;
+const B_WEIGHT: u32 = 3735;
 
 /// Gray value of one pixel, as OpenCV's `COLOR_BGR2GRAY` / `COLOR_RGB2GRAY` computes it.
 #[inline]
@@ -466,12 +468,18 @@ mod tests {
     #[test]
     fn gray_matches_opencv_fixed_point() {
         // Reference values computed by hand from OpenCV's convention:
-        // (R*4899 + G*9617 + B*1868 + 8192) >> 14.
+        // (R*9798 + G*19235 + B*3735 + 16384) >> 15.
         assert_eq!(gray_of(255, 255, 255), 255);
         assert_eq!(gray_of(0, 0, 0), 0);
-        assert_eq!(gray_of(255, 0, 0), 76); // 1249245 + 8192 = 1257437 >> 14 = 76
-        assert_eq!(gray_of(0, 255, 0), 150); // 2452335 + 8192 >> 14 = 150
-        assert_eq!(gray_of(0, 0, 255), 29); // 476340 + 8192 >> 14 = 29
+        assert_eq!(gray_of(255, 0, 0), 76); // 2498490 + 16384 = 2514874 >> 15 = 76
+        assert_eq!(gray_of(0, 255, 0), 150); // 4904925 + 16384 >> 15 = 150
+        assert_eq!(gray_of(0, 0, 255), 29); // 952425 + 16384 >> 15 = 29
+        // cv::cvtColor(COLOR_BGR2GRAY) of OpenCV 4.6 on pixels where the 14-bit weights of
+        // OpenCV 3 round the other way.
+        assert_eq!(gray_of(47, 131, 75), 100);
+        assert_eq!(gray_of(105, 210, 174), 175);
+        assert_eq!(gray_of(109, 106, 199), 117);
+        assert_eq!(gray_of(110, 148, 24), 123);
         let rgb = [255u8, 0, 0, 0, 255, 0, 9, 9, 9];
         let g = gray_from_interleaved(&rgb, 3, 1, 9, ChannelOrder::Rgb).unwrap();
         assert_eq!(g.as_bytes(), &[76, 150, 9]);

@@ -68,8 +68,8 @@ pub enum vq_channel_order {
 }
 
 /// Converts interleaved 8-bit colour (`width` pixels per row, rows `stride` bytes apart) into
-/// gray exactly as OpenCV's `cvtColor(COLOR_BGR2GRAY)` (or RGB2GRAY, ...): weights 0.299,
-/// 0.587, 0.114 in 14-bit fixed point, rounded. The result goes to `out` (rows `out_stride`
+/// gray exactly as OpenCV 4's `cvtColor(COLOR_BGR2GRAY)` (or RGB2GRAY, ...): weights 0.299,
+/// 0.587, 0.114 in 15-bit fixed point, rounded. The result goes to `out` (rows `out_stride`
 /// bytes apart, `out_len` bytes available).
 #[no_mangle]
 pub unsafe extern "C" fn vq_gray_from_interleaved(
