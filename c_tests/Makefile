@@ -13,7 +13,12 @@ INCLUDE  := -I$(ROOT)/include
 WARN     := -Wall -Wextra -Wpedantic -Werror
 CFLAGS   := -std=c99 $(WARN) -O2 -g $(INCLUDE)
 CXXFLAGS := -std=c++17 -Wall -Wextra -O2 -DNDEBUG -DCGAL_NDEBUG $(INCLUDE) $(shell pkg-config --cflags opencv4)
-LDLIBS   := -L$(LIBDIR) -Wl,-rpath,$(LIBDIR) -lvoronoi_quality -lm
+# The library's soname is libvoronoi_quality.so.<major> (build.rs), which cargo does not create:
+# the tests load it through a symlink in $(BUILD)/lib.
+MAJOR    := $(shell sed -n 's/^version = "\([0-9]*\)\..*/\1/p' $(ROOT)/Cargo.toml | head -n 1)
+SODIR    := $(abspath $(BUILD))/lib
+SOLINK   := $(SODIR)/libvoronoi_quality.so.$(MAJOR)
+LDLIBS   := -L$(LIBDIR) -Wl,-rpath,$(SODIR) -lvoronoi_quality -lm
 CXXLIBS  := $(LDLIBS) $(shell pkg-config --libs opencv4) -lgmp -lmpfr -lpthread
 VALGRIND := valgrind --quiet --error-exitcode=99 --leak-check=full --errors-for-leak-kinds=definite,indirect --show-possibly-lost=no
 
@@ -29,6 +34,10 @@ all: header-check $(C_TESTS) $(CXX_TESTS)
 $(BUILD):
 	mkdir -p $(BUILD)
 
+$(SOLINK): $(LIB)
+	mkdir -p $(SODIR)
+	ln -sfn $(LIB) $@
+
 # The header compiles on its own, included twice, as C99 and as C++ with strict warnings.
 header-check: | $(BUILD)
 	printf '#include "voronoi_quality.h"\n#include "voronoi_quality.h"\nint main(void) { return VQ_STATUS_OK; }\n' > $(BUILD)/header_check.c
@@ -36,10 +45,10 @@ header-check: | $(BUILD)
 	$(CXX) -std=c++11 $(WARN) $(INCLUDE) -x c++ -fsyntax-only $(BUILD)/header_check.c
 	$(CXX) -std=c++17 $(WARN) $(INCLUDE) -x c++ -fsyntax-only $(BUILD)/header_check.c
 
-$(BUILD)/%: %.c $(HEADER) $(LIB) | $(BUILD)
+$(BUILD)/%: %.c $(HEADER) $(LIB) $(SOLINK) | $(BUILD)
 	$(CC) $(CFLAGS) $< -o $@ $(LDLIBS)
 
-$(BUILD)/%: %.cpp $(HEADER) $(LIB) $(wildcard *.hpp) | $(BUILD)
+$(BUILD)/%: %.cpp $(HEADER) $(ROOT)/include/voronoi_quality.hpp $(LIB) $(SOLINK) $(wildcard *.hpp) | $(BUILD)
 	$(CXX) $(CXXFLAGS) $< -o $@ $(CXXLIBS)
 
 run: all

@@ -1,0 +1,326 @@
+// Tests of the C++17 wrapper include/voronoi_quality.hpp, with its OpenCV overloads:
+//   * version macros against vq_version();
+//   * RAII handles: move-only, moves leave an empty source, moved-from use throws;
+//   * error paths: vq::error carries the status and vq_last_error_message();
+//   * an ROI of a larger cv::Mat is used in place (no copy) and gives the same maps, corners,
+//     edges, density and tessellation as a copied ROI; maps are written into an output ROI in
+//     place without touching the pixels around it;
+//   * BGR / BGRA input converted exactly as cv::cvtColor; unsupported Mat types throw.
+// Exits non-zero when any check fails.
+
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "voronoi_quality.hpp"
+// Included twice on purpose: the guards make the second inclusion a no-op.
+#include "voronoi_quality.hpp"
+
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <functional>
+#include <string>
+#include <type_traits>
+#include <vector>
+
+static int failures = 0;
+static int checks = 0;
+
+#define CHECK(cond)                                                                            \
+    do {                                                                                       \
+        checks++;                                                                              \
+        if (!(cond)) {                                                                         \
+            std::printf("FAIL %s:%d: %s\n", __FILE__, __LINE__, #cond);                        \
+            failures++;                                                                        \
+        }                                                                                      \
+    } while (0)
+
+// Runs `f`, which must throw vq::error with `expected` and a message containing `needle`.
+static void expect_error(const char *what, vq_status expected, const char *needle,
+                         const std::function<void()> &f) {
+    checks++;
+    try {
+        f();
+        std::printf("FAIL %s: no exception (expected %s)\n", what, vq_status_name(expected));
+        failures++;
+    } catch (const vq::error &e) {
+        const bool ok = e.status() == expected && !e.message().empty() &&
+                        e.message().find(needle) != std::string::npos &&
+                        std::string(e.what()).find(vq_status_name(expected)) == 0;
+        if (!ok) {
+            std::printf("FAIL %s: got %s \"%s\", expected %s with \"%s\"\n", what,
+                        vq_status_name(e.status()), e.what(), vq_status_name(expected), needle);
+            failures++;
+        }
+    }
+}
+
+static bool same_points(const vq::points &a, const vq::points &b) {
+    if (a.size() != b.size()) return false;
+    for (std::size_t i = 0; i < a.size(); i++)
+        if (a[i].x != b[i].x || a[i].y != b[i].y) return false;
+    return true;
+}
+
+static bool same_mat(const cv::Mat &a, const cv::Mat &b) {
+    if (a.size() != b.size() || a.type() != b.type()) return false;
+    for (int r = 0; r < a.rows; r++)
+        if (std::memcmp(a.ptr(r), b.ptr(r), a.cols * a.elemSize()) != 0) return false;
+    return true;
+}
+
+static void test_version() {
+    CHECK(std::string(vq::version()) == VQ_VERSION_STRING);
+    const std::string composed = std::to_string(VQ_VERSION_MAJOR) + "." +
+                                 std::to_string(VQ_VERSION_MINOR) + "." +
+                                 std::to_string(VQ_VERSION_PATCH);
+    CHECK(composed == VQ_VERSION_STRING);
+}
+
+static void test_handles_are_move_only() {
+    static_assert(!std::is_copy_constructible_v<vq::tessellation>, "move-only");
+    static_assert(!std::is_copy_assignable_v<vq::tessellation>, "move-only");
+    static_assert(!std::is_copy_constructible_v<vq::points>, "move-only");
+    static_assert(!std::is_copy_constructible_v<vq::density>, "move-only");
+    static_assert(!std::is_copy_constructible_v<vq::image>, "move-only");
+    static_assert(std::is_nothrow_move_constructible_v<vq::tessellation>, "noexcept move");
+    static_assert(std::is_nothrow_move_assignable_v<vq::points>, "noexcept move");
+    static_assert(std::is_nothrow_move_constructible_v<vq::density>, "noexcept move");
+    static_assert(std::is_nothrow_move_constructible_v<vq::image>, "noexcept move");
+
+    // A 10 x 8 lattice on pixel centres: every cell is its pixel, q_all = 1.
+    std::vector<vq_point> sites;
+    for (int j = 0; j < 8; j++)
+        for (int i = 0; i < 10; i++) sites.push_back(vq_point{double(i), double(j)});
+    vq::tessellation t(sites, vq_rect_for_image(10, 8), 1);
+    CHECK(t.cell_count() == 80 && t.site_count() == 80);
+    CHECK(t.q_all() == 1.0);
+    vq_tessellation *raw = t.get();
+    vq::tessellation moved(std::move(t));
+    CHECK(t.get() == nullptr && moved.get() == raw);
+    CHECK(moved.cell_count() == 80);
+    // Move assignment over a live handle frees the old one (leaks show under valgrind/ASan).
+    vq::tessellation other(sites.data(), 3, vq_rect_for_image(10, 8), 1);
+    CHECK(other.cell_count() == 3);
+    other = std::move(moved);
+    CHECK(moved.get() == nullptr && other.get() == raw && other.cell_count() == 80);
+    // A moved-from handle is NULL to the library: a clear error, not a crash.
+    expect_error("moved-from tessellation", VQ_STATUS_NULL_POINTER, "", [&] { (void)t.cell_count(); });
+
+    // Cell accessors through the wrapper.
+    const vq_cell c = other.cell(11);
+    CHECK(c.vertex_count == 4 && c.area == 1.0 && !c.on_border);
+    CHECK(other.cell_neighbors(11).size() == 4);
+    CHECK(other.cell_neighbors(0).size() == 2);
+    const std::vector<double> lengths = other.cell_edge_lengths(11);
+    CHECK(lengths.size() == 4 && lengths[0] == 1.0);
+    CHECK(other.cell_vertices(11).size() == 4 && other.cell_vertices(11).data() == c.vertices);
+    const vq::tessellation_arrays a = other.arrays();
+    CHECK(a.offsets.size() == 81 && a.offsets[80] == 320 && a.vertices.size() == 320);
+    CHECK(a.site_cells.size() == 80 && a.site_cells[42] == 42);
+    CHECK(other.areas().size() == 80 && other.qualities()[5] == 1.0 && other.perimeters()[7] == 4.0);
+    const vq::quality_summary s = other.summary(4);
+    std::uint64_t total = 0;
+    for (std::uint64_t h : s.histogram) total += h;
+    CHECK(s.histogram.size() == 4 && total == 80 && s.histogram[3] == 80);
+    CHECK(s.stats.interior_count == 8 * 6 && s.stats.mean == 1.0);
+
+    vq::points p = vq::sites_square_grid(vq_rect_for_image(20, 10), 5.0);
+    const std::size_t n = p.size();
+    CHECK(n == 8);
+    vq::points q;
+    CHECK(q.empty() && q.data() == nullptr);
+    q = std::move(p);
+    CHECK(p.empty() && q.size() == n);
+    CHECK(q.to_vector().size() == n);
+}
+
+static void test_error_paths() {
+    const vq_rect dom = vq_rect_for_image(10, 10);
+    std::vector<vq_point> none;
+    expect_error("no sites", VQ_STATUS_INVALID_ARGUMENT, "n_sites is 0",
+                 [&] { vq::tessellation t(none, dom); });
+    std::vector<vq_point> outside = {{1, 1}, {50, 2}};
+    expect_error("outside", VQ_STATUS_OUTSIDE_DOMAIN, "", [&] { vq::tessellation t(outside, dom); });
+    std::vector<vq_point> nan = {{1, 1}, {2, 2}, {NAN, 3}};
+    expect_error("nan", VQ_STATUS_NON_FINITE, "2", [&] { vq::tessellation t(nan, dom); });
+    // The exception's message is the library's message for that failure.
+    try {
+        vq::tessellation t(outside, dom);
+        CHECK(false);
+    } catch (const vq::error &e) {
+        CHECK(e.message() == vq_last_error_message());
+    }
+    std::vector<vq_point> two = {{1, 1}, {5, 5}};
+    vq::tessellation t(two, dom, 1);
+    expect_error("cell index", VQ_STATUS_INDEX_OUT_OF_RANGE, "", [&] { (void)t.cell(2); });
+    expect_error("neighbours index", VQ_STATUS_INDEX_OUT_OF_RANGE, "",
+                 [&] { (void)t.cell_neighbors(7); });
+    expect_error("missing file", VQ_STATUS_IO, "no/such/file.png",
+                 [] { (void)vq::image::load("no/such/file.png"); });
+    expect_error("bad spacing", VQ_STATUS_INVALID_ARGUMENT, "",
+                 [&] { (void)vq::sites_square_grid(dom, -1.0); });
+    expect_error("span at", VQ_STATUS_INDEX_OUT_OF_RANGE, "index 2",
+                 [&] { (void)t.qualities().at(2); });
+    vq_canny_params bad = vq_canny_params_default();
+    bad.aperture_size = 4;
+    cv::Mat img(20, 20, CV_8UC1, cv::Scalar(7));
+    expect_error("canny aperture", VQ_STATUS_INVALID_ARGUMENT, "", [&] { (void)vq::canny(img, bad); });
+}
+
+static void test_bad_mats() {
+    expect_error("CV_16UC1", VQ_STATUS_INVALID_ARGUMENT, "CV_16UC1",
+                 [] { (void)vq::canny(cv::Mat(10, 10, CV_16UC1, cv::Scalar(1))); });
+    expect_error("CV_32FC3", VQ_STATUS_INVALID_ARGUMENT, "CV_32FC3",
+                 [] { (void)vq::good_features_to_track(cv::Mat(10, 10, CV_32FC3)); });
+    expect_error("CV_8UC2", VQ_STATUS_INVALID_ARGUMENT, "CV_8UC2",
+                 [] { (void)vq::corner_harris(cv::Mat(10, 10, CV_8UC2)); });
+    expect_error("empty", VQ_STATUS_INVALID_ARGUMENT, "empty", [] { (void)vq::to_gray(cv::Mat()); });
+    int sizes[3] = {4, 4, 4};
+    expect_error("3-D", VQ_STATUS_INVALID_ARGUMENT, "2-D",
+                 [&] { (void)vq::to_gray(cv::Mat(3, sizes, CV_8UC1)); });
+}
+
+// Pixels of `m` placed in a larger random Mat; returns the ROI (step > cols).
+static cv::Mat embed(const cv::Mat &m, int dx, int dy) {
+    cv::Mat big(m.rows + dy + 13, m.cols + dx + 29, m.type());
+    cv::randu(big, cv::Scalar::all(0), cv::Scalar::all(256));
+    cv::Mat roi = big(cv::Rect(dx, dy, m.cols, m.rows));
+    m.copyTo(roi);
+    return roi;
+}
+
+static void test_roi(const cv::Mat &gray) {
+    cv::Mat roi = embed(gray, 17, 9);
+    CHECK(!roi.isContinuous() && roi.step[0] > (size_t)roi.cols);
+    cv::Mat copy = roi.clone();
+    CHECK(copy.isContinuous());
+
+    // CV_8UC1 is used in place: the view is the ROI's memory with its step.
+    vq::gray_mat g(roi);
+    CHECK(g.view().data == roi.data && g.view().stride == roi.step[0]);
+    CHECK(vq::to_gray(roi).data == roi.data);
+
+    cv::Mat h1 = vq::corner_harris(roi), h2 = vq::corner_harris(copy);
+    CHECK(h1.type() == CV_32FC1 && h1.size() == roi.size());
+    CHECK(same_mat(h1, h2));
+    // Against OpenCV, as test_opencv_corners_edges does for the C API.
+    cv::Mat ref;
+    cv::cornerHarris(copy, ref, 3, 3, 0.04);
+    double maxref = 0, maxdiff = 0;
+    cv::minMaxLoc(cv::abs(ref), nullptr, &maxref);
+    cv::minMaxLoc(cv::abs(ref - h1), nullptr, &maxdiff);
+    CHECK(maxref > 0 && maxdiff <= 1e-4 * maxref);
+    CHECK(same_mat(vq::corner_min_eigen_val(roi), vq::corner_min_eigen_val(copy)));
+
+    cv::Mat e1 = vq::canny(roi), e2 = vq::canny(copy);
+    CHECK(e1.type() == CV_8UC1 && same_mat(e1, e2));
+    CHECK(cv::countNonZero(e1) > 100);
+
+    // Output into an ROI of a larger Mat: written in place, the frame around it untouched.
+    cv::Mat frame(roi.rows + 10, roi.cols + 10, CV_32FC1, cv::Scalar(-12345.0f));
+    cv::Mat out = frame(cv::Rect(5, 5, roi.cols, roi.rows));
+    const uchar *before = out.data;
+    vq::corner_harris(roi, out);
+    CHECK(out.data == before && same_mat(out, h2));
+    CHECK(frame.at<float>(4, 4) == -12345.0f && frame.at<float>(frame.rows - 1, 7) == -12345.0f &&
+          frame.at<float>(7, frame.cols - 5) == -12345.0f);
+    cv::Mat eframe(roi.rows + 4, roi.cols + 4, CV_8UC1, cv::Scalar(77));
+    cv::Mat eout = eframe(cv::Rect(2, 2, roi.cols, roi.rows));
+    vq::canny(roi, eout);
+    CHECK(same_mat(eout, e2) && eframe.at<uchar>(0, 0) == 77 && eframe.at<uchar>(eframe.rows - 1, 3) == 77);
+
+    vq::points c1 = vq::good_features_to_track(roi), c2 = vq::good_features_to_track(copy);
+    CHECK(c1.size() > 10 && same_points(c1, c2));
+    CHECK(same_points(vq::harris_maxima(roi), vq::harris_maxima(copy)));
+    vq_canny_params cp = vq_canny_params_default();
+    cp.thinning = VQ_THINNING_AT_MOST;
+    cp.thinning_value = 400;
+    vq::points s1 = vq::canny_sites(roi, cp), s2 = vq::canny_sites(copy, cp);
+    CHECK(s1.size() == 400 && same_points(s1, s2));
+    CHECK(same_points(vq::sites_extrema(roi), vq::sites_extrema(copy)));
+
+    vq::density d1 = vq::density_of(roi), d2 = vq::density_of(copy);
+    CHECK(d1.total_mass() == d2.total_mass());
+    CHECK(std::fabs(d1.total_mass() - cv::sum(copy)[0]) <= 1e-9 * cv::sum(copy)[0]);
+
+    // Corners + edges -> tessellation: identical for the ROI and the copy.
+    std::vector<vq_point> sites = c1.to_vector();
+    sites.insert(sites.end(), s1.begin(), s1.end());
+    vq::tessellation t1(sites, vq::rect_for(roi));
+    std::vector<vq_point> sites2 = c2.to_vector();
+    sites2.insert(sites2.end(), s2.begin(), s2.end());
+    vq::tessellation t2(sites2, vq::rect_for(copy));
+    const double q1 = t1.q_all(), q2 = t2.q_all();
+    CHECK(q1 == q2 && q1 > 0.3 && q1 < 1.0);
+    std::printf("ROI %dx%d (step %zu): %zu corners, %zu edge sites, q_all %.6f\n", roi.cols,
+                roi.rows, roi.step[0], c1.size(), s1.size(), q1);
+
+    // Lloyd through the wrapper: the energy never increases.
+    vq_lloyd_options lo = vq_lloyd_options_default();
+    lo.max_iterations = 5;
+    lo.threads = 1;
+    vq::lloyd_result r = d1.lloyd(sites, lo);
+    CHECK(!r.steps.empty() && r.steps.size() <= 5 && r.sites.size() <= sites.size());
+    for (std::size_t k = 1; k < r.steps.size(); k++)
+        CHECK(r.steps[k].energy <= r.steps[k - 1].energy * (1 + 1e-12));
+}
+
+static void test_colour(const cv::Mat &bgr) {
+    cv::Mat ref;
+    cv::cvtColor(bgr, ref, cv::COLOR_BGR2GRAY);
+    cv::Mat g = vq::to_gray(bgr);
+    CHECK(g.type() == CV_8UC1 && same_mat(g, ref));
+    cv::Mat bgra;
+    cv::cvtColor(bgr, bgra, cv::COLOR_BGR2BGRA);
+    CHECK(same_mat(vq::to_gray(bgra), ref));
+    cv::Mat rgb, ref_rgb;
+    cv::cvtColor(bgr, rgb, cv::COLOR_BGR2RGB);
+    CHECK(same_mat(vq::to_gray(rgb, VQ_CHANNELS_RGB), ref));
+    // A colour ROI is converted from its own memory (its step).
+    cv::Mat roi = embed(bgr, 3, 11);
+    CHECK(same_mat(vq::to_gray(roi), ref));
+    CHECK(same_points(vq::good_features_to_track(roi), vq::good_features_to_track(ref)));
+    CHECK(same_mat(vq::canny(bgr), vq::canny(ref)));
+    CHECK(same_mat(vq::corner_harris(bgra), vq::corner_harris(ref)));
+    // The file loader converts colour the same way.
+    const std::string file = "c_tests/build/test_cpp_wrapper_colour.png";
+    CHECK(cv::imwrite(file, bgr));
+    vq::image img = vq::image::load(file);
+    CHECK(img.width() == (size_t)bgr.cols && img.height() == (size_t)bgr.rows);
+    CHECK(same_mat(vq::as_mat(img.view()), ref));
+    vq::image moved = std::move(img);
+    CHECK(img.get() == nullptr && moved.width() == (size_t)bgr.cols);
+    expect_error("moved-from image", VQ_STATUS_NULL_POINTER, "", [&] { (void)img.view(); });
+}
+
+int main() {
+    const cv::Mat gray = cv::imread("tests/data/astronaut_face_181x241.png", cv::IMREAD_GRAYSCALE);
+    if (gray.empty()) {
+        std::printf("FAIL cannot read tests/data/astronaut_face_181x241.png (run from the root)\n");
+        return 2;
+    }
+    // The test images are gray: a colour image whose channels differ (B the face, G the face
+    // mirrored, R a gradient plus noise), so a wrong channel order shows.
+    cv::Mat flipped, noise(gray.size(), CV_8UC1), ramp(gray.size(), CV_8UC1), bgr;
+    cv::flip(gray, flipped, 1);
+    cv::randu(noise, 0, 64);
+    for (int r = 0; r < ramp.rows; r++)
+        for (int c = 0; c < ramp.cols; c++) ramp.at<uchar>(r, c) = (uchar)((c * 191) / ramp.cols);
+    std::vector<cv::Mat> channels = {gray, flipped, ramp + noise};
+    cv::merge(channels, bgr);
+    try {
+        test_version();
+        test_handles_are_move_only();
+        test_error_paths();
+        test_bad_mats();
+        test_roi(gray);
+        test_colour(bgr);
+    } catch (const vq::error &e) {
+        std::printf("FAIL unexpected vq::error: %s\n", e.what());
+        return 2;
+    }
+    std::printf("C++ wrapper: %d checks, %d failures\n", checks, failures);
+    return failures == 0 ? 0 : 1;
+}
