@@ -6,7 +6,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-packages=(libcgal-dev libgmp-dev libmpfr-dev libopencv-dev pkg-config valgrind)
+packages=(libcgal-dev libgmp-dev libmpfr-dev libopencv-dev pkg-config valgrind cmake)
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
@@ -32,4 +32,5 @@ fi
 cargo test --release --doc
 echo "== C/C++ tests"
 make -C c_tests run
+echo "== install test (scripts/install.sh, pkg-config, CMake, examples)" && c_tests/test_install.sh
 echo "== all tests passed"
