@@ -56,7 +56,7 @@ cmp -s "$s/include/voronoi_quality.h" "$ROOT/include/voronoi_quality.h" || fail 
 # ---- 2. install into a prefix and build consumers outside the tree --------------------------
 prefix=$tmp/prefix
 step "install into $prefix"
-PREFIX=$prefix VQ_SKIP_BUILD=1 "$ROOT/scripts/install.sh" >/dev/null
+PREFIX=$prefix "$ROOT/scripts/install.sh" >/dev/null
 export PKG_CONFIG_PATH=$prefix/lib/pkgconfig${PKG_CONFIG_PATH:+:$PKG_CONFIG_PATH}
 [ "$(pkg-config --modversion voronoi_quality)" = "$version" ] || fail "pkg-config --modversion"
 
