@@ -474,6 +474,7 @@ mod tests {
         assert_eq!(gray_of(255, 0, 0), 76); // 2498490 + 16384 = 2514874 >> 15 = 76
         assert_eq!(gray_of(0, 255, 0), 150); // 4904925 + 16384 >> 15 = 150
         assert_eq!(gray_of(0, 0, 255), 29); // 952425 + 16384 >> 15 = 29
+
         // cv::cvtColor(COLOR_BGR2GRAY) of OpenCV 4.6 on pixels where the 14-bit weights of
         // OpenCV 3 round the other way.
         assert_eq!(gray_of(47, 131, 75), 100);
