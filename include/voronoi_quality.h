@@ -20,6 +20,12 @@
 #include <stddef.h>
 #include <stdint.h>
 
+/** Version of this header (from Cargo.toml); `vq_version()` gives the library's. */
+#define VQ_VERSION_MAJOR 0
+#define VQ_VERSION_MINOR 1
+#define VQ_VERSION_PATCH 0
+#define VQ_VERSION_STRING "0.1.0"
+
 /**
  * Label of a cell edge lying on the domain side `y = y_min`.
  */
@@ -587,8 +593,8 @@ enum vq_status vq_centroid_sites(const struct vq_density *density,
 
 /**
  * Converts interleaved 8-bit colour (`width` pixels per row, rows `stride` bytes apart) into
- * gray exactly as OpenCV's `cvtColor(COLOR_BGR2GRAY)` (or RGB2GRAY, ...): weights 0.299,
- * 0.587, 0.114 in 14-bit fixed point, rounded. The result goes to `out` (rows `out_stride`
+ * gray exactly as OpenCV 4's `cvtColor(COLOR_BGR2GRAY)` (or RGB2GRAY, ...): weights 0.299,
+ * 0.587, 0.114 in 15-bit fixed point, rounded. The result goes to `out` (rows `out_stride`
  * bytes apart, `out_len` bytes available).
  */
 enum vq_status vq_gray_from_interleaved(const uint8_t *data,
