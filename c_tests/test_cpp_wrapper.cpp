@@ -109,16 +109,18 @@ static void test_handles_are_move_only() {
     expect_error("moved-from tessellation", VQ_STATUS_NULL_POINTER, "", [&] { (void)t.cell_count(); });
 
     // Cell accessors through the wrapper.
-    const vq_cell c = other.cell(11);
-    CHECK(c.vertex_count == 4 && c.area == 1.0 && !c.on_border);
-    CHECK(other.cell_neighbors(11).size() == 4);
-    CHECK(other.cell_neighbors(0).size() == 2);
-    const std::vector<double> lengths = other.cell_edge_lengths(11);
+    // Cells are numbered along a Hilbert curve: go through the site -> cell map.
+    const std::size_t c11 = other.site_cell(11), c0 = other.site_cell(0); // interior, corner
+    const vq_cell c = other.cell(c11);
+    CHECK(c.vertex_count == 4 && c.area == 1.0 && !c.on_border && c.site.x == 1 && c.site.y == 1);
+    CHECK(other.cell_neighbors(c11).size() == 4);
+    CHECK(other.cell_neighbors(c0).size() == 2);
+    const std::vector<double> lengths = other.cell_edge_lengths(c11);
     CHECK(lengths.size() == 4 && lengths[0] == 1.0);
-    CHECK(other.cell_vertices(11).size() == 4 && other.cell_vertices(11).data() == c.vertices);
+    CHECK(other.cell_vertices(c11).size() == 4 && other.cell_vertices(c11).data() == c.vertices);
     const vq::tessellation_arrays a = other.arrays();
     CHECK(a.offsets.size() == 81 && a.offsets[80] == 320 && a.vertices.size() == 320);
-    CHECK(a.site_cells.size() == 80 && a.site_cells[42] == 42);
+    CHECK(a.site_cells.size() == 80 && a.site_cells[42] == other.site_cell(42));
     CHECK(other.areas().size() == 80 && other.qualities()[5] == 1.0 && other.perimeters()[7] == 4.0);
     const vq::quality_summary s = other.summary(4);
     std::uint64_t total = 0;

@@ -69,8 +69,11 @@ static void test_lattice(void) {
         CHECK(cell.vertex_count == 4);
         CHECK(cell.area == 1.0 && cell.perimeter == 4.0 && cell.quality == 1.0);
         total += cell.area;
+        /* Cells are numbered along a Hilbert curve: the cell's site says which pixel it is. */
+        int i = (int)cell.site.x, j = (int)cell.site.y;
+        CHECK(cell.site.x == i && cell.site.y == j && i >= 0 && i < W && j >= 0 && j < H);
         size_t site_cell = 99999;
-        CHECK_STATUS(vq_tessellation_site_cell(t, c, &site_cell), VQ_STATUS_OK);
+        CHECK_STATUS(vq_tessellation_site_cell(t, (size_t)(j * W + i), &site_cell), VQ_STATUS_OK);
         CHECK(site_cell == c);
         const vq_point *verts = NULL;
         size_t nv = 0;
@@ -82,7 +85,6 @@ static void test_lattice(void) {
         CHECK(nn == cell.neighbor_count);
         uint32_t nb[8];
         CHECK_STATUS(vq_tessellation_cell_neighbors(t, c, nb, 8, &nn), VQ_STATUS_OK);
-        int i = (int)(c % W), j = (int)(c / W);
         size_t expected = (size_t)((i > 0) + (i < W - 1) + (j > 0) + (j < H - 1));
         CHECK(nn == expected);
         CHECK(cell.on_border == (expected < 4));
@@ -103,7 +105,12 @@ static void test_lattice(void) {
     const vq_point *vertices = NULL;
     const int32_t *labels = NULL;
     CHECK_STATUS(vq_tessellation_arrays(t, &offsets, &vertices, &labels, &site_cells), VQ_STATUS_OK);
-    CHECK(offsets[0] == 0 && offsets[cells] == 4 * cells && site_cells[7] == 7);
+    CHECK(offsets[0] == 0 && offsets[cells] == 4 * cells);
+    for (size_t k = 0; k < cells; k++) {
+        const vq_point *v = &vertices[offsets[site_cells[k]]];
+        /* The first vertex of the cell of site k is a corner of pixel k. */
+        CHECK(fabs(v->x - (double)(k % W)) == 0.5 && fabs(v->y - (double)(k / W)) == 0.5);
+    }
     const double *areas = NULL, *qualities = NULL;
     CHECK_STATUS(vq_tessellation_cell_values(t, &areas, NULL, &qualities), VQ_STATUS_OK);
     CHECK(areas[5] == 1.0 && qualities[5] == 1.0);
@@ -161,10 +168,12 @@ static void test_bad_input(void) {
     CHECK_STATUS(vq_tessellation_new(dup, 4, d, NULL, &t), VQ_STATUS_OK);
     CHECK_STATUS(vq_tessellation_cell_count(t, &n), VQ_STATUS_OK);
     CHECK(n == 2);
-    size_t c1 = 9, c3 = 9;
+    size_t c0 = 9, c1 = 9, c2 = 9, c3 = 9;
+    CHECK_STATUS(vq_tessellation_site_cell(t, 0, &c0), VQ_STATUS_OK);
     CHECK_STATUS(vq_tessellation_site_cell(t, 1, &c1), VQ_STATUS_OK);
+    CHECK_STATUS(vq_tessellation_site_cell(t, 2, &c2), VQ_STATUS_OK);
     CHECK_STATUS(vq_tessellation_site_cell(t, 3, &c3), VQ_STATUS_OK);
-    CHECK(c1 == 0 && c3 == 0);
+    CHECK(c0 < 2 && c1 == c0 && c3 == c0 && c2 == 1 - c0);
     vq_tessellation_free(t);
 }
 

@@ -845,8 +845,11 @@ struct vq_rect vq_rect_for_image(size_t width, size_t height);
 
 /**
  * Builds the Voronoi tessellation of `n_sites` sites in `domain`, every cell clipped to the
- * domain. Equal sites (0.0 and -0.0 are equal) share one cell; cells are numbered in order of
- * first appearance of their site, so without duplicates cell i belongs to site i.
+ * domain. Equal sites (0.0 and -0.0 are equal) share one cell. Cells are numbered along a
+ * Hilbert curve over the domain (deterministic, and neighbouring cells are close in memory),
+ * not in input order: `vq_tessellation_site_cell` (or the `site_cells` array of
+ * `vq_tessellation_arrays`) gives the cell of each input site, `vq_cell.site` the site of each
+ * cell.
  *
  * `options` may be NULL (defaults). On success `*out` receives a new handle; on failure it is
  * set to NULL (when `out` itself is not NULL).

@@ -4,6 +4,8 @@
 //!
 //! 1. Validate (finite, in range, inside the domain), normalise `-0.0` to `0.0` and sort the sites
 //!    along a Hilbert curve over the domain; equal sites become adjacent and share one cell.
+//!    Cells are numbered in this order (not in input order): [`Tessellation::input_cells`] maps
+//!    each input site to its cell, [`Tessellation::sites`] each cell to its site.
 //! 2. If all distinct sites are collinear (decided exactly), the cells are parallel strips: each
 //!    is the domain clipped by the bisectors with its predecessor and successor along the line.
 //! 3. Otherwise the Delaunay triangulation is built by `spade`, seeded with a non-degenerate
@@ -145,6 +147,22 @@ struct CellChunk {
 }
 
 impl CellChunk {
+    /// Room for `cells` cells of about six vertices.
+    fn with_capacity(cells: usize) -> Self {
+        let v = cells * 6 + cells / 2;
+        CellChunk {
+            cells: Vec::with_capacity(cells),
+            failed: Vec::new(),
+            counts: Vec::with_capacity(cells),
+            vertices: Vec::with_capacity(v),
+            labels: Vec::with_capacity(v),
+            area: Vec::with_capacity(cells),
+            perimeter: Vec::with_capacity(cells),
+            quality: Vec::with_capacity(cells),
+            on_border: Vec::with_capacity(cells),
+        }
+    }
+
     /// Appends a cell given relative to its site; vertices that coincide once translated back
     /// to absolute coordinates are merged first.
     fn push(&mut self, site: Point, poly: &mut Vec<LVertex>) {
@@ -221,44 +239,24 @@ impl Tessellation {
         let pts = validate_sites(sites, &domain)?;
         let order = hilbert_order(&pts, &domain, options.threads != 1);
 
-        // Group equal sites; cells are numbered in order of first appearance in the input.
+        // Group equal sites (adjacent after the sort); cells are numbered along the Hilbert
+        // curve, so that neighbouring cells are close in memory.
         let n = pts.len();
-        let mut rep = vec![0u32; n];
-        let mut distinct_in_order: Vec<u32> = Vec::new(); // representative input index, Hilbert order
+        let mut input_cell = vec![0u32; n];
+        let mut sites_out = Vec::new();
         let mut i = 0;
         while i < n {
-            let r = order[i];
-            let mut j = i;
-            while j < n && pts[order[j] as usize] == pts[r as usize] {
-                // The sort puts the smallest input index of a group first.
-                rep[order[j] as usize] = r;
-                j += 1;
+            let r = order[i] as usize;
+            let cell = sites_out.len() as u32;
+            sites_out.push(pts[r]);
+            while i < n && pts[order[i] as usize] == pts[r] {
+                input_cell[order[i] as usize] = cell;
+                i += 1;
             }
-            distinct_in_order.push(r);
-            i = j;
         }
-        let m = distinct_in_order.len();
-        let mut cell_of_rep = vec![u32::MAX; n];
-        let mut input_cell = vec![0u32; n];
-        let mut sites_out = Vec::with_capacity(m);
-        for idx in 0..n {
-            let r = rep[idx] as usize;
-            if r == idx {
-                cell_of_rep[idx] = sites_out.len() as u32;
-                sites_out.push(pts[idx]);
-            }
-            input_cell[idx] = cell_of_rep[r];
-        }
-        drop(cell_of_rep);
-        drop(rep);
-        // Hilbert-ordered distinct sites as cell indices.
-        let hilbert_cells: Vec<u32> = distinct_in_order
-            .iter()
-            .map(|&r| input_cell[r as usize])
-            .collect();
-        drop(distinct_in_order);
         drop(order);
         drop(pts);
+        let hilbert_cells: Vec<u32> = (0..sites_out.len() as u32).collect();
 
         let run = |f: &(dyn Fn() -> Result<Tessellation> + Sync)| -> Result<Tessellation> {
             match options.threads {
@@ -505,6 +503,21 @@ fn build(
     };
 
     // Scatter the chunks into the flat arrays, in cell order.
+    // Chunks holding consecutive cells in order are the output as they stand (the usual case:
+    // cells are numbered in the order they are built).
+    let mut next = 0usize;
+    let in_order = chunks.iter().all(|ch| {
+        let ok = ch
+            .cells
+            .iter()
+            .enumerate()
+            .all(|(k, &c)| c as usize == next + k);
+        next += ch.cells.len();
+        ok
+    }) && next == m;
+    if in_order {
+        return concatenate(chunks, m, domain, sites, input_cell);
+    }
     // Every cell must have been built exactly once (the parallel scatter relies on it).
     let mut counts = vec![u32::MAX; m];
     for ch in &chunks {
@@ -597,6 +610,67 @@ fn build(
 
 const CHUNK: usize = 4096;
 
+/// The tessellation from chunks that hold cells `0..m` in order.
+fn concatenate(
+    mut chunks: Vec<CellChunk>,
+    m: usize,
+    domain: Rect,
+    sites: &[Point],
+    input_cell: &[u32],
+) -> Result<Tessellation> {
+    let mut all = if chunks.len() == 1 {
+        chunks.pop().expect("one chunk")
+    } else {
+        let total: usize = chunks.iter().map(|c| c.vertices.len()).sum();
+        let mut all = CellChunk {
+            counts: Vec::with_capacity(m),
+            vertices: Vec::with_capacity(total),
+            labels: Vec::with_capacity(total),
+            area: Vec::with_capacity(m),
+            perimeter: Vec::with_capacity(m),
+            quality: Vec::with_capacity(m),
+            on_border: Vec::with_capacity(m),
+            ..CellChunk::default()
+        };
+        for ch in chunks {
+            all.counts.extend_from_slice(&ch.counts);
+            all.vertices.extend_from_slice(&ch.vertices);
+            all.labels.extend_from_slice(&ch.labels);
+            all.area.extend_from_slice(&ch.area);
+            all.perimeter.extend_from_slice(&ch.perimeter);
+            all.quality.extend_from_slice(&ch.quality);
+            all.on_border.extend_from_slice(&ch.on_border);
+        }
+        all
+    };
+    let mut offsets = Vec::with_capacity(m + 1);
+    offsets.push(0u32);
+    let mut total = 0u32;
+    for &k in &all.counts {
+        total = total.checked_add(k).ok_or_else(|| {
+            Error::overflow(format!(
+                "more than {} cell vertices exceed the u32 offsets",
+                u32::MAX
+            ))
+        })?;
+        offsets.push(total);
+    }
+    all.vertices.shrink_to_fit();
+    all.labels.shrink_to_fit();
+    Ok(Tessellation {
+        domain,
+        sites: sites.to_vec(),
+        input_cell: input_cell.to_vec(),
+        offsets,
+        vertices: all.vertices,
+        labels: all.labels,
+        area: all.area,
+        perimeter: all.perimeter,
+        quality: all.quality,
+        on_border: all.on_border,
+    })
+}
+
 /// Raw pointers to the output arrays of the scatter, shared by its workers.
 struct ScatterTarget {
     vertices: *mut Point,
@@ -619,7 +693,7 @@ type CellFn<'a> = dyn Fn(usize, &mut Scratch, &mut CellChunk) -> bool + Sync + '
 fn run_cells(order: &[u32], parallel: bool, cell_fn: &CellFn<'_>) -> Vec<CellChunk> {
     let chunk = |cells: &[u32]| {
         let mut sc = Scratch::default();
-        let mut out = CellChunk::default();
+        let mut out = CellChunk::with_capacity(cells.len());
         for &c in cells {
             if cell_fn(c as usize, &mut sc, &mut out) {
                 out.cells.push(c);
@@ -632,7 +706,8 @@ fn run_cells(order: &[u32], parallel: bool, cell_fn: &CellFn<'_>) -> Vec<CellChu
     if parallel {
         order.par_chunks(CHUNK).map(chunk).collect()
     } else {
-        order.chunks(CHUNK).map(chunk).collect()
+        // One chunk: in cell order it becomes the output arrays without a copy.
+        vec![chunk(order)]
     }
 }
 
