@@ -269,7 +269,11 @@ impl Tessellation {
             }
         };
         let parallel = options.threads != 1;
-        run(&|| build(&sites_out, &hilbert_cells, &input_cell, domain, parallel))
+        let mut t = run(&|| build(&sites_out, &hilbert_cells, domain, parallel))?;
+        // Moved in rather than copied by `build`: at 1M sites that is 20 MB less at the peak.
+        t.sites = sites_out;
+        t.input_cell = input_cell;
+        Ok(t)
     }
 
     /// The domain rectangle.
@@ -443,10 +447,11 @@ fn hilbert_order(pts: &[Point], domain: &Rect, parallel: bool) -> Vec<u32> {
     keys.into_iter().map(|k| k.1).collect()
 }
 
+/// The cells of the distinct `sites` (in cell order); the caller fills in `sites` and
+/// `input_cell` of the result.
 fn build(
     sites: &[Point],
     hilbert_cells: &[u32],
-    input_cell: &[u32],
     domain: Rect,
     parallel: bool,
 ) -> Result<Tessellation> {
@@ -516,7 +521,7 @@ fn build(
         ok
     }) && next == m;
     if in_order {
-        return concatenate(chunks, m, domain, sites, input_cell);
+        return concatenate(chunks, m, domain);
     }
     // Every cell must have been built exactly once (the parallel scatter relies on it).
     let mut counts = vec![u32::MAX; m];
@@ -596,8 +601,8 @@ fn build(
     }
     Ok(Tessellation {
         domain,
-        sites: sites.to_vec(),
-        input_cell: input_cell.to_vec(),
+        sites: Vec::new(),
+        input_cell: Vec::new(),
         offsets,
         vertices,
         labels,
@@ -611,13 +616,7 @@ fn build(
 const CHUNK: usize = 4096;
 
 /// The tessellation from chunks that hold cells `0..m` in order.
-fn concatenate(
-    mut chunks: Vec<CellChunk>,
-    m: usize,
-    domain: Rect,
-    sites: &[Point],
-    input_cell: &[u32],
-) -> Result<Tessellation> {
+fn concatenate(mut chunks: Vec<CellChunk>, m: usize, domain: Rect) -> Result<Tessellation> {
     let mut all = if chunks.len() == 1 {
         chunks.pop().expect("one chunk")
     } else {
@@ -659,8 +658,8 @@ fn concatenate(
     all.labels.shrink_to_fit();
     Ok(Tessellation {
         domain,
-        sites: sites.to_vec(),
-        input_cell: input_cell.to_vec(),
+        sites: Vec::new(),
+        input_cell: Vec::new(),
         offsets,
         vertices: all.vertices,
         labels: all.labels,
