@@ -116,6 +116,20 @@ impl<T: Copy + Default> RowRing<T> {
         self.keys[r % self.keys.len()] == r
     }
 
+    /// The offset of row `r`'s slot in [`RowRing::data`] (the row must be present).
+    #[inline(always)]
+    pub(crate) fn offset(&self, r: usize) -> usize {
+        let s = r % self.keys.len();
+        debug_assert_eq!(self.keys[s], r);
+        s * self.len
+    }
+
+    /// All slots, back to back (index them with [`RowRing::offset`]).
+    #[inline(always)]
+    pub(crate) fn data(&self) -> &[T] {
+        &self.data
+    }
+
     #[inline(always)]
     pub(crate) fn row(&self, r: usize) -> &[T] {
         let s = r % self.keys.len();
@@ -141,6 +155,229 @@ pub(crate) fn row_chunks(height: usize, parts: usize, min_rows: usize) -> Vec<(u
         .map(|i| (i * per, ((i + 1) * per).min(height)))
         .filter(|(a, b)| a < b)
         .collect()
+}
+
+/// OpenCV's Gaussian kernel for a float image blurred with `GaussianBlur(src, dst, Size(),
+/// sigma, sigma)`: size `cvRound(sigma * 8 + 1) | 1`, taps `exp(-x^2 / (2 sigma^2))` in float32,
+/// normalised to sum 1 (`getGaussianKernel(ksize, sigma, CV_32F)`).
+pub fn gaussian_kernel_f32(sigma: f64) -> Result<Vec<f32>> {
+    if !(sigma.is_finite() && sigma > 0.0) {
+        return Err(Error::invalid(format!(
+            "Gaussian sigma {sigma} must be positive and finite"
+        )));
+    }
+    let n = ((sigma * 8.0 + 1.0).round_ties_even() as usize) | 1;
+    let scale2x = -0.5 / (sigma * sigma);
+    let mut k: Vec<f32> = (0..n)
+        .map(|i| {
+            let x = i as f64 - (n - 1) as f64 * 0.5;
+            (scale2x * x * x).exp() as f32
+        })
+        .collect();
+    let sum: f64 = k.iter().map(|&v| v as f64).sum();
+    let inv = 1.0 / sum;
+    for v in &mut k {
+        *v = (*v as f64 * inv) as f32;
+    }
+    Ok(k)
+}
+
+/// What [`gaussian_stream`] writes, for a source image `S` and its blur `B = G * S`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum StreamMode {
+    /// `S := B` (blur in place).
+    Blur,
+    /// `next := B` and `S := B - S` (the next Gaussian level and the difference of Gaussians).
+    DogStep,
+    /// `S := B - S` (the last difference of Gaussians of an octave; `B` is not kept).
+    DogLast,
+}
+
+/// Width of the column blocks of the vertical pass (kept in registers / L1).
+const VBLOCK: usize = 256;
+
+/// Horizontal pass of a symmetric float kernel with `BORDER_REFLECT_101`: `out = ker * src`.
+#[inline]
+fn hblur_row(src: &[f32], half: &[f32], pad: &mut [f32], out: &mut [f32]) {
+    let w = src.len();
+    let r = half.len() - 1;
+    pad[r..r + w].copy_from_slice(src);
+    for i in 0..r {
+        pad[i] = src[border_index(i as isize - r as isize, w, Border::Reflect101)];
+        pad[r + w + i] = src[border_index((w + i) as isize, w, Border::Reflect101)];
+    }
+    let mut x0 = 0;
+    while x0 < w {
+        let x1 = (x0 + VBLOCK).min(w);
+        let o = &mut out[x0..x1];
+        let n = o.len();
+        let c = &pad[x0 + r..x0 + r + n];
+        for (d, &s) in o.iter_mut().zip(c) {
+            *d = half[0] * s;
+        }
+        for (j, &kj) in half.iter().enumerate().skip(1) {
+            let a = &pad[x0 + r - j..x0 + r - j + n];
+            let b = &pad[x0 + r + j..x0 + r + j + n];
+            for ((d, &p), &q) in o.iter_mut().zip(a).zip(b) {
+                *d += kj * (p + q);
+            }
+        }
+        x0 = x1;
+    }
+}
+
+/// One band of rows `[a, b)` of [`gaussian_stream`]: `own` holds those rows of the source,
+/// `next` (mode `DogStep`) the same rows of the output, `halo` the horizontally filtered rows
+/// of the source outside the band that the band needs (filtered before anyone wrote).
+#[allow(clippy::too_many_arguments)]
+fn stream_band(
+    own: &mut [f32],
+    mut next: Option<&mut [f32]>,
+    a: usize,
+    b: usize,
+    w: usize,
+    h: usize,
+    half: &[f32],
+    mode: StreamMode,
+    halo: &[(usize, Vec<f32>)],
+) {
+    let r = half.len() - 1;
+    let mut ring = RowRing::<f32>::new(2 * r + 1, w);
+    let mut pad = vec![0f32; w + 2 * r];
+    let mut acc = vec![0f32; w];
+    let mut offs = vec![0usize; 2 * r + 1];
+    for y in a..b {
+        for (k, o) in offs.iter_mut().enumerate() {
+            let j = border_index(y as isize + k as isize - r as isize, h, Border::Reflect101);
+            if !ring.has(j) {
+                if (a..b).contains(&j) {
+                    let src = &own[(j - a) * w..(j - a + 1) * w];
+                    hblur_row(src, half, &mut pad, ring.claim(j));
+                } else {
+                    let row = &halo
+                        .iter()
+                        .find(|(i, _)| *i == j)
+                        .expect("halo row precomputed")
+                        .1;
+                    ring.claim(j).copy_from_slice(row);
+                }
+            }
+            *o = j;
+        }
+        for o in offs.iter_mut() {
+            *o = ring.offset(*o);
+        }
+        let data = ring.data();
+        let mut x0 = 0;
+        while x0 < w {
+            let x1 = (x0 + VBLOCK).min(w);
+            let n = x1 - x0;
+            let dst = &mut acc[x0..x1];
+            let c = &data[offs[r] + x0..offs[r] + x1];
+            for (d, &s) in dst.iter_mut().zip(c) {
+                *d = half[0] * s;
+            }
+            for (j, &kj) in half.iter().enumerate().skip(1) {
+                let p = &data[offs[r - j] + x0..offs[r - j] + x0 + n];
+                let q = &data[offs[r + j] + x0..offs[r + j] + x0 + n];
+                for ((d, &u), &v) in dst.iter_mut().zip(p).zip(q) {
+                    *d += kj * (u + v);
+                }
+            }
+            x0 = x1;
+        }
+        let srow = &mut own[(y - a) * w..(y - a + 1) * w];
+        match mode {
+            StreamMode::Blur => srow.copy_from_slice(&acc),
+            StreamMode::DogStep => {
+                let nrow = &mut next.as_deref_mut().expect("DogStep needs an output")
+                    [(y - a) * w..(y - a + 1) * w];
+                for ((s, n), &v) in srow.iter_mut().zip(nrow.iter_mut()).zip(&acc) {
+                    *n = v;
+                    *s = v - *s;
+                }
+            }
+            StreamMode::DogLast => {
+                for (s, &v) in srow.iter_mut().zip(&acc) {
+                    *s = v - *s;
+                }
+            }
+        }
+    }
+}
+
+/// Separable Gaussian filtering of a `w x h` float image with the symmetric kernel `kernel`
+/// (odd length, `BORDER_REFLECT_101`, horizontal pass first as in OpenCV's `sepFilter2D`),
+/// streaming over rows with a ring of `kernel.len()` filtered rows, so that the result can
+/// replace the source in place ([`StreamMode`]). The rows are split into up to `threads`
+/// bands; the rows a band reads from its neighbours are filtered before any band writes.
+pub(crate) fn gaussian_stream(
+    src: &mut [f32],
+    next: Option<&mut [f32]>,
+    w: usize,
+    h: usize,
+    kernel: &[f32],
+    mode: StreamMode,
+    threads: usize,
+) {
+    use rayon::prelude::*;
+    assert!(kernel.len() % 2 == 1 && src.len() == w * h);
+    assert_eq!(next.is_some(), mode == StreamMode::DogStep);
+    let r = kernel.len() / 2;
+    let half = &kernel[r..];
+    let bands = row_chunks(h, threads, (2 * r + 1).max(32));
+    if bands.len() == 1 {
+        stream_band(src, next, 0, h, w, h, half, mode, &[]);
+        return;
+    }
+    // Phase 1: the rows outside each band that it needs, filtered while nothing is written.
+    let shared: &[f32] = src;
+    let halos: Vec<Vec<(usize, Vec<f32>)>> = bands
+        .par_iter()
+        .map(|&(a, b)| {
+            let mut rows: Vec<usize> = (a as isize - r as isize..(b + r) as isize)
+                .map(|v| border_index(v, h, Border::Reflect101))
+                .filter(|j| !(a..b).contains(j))
+                .collect();
+            rows.sort_unstable();
+            rows.dedup();
+            let mut pad = vec![0f32; w + 2 * r];
+            rows.into_iter()
+                .map(|j| {
+                    let mut out = vec![0f32; w];
+                    hblur_row(&shared[j * w..(j + 1) * w], half, &mut pad, &mut out);
+                    (j, out)
+                })
+                .collect()
+        })
+        .collect();
+    // Phase 2: each band streams over its own rows.
+    let mut own_parts = Vec::with_capacity(bands.len());
+    let mut rest = src;
+    for &(a, b) in &bands {
+        let (head, tail) = rest.split_at_mut((b - a) * w);
+        own_parts.push(head);
+        rest = tail;
+    }
+    let mut next_parts: Vec<Option<&mut [f32]>> = Vec::with_capacity(bands.len());
+    match next {
+        Some(n) => {
+            let mut rest = n;
+            for &(a, b) in &bands {
+                let (head, tail) = rest.split_at_mut((b - a) * w);
+                next_parts.push(Some(head));
+                rest = tail;
+            }
+        }
+        None => next_parts.extend(bands.iter().map(|_| None)),
+    }
+    own_parts
+        .into_par_iter()
+        .zip(next_parts)
+        .zip(bands.par_iter().zip(halos.par_iter()))
+        .for_each(|((own, nx), (&(a, b), halo))| {
+            stream_band(own, nx, a, b, w, h, half, mode, halo)
+        });
 }
 
 #[cfg(test)]
@@ -189,6 +426,80 @@ mod tests {
         pad_row(&src, 1, Border::Replicate, &mut p);
         correlate_row(&p, &DERIV3, &mut out);
         assert_eq!(out, vec![10, 20, 20, 10]);
+    }
+
+    /// Direct 2-D reference: horizontal then vertical correlation with reflect-101 borders.
+    fn blur_reference(src: &[f32], w: usize, h: usize, k: &[f32]) -> Vec<f32> {
+        let r = k.len() as isize / 2;
+        let mut tmp = vec![0f32; w * h];
+        for y in 0..h {
+            for x in 0..w {
+                let mut s = 0f32;
+                for (i, &c) in k.iter().enumerate() {
+                    let xx = border_index(x as isize + i as isize - r, w, Border::Reflect101);
+                    s += c * src[y * w + xx];
+                }
+                tmp[y * w + x] = s;
+            }
+        }
+        let mut out = vec![0f32; w * h];
+        for y in 0..h {
+            for x in 0..w {
+                let mut s = 0f32;
+                for (i, &c) in k.iter().enumerate() {
+                    let yy = border_index(y as isize + i as isize - r, h, Border::Reflect101);
+                    s += c * tmp[yy * w + x];
+                }
+                out[y * w + x] = s;
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn gaussian_kernel_matches_opencv_sizes() {
+        // ksize = cvRound(8 sigma + 1) | 1.
+        assert_eq!(gaussian_kernel_f32(1.6).unwrap().len(), 15);
+        assert_eq!(gaussian_kernel_f32(1.2262735).unwrap().len(), 11);
+        assert_eq!(gaussian_kernel_f32(3.0887).unwrap().len(), 27);
+        let k = gaussian_kernel_f32(2.0).unwrap();
+        assert!((k.iter().sum::<f32>() - 1.0).abs() < 1e-6);
+        assert_eq!(k[0], k[k.len() - 1]);
+        assert!(gaussian_kernel_f32(0.0).is_err());
+        assert!(gaussian_kernel_f32(f64::NAN).is_err());
+    }
+
+    #[test]
+    fn streamed_blur_matches_reference_in_every_mode() {
+        for &(w, h, sigma, threads) in &[
+            (37usize, 29usize, 1.3f64, 1usize),
+            (50, 200, 2.5, 3),
+            (9, 7, 3.1, 2),
+            (64, 130, 1.0, 4),
+        ] {
+            let src: Vec<f32> = (0..w * h)
+                .map(|i| ((i * 7919 % 251) as f32) * 0.5 + (i % w) as f32)
+                .collect();
+            let k = gaussian_kernel_f32(sigma).unwrap();
+            let want = blur_reference(&src, w, h, &k);
+            let close = |a: &[f32], b: &[f32]| {
+                a.iter()
+                    .zip(b)
+                    .all(|(x, y)| (x - y).abs() <= 1e-3 * (1.0 + y.abs()))
+            };
+            let mut s = src.clone();
+            gaussian_stream(&mut s, None, w, h, &k, StreamMode::Blur, threads);
+            assert!(close(&s, &want), "blur {w}x{h} threads {threads}");
+            let mut s = src.clone();
+            let mut n = vec![0f32; w * h];
+            gaussian_stream(&mut s, Some(&mut n), w, h, &k, StreamMode::DogStep, threads);
+            assert!(close(&n, &want));
+            let dog: Vec<f32> = want.iter().zip(&src).map(|(b, a)| b - a).collect();
+            assert!(close(&s, &dog));
+            let mut s = src.clone();
+            gaussian_stream(&mut s, None, w, h, &k, StreamMode::DogLast, threads);
+            assert!(close(&s, &dog));
+        }
     }
 
     #[test]
