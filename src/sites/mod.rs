@@ -3,6 +3,8 @@
 //! * [`corners`]: Harris and minimum-eigenvalue corner responses and `goodFeaturesToTrack`
 //!   corner sites, as OpenCV computes them;
 //! * [`canny`]: Canny edge maps and edge-pixel sites, as OpenCV computes them;
+//! * [`keypoints`]: DoG scale-space keypoints (Lowe's detector) and their sites, as OpenCV's
+//!   SIFT detects them;
 //! * [`histogram`]: modal, extrema and displaced-modal ("dominant") sites;
 //! * [`patterns`]: baseline patterns (random, grids, hexagonal, jittered, Poisson disk).
 //!
@@ -12,12 +14,16 @@
 pub mod canny;
 pub mod corners;
 pub mod histogram;
+pub mod keypoints;
 pub mod patterns;
 
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 pub use canny::{
     canny, canny_into, canny_pixels, canny_sites, thin_indices, CannyParams, Thinning,
+};
+pub use keypoints::{
+    detect_keypoints, keypoint_sites, sites_of_keypoints, Keypoint, SiftParams,
 };
 pub use corners::{
     corner_harris, corner_min_eigen_val, corner_response, corner_response_into, gftt_pixels,
