@@ -41,6 +41,12 @@
 #define VQ_BORDER_X_MIN -4
 
 /**
+ * Position of upsampled pixel 0 in input pixels: the 2x bilinear upsampling puts the centre of
+ * upsampled pixel `X` at input coordinate `X / 2 - 1/4`, which OpenCV reports as `X / 2`.
+ */
+#define UPSAMPLE_SHIFT -0.25
+
+/**
  * Status code returned by every fallible `vq_*` function.
  */
 typedef enum vq_status {
@@ -144,6 +150,12 @@ typedef struct vq_density vq_density;
  * An owned 8-bit grayscale image (from `vq_image_load`).
  */
 typedef struct vq_image vq_image;
+
+/**
+ * An owned array of keypoints (opaque), from `vq_keypoints_detect`: read it with
+ * `vq_keypoints_count` and `vq_keypoints_data`, release it with `vq_keypoints_free`.
+ */
+typedef struct vq_keypoints vq_keypoints;
 
 /**
  * An owned array of sites (opaque), returned by the site generators: read it with
@@ -267,6 +279,72 @@ typedef struct vq_gray_view {
    */
   size_t stride;
 } vq_gray_view;
+
+/**
+ * Parameters of the keypoint detector (those of `cv::SIFT::create`, plus the upsampling).
+ */
+typedef struct vq_sift_params {
+  /**
+   * Keep the `n_features` strongest keypoints (ties at the cut kept); 0 keeps all. Default 0.
+   */
+  size_t n_features;
+  /**
+   * Layers per octave, 1 to 32. Default 3.
+   */
+  size_t n_octave_layers;
+  /**
+   * Contrast threshold (>= 0). Default 0.04.
+   */
+  double contrast_threshold;
+  /**
+   * Edge threshold of the curvature-ratio test (> 0). Default 10.
+   */
+  double edge_threshold;
+  /**
+   * Blur of each octave's base, in (0, 32]. Default 1.6.
+   */
+  double sigma;
+  /**
+   * Upsample the image 2x first (OpenCV's first octave -1). Default true.
+   */
+  bool upsample;
+} vq_sift_params;
+
+/**
+ * One keypoint, in the library's pixel convention (pixel (i, j) centred on (i, j)). OpenCV's
+ * `KeyPoint::pt` is `(x + 0.25, y + 0.25)` when the image is upsampled (OpenCV puts upsampled
+ * pixel X at X / 2 instead of X / 2 - 1/4), `(x, y)` otherwise.
+ */
+typedef struct vq_keypoint {
+  /**
+   * Column, sub-pixel.
+   */
+  double x;
+  /**
+   * Row, sub-pixel.
+   */
+  double y;
+  /**
+   * Scale: Gaussian sigma in input pixels (`size / 2`).
+   */
+  double sigma;
+  /**
+   * OpenCV's `KeyPoint::size`.
+   */
+  double size;
+  /**
+   * Octave in OpenCV's numbering (-1 for the upsampled first octave).
+   */
+  int32_t octave;
+  /**
+   * DoG layer within the octave (1 to `n_octave_layers`).
+   */
+  int32_t layer;
+  /**
+   * Interpolated DoG contrast `|D|` (OpenCV's `KeyPoint::response`).
+   */
+  double response;
+} vq_keypoint;
 
 /**
  * A deterministic cap on histogram sites, applied in raster order: first the minimum spacing
@@ -623,6 +701,54 @@ enum vq_status vq_image_view(const struct vq_image *image, struct vq_gray_view *
  * Frees an image from `vq_image_load` (NULL is allowed).
  */
 void vq_image_free(struct vq_image *image);
+
+/**
+ * The defaults of `cv::SIFT::create(0, 3, 0.04, 10, 1.6)`, with the 2x upsampling.
+ */
+struct vq_sift_params vq_sift_params_default(void);
+
+/**
+ * Detects the DoG keypoints of `image` as OpenCV 4.6's `SIFT::detect` (no orientations, so
+ * each location and scale appears once; identical keypoints merged), sorted by x, y, size.
+ * `params` may be NULL for the defaults. On success `*out` receives a new array (possibly
+ * empty); on failure it is set to NULL.
+ *
+ * Errors: NULL `image` or `out`, bad parameters, an image smaller than the first octave's
+ * largest Gaussian kernel (14 x 14 with the defaults, 27 x 27 without upsampling), overflow.
+ */
+enum vq_status vq_keypoints_detect(const struct vq_gray_view *image,
+                                   const struct vq_sift_params *params,
+                                   struct vq_keypoints **out);
+
+/**
+ * Number of keypoints in the array (0 for NULL).
+ */
+size_t vq_keypoints_count(const struct vq_keypoints *keypoints);
+
+/**
+ * The keypoints (`vq_keypoints_count` of them), valid until the array is freed; NULL when the
+ * array is empty or NULL.
+ */
+const struct vq_keypoint *vq_keypoints_data(const struct vq_keypoints *keypoints);
+
+/**
+ * Frees a keypoint array (NULL is allowed).
+ */
+void vq_keypoints_free(struct vq_keypoints *keypoints);
+
+/**
+ * The sites of a keypoint array: the keypoint locations with exact duplicates merged, in
+ * order of first appearance, as a new point array in `*out` (NULL on failure).
+ */
+enum vq_status vq_keypoints_sites(const struct vq_keypoints *keypoints, struct vq_points **out);
+
+/**
+ * Keypoint sites of `image`: `vq_keypoints_detect` then `vq_keypoints_sites` in one call, as
+ * a new point array in `*out` (NULL on failure). `params` may be NULL for the defaults.
+ */
+enum vq_status vq_keypoint_sites(const struct vq_gray_view *image,
+                                 const struct vq_sift_params *params,
+                                 struct vq_points **out);
 
 /**
  * Modal sites: the pixel centres at the most frequent intensity M of the 8-bit image

@@ -18,6 +18,7 @@
 
 pub mod centroidal;
 pub mod image;
+pub mod keypoints;
 pub mod patterns;
 pub mod points;
 pub mod quality;

@@ -109,9 +109,8 @@ fn check_params(p: &SiftParams) -> Result<()> {
             p.n_octave_layers
         )));
     }
-    let finite = |v: f64, what: &str| {
-        crate::error::check_finite(v, || what.to_string()).map(|_| ())
-    };
+    let finite =
+        |v: f64, what: &str| crate::error::check_finite(v, || what.to_string()).map(|_| ());
     finite(p.contrast_threshold, "contrast_threshold")?;
     finite(p.edge_threshold, "edge_threshold")?;
     finite(p.sigma, "sigma")?;
@@ -150,10 +149,7 @@ fn level_sigmas(p: &SiftParams) -> Vec<f64> {
 }
 
 /// Runs `f(band_index, start, end)` over row bands, in parallel when there are several.
-fn for_bands<T: Send>(
-    bands: &[(usize, usize)],
-    f: impl Fn(usize, usize) -> T + Sync,
-) -> Vec<T> {
+fn for_bands<T: Send>(bands: &[(usize, usize)], f: impl Fn(usize, usize) -> T + Sync) -> Vec<T> {
     use rayon::prelude::*;
     if bands.len() <= 1 {
         bands.iter().map(|&(a, b)| f(a, b)).collect()

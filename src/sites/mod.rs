@@ -22,13 +22,11 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 pub use canny::{
     canny, canny_into, canny_pixels, canny_sites, thin_indices, CannyParams, Thinning,
 };
-pub use keypoints::{
-    detect_keypoints, keypoint_sites, sites_of_keypoints, Keypoint, SiftParams,
-};
 pub use corners::{
     corner_harris, corner_min_eigen_val, corner_response, corner_response_into, gftt_pixels,
     good_features_to_track, response_maxima, select_corners, CornerMeasure, GfttParams,
 };
+pub use keypoints::{detect_keypoints, keypoint_sites, sites_of_keypoints, Keypoint, SiftParams};
 
 static THREADS: AtomicUsize = AtomicUsize::new(0);
 
