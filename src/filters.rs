@@ -196,34 +196,169 @@ pub(crate) enum StreamMode {
 /// Width of the column blocks of the vertical pass (kept in registers / L1).
 const VBLOCK: usize = 256;
 
-/// Horizontal pass of a symmetric float kernel with `BORDER_REFLECT_101`: `out = ker * src`.
-#[inline]
-fn hblur_row(src: &[f32], half: &[f32], pad: &mut [f32], out: &mut [f32]) {
-    let w = src.len();
-    let r = half.len() - 1;
-    pad[r..r + w].copy_from_slice(src);
-    for i in 0..r {
-        pad[i] = src[border_index(i as isize - r as isize, w, Border::Reflect101)];
-        pad[r + w + i] = src[border_index((w + i) as isize, w, Border::Reflect101)];
+/// Whether the CPU has AVX2 and FMA (checked once; the result is cached by the standard library).
+#[inline(always)]
+pub(crate) fn has_avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")
     }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// Horizontal pass of a symmetric float kernel with `BORDER_REFLECT_101`: `out = ker * src`
+/// (`half` is the kernel from its centre tap on). The same arithmetic on every CPU; compiled
+/// for AVX2 + FMA as well (wider vectors, fused multiply-adds) and dispatched at run time.
+fn hblur_row(src: &[f32], half: &[f32], pad: &mut [f32], out: &mut [f32]) {
+    #[cfg(target_arch = "x86_64")]
+    if has_avx2() {
+        // SAFETY: the CPU supports AVX2.
+        unsafe { hblur_row_avx2(src, half, pad, out) };
+        return;
+    }
+    hblur_row_impl::<false>(src, half, pad, out)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn hblur_row_avx2(src: &[f32], half: &[f32], pad: &mut [f32], out: &mut [f32]) {
+    hblur_row_impl::<true>(src, half, pad, out)
+}
+
+/// Vertical pass for one output row: `acc = sum_j half[|j|] * row_j`, the rows given by their
+/// offsets in `data` (`offs[r + j]` for tap `j`).
+fn vblur_row(data: &[f32], offs: &[usize], half: &[f32], acc: &mut [f32]) {
+    #[cfg(target_arch = "x86_64")]
+    if has_avx2() {
+        // SAFETY: the CPU supports AVX2.
+        unsafe { vblur_row_avx2(data, offs, half, acc) };
+        return;
+    }
+    vblur_row_impl::<false>(data, offs, half, acc)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn vblur_row_avx2(data: &[f32], offs: &[usize], half: &[f32], acc: &mut [f32]) {
+    vblur_row_impl::<true>(data, offs, half, acc)
+}
+
+#[inline(always)]
+fn vblur_row_impl<const FMA: bool>(data: &[f32], offs: &[usize], half: &[f32], acc: &mut [f32]) {
+    let w = acc.len();
+    let r = half.len() - 1;
     let mut x0 = 0;
     while x0 < w {
         let x1 = (x0 + VBLOCK).min(w);
-        let o = &mut out[x0..x1];
-        let n = o.len();
-        let c = &pad[x0 + r..x0 + r + n];
-        for (d, &s) in o.iter_mut().zip(c) {
+        let n = x1 - x0;
+        let dst = &mut acc[x0..x1];
+        let c = &data[offs[r] + x0..offs[r] + x1];
+        for (d, &s) in dst.iter_mut().zip(c) {
             *d = half[0] * s;
         }
         for (j, &kj) in half.iter().enumerate().skip(1) {
-            let a = &pad[x0 + r - j..x0 + r - j + n];
-            let b = &pad[x0 + r + j..x0 + r + j + n];
-            for ((d, &p), &q) in o.iter_mut().zip(a).zip(b) {
-                *d += kj * (p + q);
+            let p = &data[offs[r - j] + x0..offs[r - j] + x0 + n];
+            let q = &data[offs[r + j] + x0..offs[r + j] + x0 + n];
+            for ((d, &u), &v) in dst.iter_mut().zip(p).zip(q) {
+                *d = madd::<FMA>(kj, u + v, *d);
             }
         }
         x0 = x1;
     }
+}
+
+/// `k * x + acc`: fused on CPUs with FMA (the AVX2 paths), two roundings elsewhere.
+#[inline(always)]
+fn madd<const FMA: bool>(k: f32, x: f32, acc: f32) -> f32 {
+    if FMA {
+        k.mul_add(x, acc)
+    } else {
+        acc + k * x
+    }
+}
+
+#[inline(always)]
+fn hblur_row_impl<const FMA: bool>(src: &[f32], half: &[f32], pad: &mut [f32], out: &mut [f32]) {
+    let w = src.len();
+    let r = half.len() - 1;
+    if w < 4 * r {
+        // Narrow rows (the edge copies below need 4r samples): go through a padded copy.
+        pad[r..r + w].copy_from_slice(src);
+        for i in 0..r {
+            pad[i] = src[border_index(i as isize - r as isize, w, Border::Reflect101)];
+            pad[r + w + i] = src[border_index((w + i) as isize, w, Border::Reflect101)];
+        }
+        for (x, o) in out.iter_mut().enumerate() {
+            let mut v = half[0] * pad[x + r];
+            for (j, &kj) in half.iter().enumerate().skip(1) {
+                v = madd::<FMA>(kj, pad[x + r - j] + pad[x + r + j], v);
+            }
+            *o = v;
+        }
+        return;
+    }
+    // The r columns at each end read reflected samples: filter them from small padded copies.
+    let (left, right) = pad.split_at_mut(3 * r);
+    for (i, p) in left.iter_mut().enumerate() {
+        *p = src[border_index(i as isize - r as isize, w, Border::Reflect101)];
+    }
+    let right = &mut right[..3 * r];
+    for (i, p) in right.iter_mut().enumerate() {
+        *p = src[border_index((w - 2 * r + i) as isize, w, Border::Reflect101)];
+    }
+    for x in 0..r {
+        let mut v = half[0] * left[x + r];
+        let mut u = half[0] * right[x + r];
+        for (j, &kj) in half.iter().enumerate().skip(1) {
+            v = madd::<FMA>(kj, left[x + r - j] + left[x + r + j], v);
+            u = madd::<FMA>(kj, right[x + r - j] + right[x + r + j], u);
+        }
+        out[x] = v;
+        out[w - r + x] = u;
+    }
+    // The interior, straight from the source, in blocks kept in L1.
+    let mut x0 = r;
+    while x0 < w - r {
+        let x1 = (x0 + VBLOCK).min(w - r);
+        let n = x1 - x0;
+        let o = &mut out[x0..x1];
+        for (d, &s) in o.iter_mut().zip(&src[x0..x1]) {
+            *d = half[0] * s;
+        }
+        for (j, &kj) in half.iter().enumerate().skip(1) {
+            let a = &src[x0 - j..x0 - j + n];
+            let b = &src[x0 + j..x0 + j + n];
+            for ((d, &p), &q) in o.iter_mut().zip(a).zip(b) {
+                *d = madd::<FMA>(kj, p + q, *d);
+            }
+        }
+        x0 = x1;
+    }
+}
+
+/// A float buffer of `n` zeros; large ones are advised onto transparent huge pages before
+/// their first touch (fewer page faults for the scale-space images).
+pub(crate) fn zeroed_f32(n: usize) -> Vec<f32> {
+    let mut v: Vec<f32> = Vec::with_capacity(n);
+    #[cfg(target_os = "linux")]
+    {
+        const HUGE: usize = 2 << 20;
+        let bytes = n * 4;
+        if bytes >= 2 * HUGE {
+            let p = v.as_mut_ptr() as usize;
+            let a = p.next_multiple_of(HUGE);
+            let len = (p + bytes - a) / HUGE * HUGE;
+            // SAFETY: advisory only, on memory this vector owns, before it is touched.
+            unsafe {
+                libc::madvise(a as *mut libc::c_void, len, libc::MADV_HUGEPAGE);
+            }
+        }
+    }
+    v.resize(n, 0.0);
+    v
 }
 
 /// One band of rows `[a, b)` of [`gaussian_stream`]: `own` holds those rows of the source,
@@ -267,25 +402,7 @@ fn stream_band(
         for o in offs.iter_mut() {
             *o = ring.offset(*o);
         }
-        let data = ring.data();
-        let mut x0 = 0;
-        while x0 < w {
-            let x1 = (x0 + VBLOCK).min(w);
-            let n = x1 - x0;
-            let dst = &mut acc[x0..x1];
-            let c = &data[offs[r] + x0..offs[r] + x1];
-            for (d, &s) in dst.iter_mut().zip(c) {
-                *d = half[0] * s;
-            }
-            for (j, &kj) in half.iter().enumerate().skip(1) {
-                let p = &data[offs[r - j] + x0..offs[r - j] + x0 + n];
-                let q = &data[offs[r + j] + x0..offs[r + j] + x0 + n];
-                for ((d, &u), &v) in dst.iter_mut().zip(p).zip(q) {
-                    *d += kj * (u + v);
-                }
-            }
-            x0 = x1;
-        }
+        vblur_row(ring.data(), &offs, half, &mut acc);
         let srow = &mut own[(y - a) * w..(y - a + 1) * w];
         match mode {
             StreamMode::Blur => srow.copy_from_slice(&acc),

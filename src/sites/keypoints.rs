@@ -37,7 +37,7 @@
 
 use super::num_threads;
 use crate::error::{checked_mul, Error, Result};
-use crate::filters::{gaussian_kernel_f32, gaussian_stream, row_chunks, StreamMode};
+use crate::filters::{gaussian_kernel_f32, gaussian_stream, row_chunks, zeroed_f32, StreamMode};
 use crate::geometry::Point;
 use crate::image::GrayView;
 
@@ -177,7 +177,7 @@ fn base_image(img: &GrayView<'_>, upsample: bool, out: &mut [f32], threads: usiz
         return;
     }
     let (bw, bh) = (2 * w, 2 * h);
-    // Source index and weight of the second tap for output index d (INTER_LINEAR, 2x).
+    // Source index and weight of the second tap for output row d (INTER_LINEAR, 2x).
     let tap = |d: usize, n: usize| -> (usize, f32) {
         if d == 0 {
             (0, 0.0)
@@ -189,35 +189,37 @@ fn base_image(img: &GrayView<'_>, upsample: bool, out: &mut [f32], threads: usiz
             (n - 1, 0.0)
         }
     };
+    // Horizontal 2x: out[2k] = s[k-1]/4 + 3 s[k]/4, out[2k+1] = 3 s[k]/4 + s[k+1]/4, the end
+    // samples replicated (out[0] = s[0], out[2w-1] = s[w-1]).
     let hrow = |y: usize, out: &mut [f32]| {
         let src = img.row(y);
-        for (x, o) in out.iter_mut().enumerate() {
-            let (sx, f) = tap(x, w);
-            let a = src[sx] as f32;
-            *o = if f == 0.0 {
-                a
-            } else {
-                a * (1.0 - f) + src[sx + 1] as f32 * f
-            };
+        out[0] = src[0] as f32;
+        out[2 * w - 1] = src[w - 1] as f32;
+        for (k, pair) in src.windows(2).enumerate() {
+            let (a, b) = (pair[0] as f32, pair[1] as f32);
+            out[2 * k + 1] = a * 0.75 + b * 0.25;
+            out[2 * k + 2] = a * 0.25 + b * 0.75;
         }
     };
     let rows: Vec<(usize, &mut [f32])> = out.chunks_mut(bw).enumerate().collect();
     let _ = bh;
-    let make = |(y, row): (usize, &mut [f32])| {
+    let make = |r1: &mut Vec<f32>, (y, row): (usize, &mut [f32])| {
         let (sy, f) = tap(y, h);
         hrow(sy, row);
         if f != 0.0 {
-            let mut r1 = vec![0f32; bw];
-            hrow(sy + 1, &mut r1);
-            for (d, &b) in row.iter_mut().zip(&r1) {
+            hrow(sy + 1, r1);
+            for (d, &b) in row.iter_mut().zip(r1.iter()) {
                 *d = *d * (1.0 - f) + b * f;
             }
         }
     };
     if threads <= 1 {
-        rows.into_iter().for_each(make);
+        let mut r1 = vec![0f32; bw];
+        rows.into_iter().for_each(|row| make(&mut r1, row));
     } else {
-        rows.into_par_iter().with_min_len(16).for_each(make);
+        rows.into_par_iter()
+            .with_min_len(16)
+            .for_each_init(|| vec![0f32; bw], make);
     }
 }
 
@@ -361,6 +363,50 @@ fn adjust(
     Some((x, y, size, layer, contr.abs()))
 }
 
+/// The cheap necessary conditions of an extremum, for a row segment: `mask[i] = 1` when the
+/// centre value `v = s[0][i]` passes `|v| > threshold` and is `>=` (for `v > 0`) or `<=` (for
+/// `v < 0`) its left, right, upper and lower neighbours and the values above and below in
+/// scale (`s[1..7]`). Compiled for AVX2 too, dispatched at run time.
+fn candidate_mask(s: [&[f32]; 7], threshold: f32, mask: &mut [u8]) {
+    #[cfg(target_arch = "x86_64")]
+    if crate::filters::has_avx2() {
+        // SAFETY: the CPU supports AVX2.
+        unsafe { candidate_mask_avx2(s, threshold, mask) };
+        return;
+    }
+    candidate_mask_impl(s, threshold, mask)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn candidate_mask_avx2(s: [&[f32]; 7], threshold: f32, mask: &mut [u8]) {
+    candidate_mask_impl(s, threshold, mask)
+}
+
+#[inline(always)]
+fn candidate_mask_impl(s: [&[f32]; 7], t: f32, mask: &mut [u8]) {
+    let n = mask.len();
+    let [v, a, b, c, d, e, f] = s.map(|x| &x[..n]);
+    for i in 0..n {
+        let x = v[i];
+        let mx = (x > t)
+            & (x >= a[i])
+            & (x >= b[i])
+            & (x >= c[i])
+            & (x >= d[i])
+            & (x >= e[i])
+            & (x >= f[i]);
+        let mn = (x < -t)
+            & (x <= a[i])
+            & (x <= b[i])
+            & (x <= c[i])
+            & (x <= d[i])
+            & (x <= e[i])
+            & (x <= f[i]);
+        mask[i] = (mx | mn) as u8;
+    }
+}
+
 /// Whether `val` at `(r, c)` of layer `l` is >= (maximum) or <= (minimum) its 26 neighbours.
 #[inline(always)]
 fn is_extremum(oct: &Octave<'_>, l: usize, r: usize, c: usize, val: f32) -> bool {
@@ -451,7 +497,7 @@ pub fn detect_keypoints(img: &GrayView<'_>, params: &SiftParams) -> Result<Vec<K
 
     // bufs[i]: Gaussian level i until level i + 1 exists, then DoG layer i.
     let mut bufs: Vec<Vec<f32>> = Vec::with_capacity(nl + 2);
-    bufs.push(vec![0f32; base_len]);
+    bufs.push(zeroed_f32(base_len));
     base_image(img, params.upsample, &mut bufs[0], threads);
     gaussian_stream(
         &mut bufs[0],
@@ -471,8 +517,11 @@ pub fn detect_keypoints(img: &GrayView<'_>, params: &SiftParams) -> Result<Vec<K
     for o in 0..n_octaves {
         let n = ow * oh;
         for b in bufs.iter_mut().skip(1) {
-            b.truncate(n);
-            b.resize(n, 0.0);
+            if b.is_empty() {
+                *b = zeroed_f32(n);
+            } else {
+                b.truncate(n);
+            }
         }
         let last_octave = o + 1 == n_octaves || ow / 2 == 0 || oh / 2 == 0;
         for i in 0..=nl + 1 {
@@ -523,17 +572,40 @@ pub fn detect_keypoints(img: &GrayView<'_>, params: &SiftParams) -> Result<Vec<K
                 .collect();
             let found = for_bands(&bands, |a, b| {
                 let mut kps = Vec::new();
+                let (c0, c1) = (IMG_BORDER, ow - IMG_BORDER);
+                let mut mask = vec![0u8; c1 - c0];
                 for l in 1..=nl {
-                    let cur = &oct.dogs[l];
+                    let (cur, prv, nxt) = (&oct.dogs[l], &oct.dogs[l - 1], &oct.dogs[l + 1]);
                     for r in a..b {
-                        let row = &cur[r * ow..(r + 1) * ow];
-                        for c in IMG_BORDER..ow - IMG_BORDER {
-                            let val = row[c];
-                            if val.abs() <= threshold || !is_extremum(&oct, l, r, c, val) {
+                        let i0 = r * ow;
+                        candidate_mask(
+                            [
+                                &cur[i0 + c0..i0 + c1],
+                                &cur[i0 + c0 - 1..i0 + c1 - 1],
+                                &cur[i0 + c0 + 1..i0 + c1 + 1],
+                                &cur[i0 - ow + c0..i0 - ow + c1],
+                                &cur[i0 + ow + c0..i0 + ow + c1],
+                                &prv[i0 + c0..i0 + c1],
+                                &nxt[i0 + c0..i0 + c1],
+                            ],
+                            threshold,
+                            &mut mask,
+                        );
+                        for (block, m8) in mask.chunks(8).enumerate() {
+                            if m8.iter().all(|&m| m == 0) {
                                 continue;
                             }
-                            if let Some(kp) = adjust(&oct, o, l, r, c, &k) {
-                                kps.push(kp);
+                            for (j, &m) in m8.iter().enumerate() {
+                                if m == 0 {
+                                    continue;
+                                }
+                                let c = c0 + block * 8 + j;
+                                if !is_extremum(&oct, l, r, c, cur[i0 + c]) {
+                                    continue;
+                                }
+                                if let Some(kp) = adjust(&oct, o, l, r, c, &k) {
+                                    kps.push(kp);
+                                }
                             }
                         }
                     }
