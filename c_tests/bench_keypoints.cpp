@@ -4,7 +4,8 @@
 // (cv::setNumThreads(1)); ours on one thread, then two. Every measurement runs in a forked
 // child, so that its peak resident memory (ru_maxrss from wait4) is its own; the child reports
 // its median time and its resident memory before detecting (the image and the libraries), and
-// "detect MB" is the difference.
+// "detect MB" is the difference. CPU ms is the process CPU time (all threads) per detection:
+// on a loaded machine it is the steadier figure for the one-thread comparison.
 
 #include "voronoi_quality.h"
 
@@ -19,6 +20,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <ctime>
 #include <cstdio>
 #include <cstdlib>
 #include <functional>
@@ -26,20 +28,32 @@
 
 struct Result {
     double ms;
+    double cpu_ms;
     long base_kb;
     long peak_kb;
     size_t count;
 };
 
-static double median_ms(const std::function<size_t()> &f, int reps, size_t *count) {
-    std::vector<double> t;
+static double cpu_now_ms() {
+    struct timespec ts;
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+    return ts.tv_sec * 1e3 + ts.tv_nsec * 1e-6;
+}
+
+// Median wall time, and median process CPU time (all threads), of `reps` runs.
+static double median_ms(const std::function<size_t()> &f, int reps, size_t *count, double *cpu_ms) {
+    std::vector<double> t, c;
     for (int i = 0; i < reps; i++) {
+        double c0 = cpu_now_ms();
         auto a = std::chrono::steady_clock::now();
         *count = f();
         auto b = std::chrono::steady_clock::now();
+        c.push_back(cpu_now_ms() - c0);
         t.push_back(std::chrono::duration<double, std::milli>(b - a).count());
     }
     std::sort(t.begin(), t.end());
+    std::sort(c.begin(), c.end());
+    *cpu_ms = c[c.size() / 2];
     return t[t.size() / 2];
 }
 
@@ -86,7 +100,7 @@ static Result measure(bool big, int which, int reps) {
             vq_keypoints_free(k);
             return n;
         };
-        r.ms = median_ms(run, reps, &r.count);
+        r.ms = median_ms(run, reps, &r.count, &r.cpu_ms);
         if (write(fd[1], &r, sizeof r) != (ssize_t)sizeof r) std::abort();
         _exit(0);
     }
@@ -105,8 +119,8 @@ static Result measure(bool big, int which, int reps) {
 }
 
 int main() {
-    std::printf("%-10s %-14s %10s %8s %10s %10s %10s %6s\n", "size", "detector", "ms", "ratio", "peak MB", "detect MB",
-                "mem ratio", "kps");
+    std::printf("%-10s %-14s %9s %7s %9s %7s %9s %9s %9s %6s\n", "size", "detector", "wall ms", "ratio", "CPU ms",
+                "ratio", "peak MB", "detect MB", "mem ratio", "kps");
     for (bool big : {false, true}) {
         const int reps = big ? 3 : 15;
         Result cv = measure(big, 0, reps);
@@ -115,12 +129,13 @@ int main() {
         const char *size = big ? "3840x2160" : "512x512";
         auto mb = [](long kb) { return kb / 1024.0; };
         double cv_det = mb(cv.peak_kb - cv.base_kb);
-        std::printf("%-10s %-14s %10.1f %8s %10.1f %10.1f %10s %6zu\n", size, "OpenCV (1 thr)", cv.ms, "1.00",
-                    mb(cv.peak_kb), cv_det, "1.00", cv.count);
+        std::printf("%-10s %-14s %9.1f %7s %9.1f %7s %9.1f %9.1f %9s %6zu\n", size, "OpenCV (1 thr)", cv.ms, "1.00",
+                    cv.cpu_ms, "1.00", mb(cv.peak_kb), cv_det, "1.00", cv.count);
         for (auto p : {std::make_pair("ours (1 thr)", o1), std::make_pair("ours (2 thr)", o2)}) {
             double det = mb(p.second.peak_kb - p.second.base_kb);
-            std::printf("%-10s %-14s %10.1f %8.2f %10.1f %10.1f %10.2f %6zu\n", size, p.first, p.second.ms,
-                        p.second.ms / cv.ms, mb(p.second.peak_kb), det, det / cv_det, p.second.count);
+            std::printf("%-10s %-14s %9.1f %7.2f %9.1f %7.2f %9.1f %9.1f %9.2f %6zu\n", size, p.first, p.second.ms,
+                        p.second.ms / cv.ms, p.second.cpu_ms, p.second.cpu_ms / cv.cpu_ms, mb(p.second.peak_kb), det,
+                        det / cv_det, p.second.count);
         }
     }
     return 0;

@@ -193,9 +193,6 @@ pub(crate) enum StreamMode {
     DogLast,
 }
 
-/// Width of the column blocks of the vertical pass (kept in registers / L1).
-const VBLOCK: usize = 256;
-
 /// Whether the CPU has AVX2 and FMA (checked once; the result is cached by the standard library).
 #[inline(always)]
 pub(crate) fn has_avx2() -> bool {
@@ -246,27 +243,36 @@ unsafe fn vblur_row_avx2(data: &[f32], offs: &[usize], half: &[f32], acc: &mut [
     vblur_row_impl::<true>(data, offs, half, acc)
 }
 
+/// Columns per register block of the blur loops (4 AVX2 vectors of accumulators).
+const LANES: usize = 32;
+
 #[inline(always)]
 fn vblur_row_impl<const FMA: bool>(data: &[f32], offs: &[usize], half: &[f32], acc: &mut [f32]) {
     let w = acc.len();
     let r = half.len() - 1;
-    let mut x0 = 0;
-    while x0 < w {
-        let x1 = (x0 + VBLOCK).min(w);
-        let n = x1 - x0;
-        let dst = &mut acc[x0..x1];
-        let c = &data[offs[r] + x0..offs[r] + x1];
-        for (d, &s) in dst.iter_mut().zip(c) {
-            *d = half[0] * s;
+    let mut x = 0;
+    while x + LANES <= w {
+        let mut a = [0f32; LANES];
+        let c = &data[offs[r] + x..offs[r] + x + LANES];
+        for i in 0..LANES {
+            a[i] = half[0] * c[i];
         }
         for (j, &kj) in half.iter().enumerate().skip(1) {
-            let p = &data[offs[r - j] + x0..offs[r - j] + x0 + n];
-            let q = &data[offs[r + j] + x0..offs[r + j] + x0 + n];
-            for ((d, &u), &v) in dst.iter_mut().zip(p).zip(q) {
-                *d = madd::<FMA>(kj, u + v, *d);
+            let p = &data[offs[r - j] + x..offs[r - j] + x + LANES];
+            let q = &data[offs[r + j] + x..offs[r + j] + x + LANES];
+            for i in 0..LANES {
+                a[i] = madd::<FMA>(kj, p[i] + q[i], a[i]);
             }
         }
-        x0 = x1;
+        acc[x..x + LANES].copy_from_slice(&a);
+        x += LANES;
+    }
+    for (xx, d) in acc.iter_mut().enumerate().skip(x) {
+        let mut v = half[0] * data[offs[r] + xx];
+        for (j, &kj) in half.iter().enumerate().skip(1) {
+            v = madd::<FMA>(kj, data[offs[r - j] + xx] + data[offs[r + j] + xx], v);
+        }
+        *d = v;
     }
 }
 
@@ -284,58 +290,36 @@ fn madd<const FMA: bool>(k: f32, x: f32, acc: f32) -> f32 {
 fn hblur_row_impl<const FMA: bool>(src: &[f32], half: &[f32], pad: &mut [f32], out: &mut [f32]) {
     let w = src.len();
     let r = half.len() - 1;
-    if w < 4 * r {
-        // Narrow rows (the edge copies below need 4r samples): go through a padded copy.
-        pad[r..r + w].copy_from_slice(src);
-        for i in 0..r {
-            pad[i] = src[border_index(i as isize - r as isize, w, Border::Reflect101)];
-            pad[r + w + i] = src[border_index((w + i) as isize, w, Border::Reflect101)];
-        }
-        for (x, o) in out.iter_mut().enumerate() {
-            let mut v = half[0] * pad[x + r];
-            for (j, &kj) in half.iter().enumerate().skip(1) {
-                v = madd::<FMA>(kj, pad[x + r - j] + pad[x + r + j], v);
-            }
-            *o = v;
-        }
-        return;
+    // The row with r reflected samples on each side, then register blocks over all of it.
+    pad[r..r + w].copy_from_slice(src);
+    for i in 0..r {
+        pad[i] = src[border_index(i as isize - r as isize, w, Border::Reflect101)];
+        pad[r + w + i] = src[border_index((w + i) as isize, w, Border::Reflect101)];
     }
-    // The r columns at each end read reflected samples: filter them from small padded copies.
-    let (left, right) = pad.split_at_mut(3 * r);
-    for (i, p) in left.iter_mut().enumerate() {
-        *p = src[border_index(i as isize - r as isize, w, Border::Reflect101)];
-    }
-    let right = &mut right[..3 * r];
-    for (i, p) in right.iter_mut().enumerate() {
-        *p = src[border_index((w - 2 * r + i) as isize, w, Border::Reflect101)];
-    }
-    for x in 0..r {
-        let mut v = half[0] * left[x + r];
-        let mut u = half[0] * right[x + r];
-        for (j, &kj) in half.iter().enumerate().skip(1) {
-            v = madd::<FMA>(kj, left[x + r - j] + left[x + r + j], v);
-            u = madd::<FMA>(kj, right[x + r - j] + right[x + r + j], u);
-        }
-        out[x] = v;
-        out[w - r + x] = u;
-    }
-    // The interior, straight from the source, in blocks kept in L1.
-    let mut x0 = r;
-    while x0 < w - r {
-        let x1 = (x0 + VBLOCK).min(w - r);
-        let n = x1 - x0;
-        let o = &mut out[x0..x1];
-        for (d, &s) in o.iter_mut().zip(&src[x0..x1]) {
-            *d = half[0] * s;
+    let pad = &pad[..w + 2 * r];
+    let mut x = 0;
+    while x + LANES <= w {
+        let mut a = [0f32; LANES];
+        let c = &pad[x + r..x + r + LANES];
+        for i in 0..LANES {
+            a[i] = half[0] * c[i];
         }
         for (j, &kj) in half.iter().enumerate().skip(1) {
-            let a = &src[x0 - j..x0 - j + n];
-            let b = &src[x0 + j..x0 + j + n];
-            for ((d, &p), &q) in o.iter_mut().zip(a).zip(b) {
-                *d = madd::<FMA>(kj, p + q, *d);
+            let p = &pad[x + r - j..x + r - j + LANES];
+            let q = &pad[x + r + j..x + r + j + LANES];
+            for i in 0..LANES {
+                a[i] = madd::<FMA>(kj, p[i] + q[i], a[i]);
             }
         }
-        x0 = x1;
+        out[x..x + LANES].copy_from_slice(&a);
+        x += LANES;
+    }
+    for (xx, o) in out.iter_mut().enumerate().skip(x) {
+        let mut v = half[0] * pad[xx + r];
+        for (j, &kj) in half.iter().enumerate().skip(1) {
+            v = madd::<FMA>(kj, pad[xx + r - j] + pad[xx + r + j], v);
+        }
+        *o = v;
     }
 }
 
