@@ -326,18 +326,23 @@ fn hblur_row_impl<const FMA: bool>(src: &[f32], half: &[f32], pad: &mut [f32], o
 /// A float buffer of `n` zeros; large ones are advised onto transparent huge pages before
 /// their first touch (fewer page faults for the scale-space images).
 pub(crate) fn zeroed_f32(n: usize) -> Vec<f32> {
-    let mut v: Vec<f32> = Vec::with_capacity(n);
+    const HUGE: usize = 2 << 20;
+    let bytes = n * 4;
+    if !(cfg!(target_os = "linux") && bytes >= 2 * HUGE) {
+        return vec![0f32; n];
+    }
+    // One spare huge page of capacity, so that the 2 MiB-aligned pages covering all the
+    // buffer but its first partial page lie inside the allocation.
+    let mut v: Vec<f32> = Vec::with_capacity(n + HUGE / 4);
     #[cfg(target_os = "linux")]
     {
-        const HUGE: usize = 2 << 20;
-        let bytes = n * 4;
-        if bytes >= 2 * HUGE {
-            let p = v.as_mut_ptr() as usize;
-            let a = p.next_multiple_of(HUGE);
-            let len = (p + bytes - a) / HUGE * HUGE;
+        let p = v.as_mut_ptr() as usize;
+        let a = p.next_multiple_of(HUGE);
+        let end = (p + v.capacity() * 4) / HUGE * HUGE;
+        if end > a {
             // SAFETY: advisory only, on memory this vector owns, before it is touched.
             unsafe {
-                libc::madvise(a as *mut libc::c_void, len, libc::MADV_HUGEPAGE);
+                libc::madvise(a as *mut libc::c_void, end - a, libc::MADV_HUGEPAGE);
             }
         }
     }

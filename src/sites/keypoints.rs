@@ -592,7 +592,11 @@ pub fn detect_keypoints(img: &GrayView<'_>, params: &SiftParams) -> Result<Vec<K
                             &mut mask,
                         );
                         for (block, m8) in mask.chunks(8).enumerate() {
-                            if m8.iter().all(|&m| m == 0) {
+                            let any = match <[u8; 8]>::try_from(m8) {
+                                Ok(b) => u64::from_ne_bytes(b) != 0,
+                                Err(_) => m8.iter().any(|&m| m != 0),
+                            };
+                            if !any {
                                 continue;
                             }
                             for (j, &m) in m8.iter().enumerate() {
