@@ -1,4 +1,5 @@
-# C and C++ tests of the C ABI, against CGAL and OpenCV (Debian: libcgal-dev, libopencv-dev).
+# C and C++ tests of the C ABI, against CGAL, OpenCV and VLFeat (Debian: libcgal-dev,
+# libopencv-dev, libvlfeat-dev).
 #
 #   make -C c_tests run     build the Rust library (release) first, then build and run every
 #                           test_*.c (C99, under valgrind) and test_*.cpp (C++17)
@@ -38,6 +39,9 @@ header-check: | $(BUILD)
 
 $(BUILD)/%: %.c $(HEADER) $(LIB) | $(BUILD)
 	$(CC) $(CFLAGS) $< -o $@ $(LDLIBS)
+
+# VLFeat (libvlfeat-dev) for the second opinion on the keypoints.
+$(BUILD)/test_vlfeat_keypoints: CXXLIBS += -lvl
 
 $(BUILD)/%: %.cpp $(HEADER) $(LIB) $(wildcard *.hpp) | $(BUILD)
 	$(CXX) $(CXXFLAGS) $< -o $@ $(CXXLIBS)
