@@ -3,7 +3,7 @@
 // (camera.png upscaled with cv::resize, INTER_LINEAR). OpenCV on one thread
 // (cv::setNumThreads(1)); ours on one thread, then two. Every measurement runs in a forked
 // child, so that its peak resident memory (ru_maxrss from wait4) is its own; the child reports
-// its median time and its resident memory before detecting (the image and the libraries), and
+// its best time and its resident memory before detecting (the image and the libraries), and
 // "detect MB" is the difference. CPU ms is the process CPU time (all threads) per detection:
 // on a loaded machine it is the steadier figure for the one-thread comparison.
 
@@ -40,8 +40,9 @@ static double cpu_now_ms() {
     return ts.tv_sec * 1e3 + ts.tv_nsec * 1e-6;
 }
 
-// Median wall time, and median process CPU time (all threads), of `reps` runs.
-static double median_ms(const std::function<size_t()> &f, int reps, size_t *count, double *cpu_ms) {
+// Best (smallest) wall time, and smallest process CPU time (all threads), of `reps` runs: the
+// machine may be shared, and the minimum is the figure least disturbed by other processes.
+static double best_ms(const std::function<size_t()> &f, int reps, size_t *count, double *cpu_ms) {
     std::vector<double> t, c;
     for (int i = 0; i < reps; i++) {
         double c0 = cpu_now_ms();
@@ -53,8 +54,8 @@ static double median_ms(const std::function<size_t()> &f, int reps, size_t *coun
     }
     std::sort(t.begin(), t.end());
     std::sort(c.begin(), c.end());
-    *cpu_ms = c[c.size() / 2];
-    return t[t.size() / 2];
+    *cpu_ms = c[0];
+    return t[0];
 }
 
 static cv::Mat image_of(bool big) {
@@ -100,7 +101,7 @@ static Result measure(bool big, int which, int reps) {
             vq_keypoints_free(k);
             return n;
         };
-        r.ms = median_ms(run, reps, &r.count, &r.cpu_ms);
+        r.ms = best_ms(run, reps, &r.count, &r.cpu_ms);
         if (write(fd[1], &r, sizeof r) != (ssize_t)sizeof r) std::abort();
         _exit(0);
     }
@@ -119,10 +120,10 @@ static Result measure(bool big, int which, int reps) {
 }
 
 int main() {
-    std::printf("%-10s %-14s %9s %7s %9s %7s %9s %9s %9s %6s\n", "size", "detector", "wall ms", "ratio", "CPU ms",
+    std::printf("%-10s %-14s %9s %7s %9s %7s %9s %9s %9s %6s\n", "size", "detector", "best ms", "ratio", "CPU ms",
                 "ratio", "peak MB", "detect MB", "mem ratio", "kps");
     for (bool big : {false, true}) {
-        const int reps = big ? 3 : 15;
+        const int reps = big ? 4 : 25;
         Result cv = measure(big, 0, reps);
         Result o1 = measure(big, 1, reps);
         Result o2 = measure(big, 2, reps);
