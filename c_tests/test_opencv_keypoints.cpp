@@ -144,7 +144,7 @@ int main() {
         double precision = matched(ours, cv_kps, nullptr);
         matched(cv_raw, ours, &raw_err);
         bool ok = recall >= 0.9 && precision >= 0.9 && !ours.empty();
-        std::printf("%-28s %8zu %8zu %6zu %7.1f%% %7.1f%% %9.4f %9.4f %s\n", im.first.c_str(), raw, cv_kps.size(),
+        std::printf("%-28s %8zu %8zu %6zu %7.1f%% %7.1f%% %9.2e %9.4f %s\n", im.first.c_str(), raw, cv_kps.size(),
                     ours.size(), 100 * recall, 100 * precision, err, raw_err, ok ? "ok" : "FAIL");
         if (!ok) failures++;
         if (im.first == "camera.png" && raw != 791)
