@@ -1,4 +1,5 @@
-# C and C++ tests of the C ABI, against CGAL and OpenCV (Debian: libcgal-dev, libopencv-dev).
+# C and C++ tests of the C ABI, against CGAL, OpenCV and VLFeat (Debian: libcgal-dev,
+# libopencv-dev, libvlfeat-dev).
 #
 #   make -C c_tests run     build the Rust library (release) first, then build and run every
 #                           test_*.c (C99, under valgrind) and test_*.cpp (C++17)

@@ -3,6 +3,8 @@
 //! * [`corners`]: Harris and minimum-eigenvalue corner responses and `goodFeaturesToTrack`
 //!   corner sites, as OpenCV computes them;
 //! * [`canny`]: Canny edge maps and edge-pixel sites, as OpenCV computes them;
+//! * [`keypoints`]: DoG scale-space keypoints (Lowe's detector) and their sites, as OpenCV's
+//!   SIFT detects them;
 //! * [`histogram`]: modal, extrema and displaced-modal ("dominant") sites;
 //! * [`patterns`]: baseline patterns (random, grids, hexagonal, jittered, Poisson disk).
 //!
@@ -12,6 +14,7 @@
 pub mod canny;
 pub mod corners;
 pub mod histogram;
+pub mod keypoints;
 pub mod patterns;
 
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -23,6 +26,7 @@ pub use corners::{
     corner_harris, corner_min_eigen_val, corner_response, corner_response_into, gftt_pixels,
     good_features_to_track, response_maxima, select_corners, CornerMeasure, GfttParams,
 };
+pub use keypoints::{detect_keypoints, keypoint_sites, sites_of_keypoints, Keypoint, SiftParams};
 
 static THREADS: AtomicUsize = AtomicUsize::new(0);
 
