@@ -49,6 +49,9 @@ header-check: | $(BUILD)
 $(BUILD)/%: %.c $(HEADER) $(LIB) $(SOLINK) | $(BUILD)
 	$(CC) $(CFLAGS) $< -o $@ $(LDLIBS)
 
+# VLFeat (libvlfeat-dev) for the second opinion on the keypoints.
+$(BUILD)/test_vlfeat_keypoints: CXXLIBS += -lvl
+
 $(BUILD)/%: %.cpp $(HEADER) $(ROOT)/include/voronoi_quality.hpp $(LIB) $(SOLINK) $(wildcard *.hpp) | $(BUILD)
 	$(CXX) $(CXXFLAGS) $< -o $@ $(CXXLIBS)
 
