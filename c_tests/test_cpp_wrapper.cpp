@@ -242,6 +242,20 @@ static void test_roi(const cv::Mat &gray) {
     vq::points s1 = vq::canny_sites(roi, cp), s2 = vq::canny_sites(copy, cp);
     CHECK(s1.size() == 400 && same_points(s1, s2));
     CHECK(same_points(vq::sites_extrema(roi), vq::sites_extrema(copy)));
+    // Keypoints: RAII handle, ROI equals its copy, sites are the merged locations.
+    const vq::keypoints k1 = vq::detect_keypoints(roi), k2 = vq::detect_keypoints(copy);
+    CHECK(k1.size() > 10 && k1.size() == k2.size());
+    bool same_kp = k1.size() == k2.size();
+    for (std::size_t i = 0; same_kp && i < k1.size(); i++)
+        same_kp = k1[i].x == k2[i].x && k1[i].y == k2[i].y && k1[i].size == k2[i].size;
+    CHECK(same_kp);
+    CHECK(same_points(k1.sites(), vq::keypoint_sites(copy)) && k1.sites().size() <= k1.size());
+    {
+        vq_sift_params bad = vq_sift_params_default();
+        bad.sigma = -1.0;
+        expect_error("bad SIFT sigma", VQ_STATUS_INVALID_ARGUMENT, "sigma",
+                     [&] { (void)vq::detect_keypoints(copy, bad); });
+    }
 
     vq::density d1 = vq::density_of(roi), d2 = vq::density_of(copy);
     CHECK(d1.total_mass() == d2.total_mass());

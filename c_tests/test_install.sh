@@ -208,7 +208,7 @@ grep -q VQ_STATUS_OUTSIDE_DOMAIN "$ex/err" || fail "tessellate error message: $(
 img=$ROOT/tests/data/astronaut_face_181x241.png
 iq=$("$ex/image_quality" "$img")
 echo "image_quality: $iq"
-[[ $iq =~ ^image\ 181x241\ corners\ [1-9][0-9]*\ edges\ 2000\ cells\ [0-9]+\ q_all\ 0\.[0-9]{6}$ ]] ||
+[[ $iq =~ ^image\ 181x241\ corners\ [1-9][0-9]*\ keypoints\ [1-9][0-9]*\ edges\ 2000\ cells\ [0-9]+\ q_all\ 0\.[0-9]{6}$ ]] ||
   fail "image_quality output"
 if "$ex/image_quality" "$tmp/missing.png" 2>"$ex/err"; then fail "image_quality read a missing file"; fi
 grep -q VQ_STATUS_IO "$ex/err" || fail "image_quality error message: $(cat "$ex/err")"

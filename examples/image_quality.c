@@ -1,4 +1,4 @@
-/* The study on one image file: corner and Canny edge sites, their Voronoi tessellation, q_all.
+/* The study on one image file: corner, DoG keypoint and Canny edge sites, their Voronoi tessellation, q_all.
  *
  *   image_quality IMAGE [MAX_EDGE_SITES]
  *
@@ -36,8 +36,9 @@ int main(int argc, char **argv) {
         return fail("vq_image_view", st);
     }
 
-    vq_points *corners = NULL, *edges = NULL;
+    vq_points *corners = NULL, *edges = NULL, *keys = NULL;
     st = vq_good_features_to_track(&view, NULL, &corners);
+    if (st == VQ_STATUS_OK) st = vq_keypoint_sites(&view, NULL, &keys);
     if (st == VQ_STATUS_OK) {
         vq_canny_params canny = vq_canny_params_default();
         canny.thinning = VQ_THINNING_AT_MOST;
@@ -48,25 +49,29 @@ int main(int argc, char **argv) {
     vq_image_free(img);
     if (st != VQ_STATUS_OK) {
         vq_points_free(corners);
-        return fail("corner/edge sites", st);
+        vq_points_free(keys);
+        return fail("corner/keypoint/edge sites", st);
     }
 
-    /* Corners first, then edge pixels; a pixel in both is one cell (equal sites share it). */
-    const size_t nc = vq_points_count(corners), ne = vq_points_count(edges);
-    vq_point *sites = malloc((nc + ne + 1) * sizeof *sites);
+    /* Corners, then keypoints, then edge pixels; equal sites share one cell. */
+    const size_t nc = vq_points_count(corners), nk = vq_points_count(keys), ne = vq_points_count(edges);
+    vq_point *sites = malloc((nc + nk + ne + 1) * sizeof *sites);
     if (sites == NULL) {
         vq_points_free(corners);
+        vq_points_free(keys);
         vq_points_free(edges);
         fprintf(stderr, "image_quality: out of memory\n");
         return 1;
     }
     if (nc > 0) memcpy(sites, vq_points_data(corners), nc * sizeof *sites);
-    if (ne > 0) memcpy(sites + nc, vq_points_data(edges), ne * sizeof *sites);
+    if (nk > 0) memcpy(sites + nc, vq_points_data(keys), nk * sizeof *sites);
+    if (ne > 0) memcpy(sites + nc + nk, vq_points_data(edges), ne * sizeof *sites);
     vq_points_free(corners);
+    vq_points_free(keys);
     vq_points_free(edges);
 
     vq_tessellation *t = NULL;
-    st = vq_tessellation_new(sites, nc + ne, vq_rect_for_image(width, height), NULL, &t);
+    st = vq_tessellation_new(sites, nc + nk + ne, vq_rect_for_image(width, height), NULL, &t);
     free(sites);
     if (st != VQ_STATUS_OK) return fail("vq_tessellation_new", st);
     vq_quality_summary s;
@@ -74,7 +79,7 @@ int main(int argc, char **argv) {
     vq_tessellation_free(t);
     if (st != VQ_STATUS_OK) return fail("vq_tessellation_summary", st);
 
-    printf("image %zux%zu corners %zu edges %zu cells %zu q_all %.6f\n", width, height, nc, ne,
-           s.count, s.mean);
+    printf("image %zux%zu corners %zu keypoints %zu edges %zu cells %zu q_all %.6f\n", width, height,
+           nc, nk, ne, s.count, s.mean);
     return 0;
 }

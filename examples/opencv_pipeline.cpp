@@ -38,6 +38,8 @@ int main(int argc, char **argv) {
         const vq::gray_mat gray(frame);
 
         vq::points corners = vq::good_features_to_track(gray.mat());
+        const vq::keypoints keys = vq::detect_keypoints(gray.mat()); // DoG (SIFT detector)
+        const vq::points key_sites = keys.sites();
         vq_canny_params canny = vq_canny_params_default();
         cv::Mat edges = vq::canny(gray.mat(), canny); // CV_8UC1, filled by the library
         canny.thinning = VQ_THINNING_AT_MOST;
@@ -45,6 +47,7 @@ int main(int argc, char **argv) {
         vq::points edge_sites = vq::canny_sites(gray.mat(), canny);
 
         std::vector<vq_point> sites = corners.to_vector();
+        sites.insert(sites.end(), key_sites.begin(), key_sites.end());
         sites.insert(sites.end(), edge_sites.begin(), edge_sites.end());
         const vq::tessellation t(sites, vq::rect_for(frame));
         const vq::quality_summary s = t.summary();
@@ -78,8 +81,9 @@ int main(int argc, char **argv) {
             std::fprintf(stderr, "%s: cannot write into %s\n", argv[0], out_dir.c_str());
             return 1;
         }
-        std::printf("image %dx%d corners %zu edges %zu cells %zu q_all %.6f\n", frame.cols,
-                    frame.rows, corners.size(), edge_sites.size(), s.stats.count, s.stats.mean);
+        std::printf("image %dx%d corners %zu keypoints %zu edges %zu cells %zu q_all %.6f\n",
+                    frame.cols, frame.rows, corners.size(), key_sites.size(), edge_sites.size(),
+                    s.stats.count, s.stats.mean);
         std::printf("wrote %s and %s\n", mesh_png.c_str(), edges_png.c_str());
     } catch (const vq::error &e) {
         std::fprintf(stderr, "%s: %s\n", argv[0], e.what());

@@ -137,6 +137,31 @@ class points {
     detail::handle<vq_points, vq_points_free> h_;
 };
 
+/** An owned vq_keypoints array (DoG keypoints from vq_keypoints_detect). */
+class keypoints {
+  public:
+    keypoints() noexcept = default;
+    /** Takes ownership of `p` (may be NULL: an empty array). */
+    explicit keypoints(vq_keypoints *p) noexcept : h_(p) {}
+    std::size_t size() const noexcept { return vq_keypoints_count(h_.get()); }
+    bool empty() const noexcept { return size() == 0; }
+    const vq_keypoint *data() const noexcept { return vq_keypoints_data(h_.get()); }
+    const vq_keypoint *begin() const noexcept { return data(); }
+    const vq_keypoint *end() const noexcept { return data() + size(); }
+    const vq_keypoint &operator[](std::size_t i) const noexcept { return data()[i]; }
+    span<vq_keypoint> view() const noexcept { return span<vq_keypoint>(data(), size()); }
+    /** The keypoint locations with exact duplicates merged (vq_keypoints_sites). */
+    points sites() const {
+        vq_points *p = nullptr;
+        check(vq_keypoints_sites(h_.get(), &p));
+        return points(p);
+    }
+    vq_keypoints *get() const noexcept { return h_.get(); }
+
+  private:
+    detail::handle<vq_keypoints, vq_keypoints_free> h_;
+};
+
 /** An owned 8-bit gray image loaded from a file (vq_image_load). */
 class image {
   public:
@@ -502,6 +527,21 @@ inline points canny_sites(const vq_gray_view &img,
     return points(detail::take(st, p));
 }
 
+/** DoG keypoints of `img` (OpenCV SIFT's detector; no descriptors). */
+inline keypoints detect_keypoints(const vq_gray_view &img,
+                                  const vq_sift_params &params = vq_sift_params_default()) {
+    vq_keypoints *k = nullptr;
+    check(vq_keypoints_detect(&img, &params, &k));
+    return keypoints(k);
+}
+/** Keypoint sites of `img` (locations, duplicates merged). */
+inline points keypoint_sites(const vq_gray_view &img,
+                             const vq_sift_params &params = vq_sift_params_default()) {
+    vq_points *p = nullptr;
+    vq_status st = vq_keypoint_sites(&img, &params, &p);
+    return points(detail::take(st, p));
+}
+
 // ---- quality of single elements ---------------------------------------------------------------
 
 inline double polygon_quality(const vq_point *vertices, std::size_t n) {
@@ -686,6 +726,14 @@ inline cv::Mat canny(const cv::Mat &img, const vq_canny_params &params = vq_cann
 inline points good_features_to_track(const cv::Mat &img,
                                      const vq_gftt_params &params = vq_gftt_params_default()) {
     return good_features_to_track(gray_mat(img).view(), params);
+}
+inline keypoints detect_keypoints(const cv::Mat &img,
+                                  const vq_sift_params &params = vq_sift_params_default()) {
+    return detect_keypoints(gray_mat(img).view(), params);
+}
+inline points keypoint_sites(const cv::Mat &img,
+                             const vq_sift_params &params = vq_sift_params_default()) {
+    return keypoint_sites(gray_mat(img).view(), params);
 }
 inline points harris_maxima(const cv::Mat &img, double quality_level = 0.01,
                             const vq_corner_params &params = vq_corner_params_default()) {
