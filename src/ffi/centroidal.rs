@@ -3,7 +3,9 @@
 #![allow(non_camel_case_types)]
 #![allow(clippy::missing_safety_doc)]
 
-use super::{borrow, borrow_slice, borrow_slice_mut, check_out, guard, vq_status, write_out};
+use super::{
+    borrow, borrow_slice, borrow_slice_mut, check_out, guard, guard_new, vq_status, write_out,
+};
 use crate::centroidal::{self, Density, LloydOptions};
 use crate::error::{Error, Result};
 use crate::geometry::Point;
@@ -82,15 +84,8 @@ pub(crate) unsafe fn borrow_points(p: *const vq_point, n: usize, name: &str) -> 
 }
 
 fn new_density(out: *mut *mut vq_density, make: impl FnOnce() -> Result<Density>) -> vq_status {
-    if !out.is_null() {
-        // SAFETY: the caller passes a writable out-parameter (checked non-NULL).
-        unsafe { out.write(std::ptr::null_mut()) };
-    }
-    guard(|| {
-        check_out(out, "out")?;
-        let d = make()?;
-        unsafe { write_out(out, Box::into_raw(Box::new(vq_density { inner: d })), "out") }
-    })
+    // SAFETY: the caller passes a writable out-parameter or NULL (checked by guard_new).
+    unsafe { guard_new(out, || Ok(vq_density { inner: make()? })) }
 }
 
 /// Creates the uniform density `rho = 1` on a `width x height` image domain.

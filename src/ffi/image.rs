@@ -1,6 +1,6 @@
 //! C API of the image stage: borrowed gray views, colour conversion, file loading.
 
-use super::{borrow, check_out, guard, null_error, vq_status, write_out};
+use super::{borrow, check_out, guard, guard_new, null_error, vq_status, write_out};
 use crate::error::{Error, ErrorKind, Result};
 use crate::image::{gray_rows_into, ChannelOrder, GrayImage, GrayView, LoadLimits};
 use std::ffi::{c_char, CStr};
@@ -173,11 +173,7 @@ pub unsafe extern "C" fn vq_image_load(
     limits: *const vq_load_limits,
     out: *mut *mut vq_image,
 ) -> vq_status {
-    if !out.is_null() {
-        out.write(std::ptr::null_mut());
-    }
-    guard(|| {
-        check_out(out, "out")?;
+    guard_new(out, || {
         if path.is_null() {
             return Err(null_error("path"));
         }
@@ -194,8 +190,9 @@ pub unsafe extern "C" fn vq_image_load(
                 max_alloc: l.max_alloc,
             }
         };
-        let img = GrayImage::load_with_limits(path, &limits)?;
-        write_out(out, Box::into_raw(Box::new(vq_image { inner: img })), "out")
+        Ok(vq_image {
+            inner: GrayImage::load_with_limits(path, &limits)?,
+        })
     })
 }
 

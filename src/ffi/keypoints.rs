@@ -1,8 +1,8 @@
 //! C API of the keypoint sites: OpenCV SIFT's DoG detector.
 
 use super::image::{gray_view, vq_gray_view};
-use super::points::{emit_points, vq_points};
-use super::{borrow, check_out, guard, guard_value, vq_status, write_out};
+use super::points::{guard_points, vq_points};
+use super::{borrow, guard_new, guard_value, vq_status};
 use crate::error::Result;
 use crate::sites::{self, Keypoint, SiftParams};
 
@@ -117,14 +117,11 @@ pub unsafe extern "C" fn vq_keypoints_detect(
     params: *const vq_sift_params,
     out: *mut *mut vq_keypoints,
 ) -> vq_status {
-    if !out.is_null() {
-        out.write(std::ptr::null_mut());
-    }
-    guard(|| {
-        check_out(out, "out")?;
+    guard_new(out, || {
         let kps = detect(image, params)?;
-        let inner = kps.iter().map(vq_keypoint::from).collect();
-        write_out(out, Box::into_raw(Box::new(vq_keypoints { inner })), "out")
+        Ok(vq_keypoints {
+            inner: kps.iter().map(vq_keypoint::from).collect(),
+        })
     })
 }
 
@@ -159,11 +156,7 @@ pub unsafe extern "C" fn vq_keypoints_sites(
     keypoints: *const vq_keypoints,
     out: *mut *mut vq_points,
 ) -> vq_status {
-    if !out.is_null() {
-        out.write(std::ptr::null_mut());
-    }
-    guard(|| {
-        check_out(out, "out")?;
+    guard_points(out, || {
         let k = borrow(keypoints, "keypoints")?;
         let kps: Vec<Keypoint> = k
             .inner
@@ -178,7 +171,7 @@ pub unsafe extern "C" fn vq_keypoints_sites(
                 response: k.response,
             })
             .collect();
-        emit_points(out, sites::sites_of_keypoints(&kps))
+        Ok(sites::sites_of_keypoints(&kps))
     })
 }
 
@@ -190,13 +183,8 @@ pub unsafe extern "C" fn vq_keypoint_sites(
     params: *const vq_sift_params,
     out: *mut *mut vq_points,
 ) -> vq_status {
-    if !out.is_null() {
-        out.write(std::ptr::null_mut());
-    }
-    guard(|| {
-        check_out(out, "out")?;
-        let kps = detect(image, params)?;
-        emit_points(out, sites::sites_of_keypoints(&kps))
+    guard_points(out, || {
+        Ok(sites::sites_of_keypoints(&detect(image, params)?))
     })
 }
 

@@ -109,6 +109,24 @@ pub(crate) fn guard(f: impl FnOnce() -> Result<(), Error>) -> vq_status {
     }
 }
 
+/// The constructor protocol: sets `*out` to NULL first (when `out` is not NULL), fails on a NULL
+/// `out`, and on success stores the new handle made by `make` in `*out`. Every `vq_*_new`-like
+/// function goes through this, so that nothing half-built is ever returned.
+pub(crate) unsafe fn guard_new<T>(
+    out: *mut *mut T,
+    make: impl FnOnce() -> Result<T, Error>,
+) -> vq_status {
+    if !out.is_null() {
+        out.write(std::ptr::null_mut());
+    }
+    guard(|| {
+        check_out(out, "out")?;
+        let value = make()?;
+        out.write(Box::into_raw(Box::new(value)));
+        Ok(())
+    })
+}
+
 /// Runs an infallible accessor, returning `fallback` if it panics (it never should).
 pub(crate) fn guard_value<T>(fallback: T, f: impl FnOnce() -> T) -> T {
     catch_unwind(AssertUnwindSafe(f)).unwrap_or(fallback)

@@ -5,8 +5,8 @@
 #![allow(clippy::missing_safety_doc)]
 
 use super::centroidal::{borrow_raster, vq_rect};
-use super::points::{emit_points, vq_points};
-use super::{borrow, check_out, guard, vq_status};
+use super::points::{guard_points, vq_points};
+use super::{borrow, vq_status};
 use crate::error::Result;
 use crate::geometry::Point;
 use crate::sites::histogram::{self, SiteCap};
@@ -24,14 +24,8 @@ pub struct vq_site_cap {
 }
 
 fn emit(out: *mut *mut vq_points, make: impl FnOnce() -> Result<Vec<Point>>) -> vq_status {
-    if !out.is_null() {
-        // SAFETY: a non-NULL out-parameter is writable by the C contract.
-        unsafe { out.write(std::ptr::null_mut()) };
-    }
-    guard(|| {
-        check_out(out, "out")?;
-        unsafe { emit_points(out, make()?) }
-    })
+    // SAFETY: the caller passes a writable out-parameter or NULL (checked by guard_points).
+    unsafe { guard_points(out, make) }
 }
 
 unsafe fn cap_of(cap: *const vq_site_cap) -> SiteCap {

@@ -1,7 +1,7 @@
 //! The owned point array every C site generator returns.
 
 use super::tessellation::vq_point;
-use super::{guard_value, write_out};
+use super::{guard_value, vq_status};
 use crate::error::Result;
 use crate::geometry::Point;
 
@@ -35,11 +35,12 @@ pub unsafe extern "C" fn vq_points_free(points: *mut vq_points) {
     }
 }
 
-/// Writes a new point array holding `pts` through the out-parameter `out`.
-pub(crate) unsafe fn emit_points(out: *mut *mut vq_points, pts: Vec<Point>) -> Result<()> {
-    write_out(
-        out,
-        Box::into_raw(Box::new(vq_points { inner: pts })),
-        "out",
-    )
+/// A site generator's C entry point: `make` computes the points, returned as a new
+/// `vq_points` array in `*out` (NULL on failure), with the constructor protocol of
+/// [`guard_new`](super::guard_new).
+pub(crate) unsafe fn guard_points(
+    out: *mut *mut vq_points,
+    make: impl FnOnce() -> Result<Vec<Point>>,
+) -> vq_status {
+    super::guard_new(out, || Ok(vq_points { inner: make()? }))
 }

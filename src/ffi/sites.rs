@@ -2,8 +2,8 @@
 //! maps and edge sites.
 
 use super::image::{gray_view, out_buffer, vq_gray_view};
-use super::points::{emit_points, vq_points};
-use super::{borrow, check_out, guard, vq_status};
+use super::points::{guard_points, vq_points};
+use super::{borrow, guard, vq_status};
 use crate::error::{Error, Result};
 use crate::geometry::Point;
 use crate::sites::{self, CannyParams, CornerMeasure, GfttParams, Thinning};
@@ -163,11 +163,7 @@ pub unsafe extern "C" fn vq_good_features_to_track(
     params: *const vq_gftt_params,
     out: *mut *mut vq_points,
 ) -> vq_status {
-    if !out.is_null() {
-        out.write(std::ptr::null_mut());
-    }
-    guard(|| {
-        check_out(out, "out")?;
+    guard_points(out, || {
         let view = gray_view(image, "image")?;
         let p = if params.is_null() {
             vq_gftt_params_default()
@@ -183,7 +179,7 @@ pub unsafe extern "C" fn vq_good_features_to_track(
             use_harris: p.use_harris,
             k: p.harris_k,
         };
-        emit_points(out, sites::good_features_to_track(&view, &gp)?)
+        sites::good_features_to_track(&view, &gp)
     })
 }
 
@@ -196,11 +192,7 @@ pub unsafe extern "C" fn vq_harris_maxima(
     quality_level: f64,
     out: *mut *mut vq_points,
 ) -> vq_status {
-    if !out.is_null() {
-        out.write(std::ptr::null_mut());
-    }
-    guard(|| {
-        check_out(out, "out")?;
+    guard_points(out, || {
         let view = gray_view(image, "image")?;
         let p = borrow(params, "params")?;
         crate::error::check_finite(quality_level, || "quality level".into())?;
@@ -208,11 +200,10 @@ pub unsafe extern "C" fn vq_harris_maxima(
             return Err(Error::invalid("quality level must be positive"));
         }
         let map = sites::corner_harris(&view, p.block_size, p.ksize, p.harris_k)?;
-        let pts = sites::response_maxima(&map, quality_level)
+        Ok(sites::response_maxima(&map, quality_level)
             .into_iter()
             .map(|(x, y)| Point::new(x as f64, y as f64))
-            .collect();
-        emit_points(out, pts)
+            .collect())
     })
 }
 
@@ -250,11 +241,7 @@ pub unsafe extern "C" fn vq_canny_sites(
     params: *const vq_canny_params,
     out: *mut *mut vq_points,
 ) -> vq_status {
-    if !out.is_null() {
-        out.write(std::ptr::null_mut());
-    }
-    guard(|| {
-        check_out(out, "out")?;
+    guard_points(out, || {
         let view = gray_view(image, "image")?;
         let p = borrow(params, "params")?;
         let thinning = match p.thinning {
@@ -262,7 +249,7 @@ pub unsafe extern "C" fn vq_canny_sites(
             vq_thinning::VQ_THINNING_EVERY_KTH => Thinning::EveryKth(p.thinning_value),
             vq_thinning::VQ_THINNING_AT_MOST => Thinning::AtMost(p.thinning_value),
         };
-        emit_points(out, sites::canny_sites(&view, &canny_params(p), thinning)?)
+        sites::canny_sites(&view, &canny_params(p), thinning)
     })
 }
 

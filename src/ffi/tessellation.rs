@@ -1,7 +1,8 @@
 //! C API of the clipped Voronoi tessellation.
 
 use super::{
-    borrow, borrow_slice, borrow_slice_mut, check_out, fill_buffer, guard, vq_status, write_out,
+    borrow, borrow_slice, borrow_slice_mut, check_out, fill_buffer, guard, guard_new, vq_status,
+    write_out,
 };
 use crate::error::Error;
 use crate::geometry::{Point, Rect};
@@ -163,11 +164,7 @@ pub unsafe extern "C" fn vq_tessellation_new(
     options: *const vq_tessellation_options,
     out: *mut *mut vq_tessellation,
 ) -> vq_status {
-    if !out.is_null() {
-        *out = std::ptr::null_mut();
-    }
-    guard(|| {
-        check_out(out, "out")?;
+    guard_new(out, || {
         if n_sites == 0 {
             return Err(Error::invalid(
                 "n_sites is 0: a tessellation needs at least one site",
@@ -186,8 +183,7 @@ pub unsafe extern "C" fn vq_tessellation_new(
                 threads: opts.threads as usize,
             },
         )?;
-        *out = Box::into_raw(Box::new(vq_tessellation { inner: t }));
-        Ok(())
+        Ok(vq_tessellation { inner: t })
     })
 }
 
