@@ -912,11 +912,13 @@ pub fn lloyd(sites: &[Point], density: &Density, options: &LloydOptions) -> Resu
     for _ in 0..options.max_iterations {
         let t = Tessellation::with_options(&cur, domain, &topts)?;
         let moments = with_threads(options.threads, |par| moments_impl(&t, density, par))?;
-        let mut e = 0.0;
+        let e: f64 = moments.iter().map(|m| m.energy).sum();
         let mut max_move = 0.0f64;
-        let mut next = Vec::with_capacity(moments.len());
-        for (m, &z) in moments.iter().zip(t.sites()) {
-            e += m.energy;
+        // `cur[k]` moves to the centroid of its cell (cells are numbered by the tessellation,
+        // not in the order of `cur`), so `cur` stays aligned with `perm`.
+        let mut next = Vec::with_capacity(cur.len());
+        for (&z, &cell) in cur.iter().zip(t.input_cells()) {
+            let m = &moments[cell as usize];
             // Clamp into the domain (centroids of convex cells are inside already).
             let c = Point::new(
                 m.centroid.x.clamp(domain.x_min, domain.x_max),
@@ -1030,6 +1032,45 @@ pub fn centroid_sites(sites: &[Point], density: &Density, steps: usize) -> Resul
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn lloyd_output_is_aligned_with_the_input_sites() {
+        let (w, h) = (60usize, 40usize);
+        let img: Vec<u8> = (0..w * h).map(|k| ((k * 37) % 251) as u8).collect();
+        let d = Density::intensity(&img, w, h, w, 1.0).unwrap();
+        let dom = d.domain();
+        let mut st = 9u64;
+        let mut r = || {
+            st = st
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (st >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let sites: Vec<Point> = (0..150)
+            .map(|_| {
+                Point::new(
+                    dom.x_min + r() * dom.width(),
+                    dom.y_min + r() * dom.height(),
+                )
+            })
+            .collect();
+        // Three Lloyd steps by hand: site k moves to the centroid of its own cell each time.
+        let mut by_hand = sites.clone();
+        for _ in 0..3 {
+            let t = Tessellation::new(&by_hand, dom).unwrap();
+            let m = cell_moments(&t, &d, 1).unwrap();
+            by_hand = t
+                .input_cells()
+                .iter()
+                .map(|&c| m[c as usize].centroid)
+                .collect();
+        }
+        let three = centroid_sites(&sites, &d, 3).unwrap();
+        for k in 0..sites.len() {
+            let e = (three[k] - by_hand[k]).norm2().sqrt();
+            assert!(e < 1e-9, "site {k}: {:?} vs {:?}", three[k], by_hand[k]);
+        }
+    }
     use crate::error::ErrorKind;
     use proptest::prelude::*;
 
