@@ -29,6 +29,7 @@ pub mod geometry;
 pub mod image;
 pub mod quality;
 pub mod sites;
+pub mod ssim;
 pub mod tessellation;
 
 pub use error::{Error, ErrorKind, Result};
