@@ -147,6 +147,11 @@ typedef enum vq_thinning {
 } vq_thinning;
 
 /**
+ * A site generator of the study.
+ */
+typedef struct Generator Generator;
+
+/**
  * A density constant on each pixel of an image, with its prefix tables (opaque). Create with
  * `vq_density_new_*`, release with `vq_density_free`.
  */
@@ -561,6 +566,10 @@ typedef struct vq_quality_summary {
   double std_dev;
 } vq_quality_summary;
 
+
+
+
+
 #ifdef __cplusplus
 extern "C" {
 #endif // __cplusplus
@@ -958,6 +967,22 @@ enum vq_status vq_canny_sites(const struct vq_gray_view *image,
  * calling thread only).
  */
 void vq_sites_set_num_threads(size_t n);
+
+/**
+ * SSIM of two 8-bit images of the same size (at least 11 x 11): 11x11 Gaussian window, sigma
+ * 1.5, K1 0.01, K2 0.03, L 255, population covariances, reflected borders, as scikit-image's
+ * `structural_similarity(a, b, gaussian_weights=True, sigma=1.5, use_sample_covariance=False,
+ * data_range=255)`. Writes the mean SSIM (over the pixels at least 5 from the border) to
+ * `*mean`. `map` may be NULL; otherwise it receives the SSIM of every pixel, `height` rows of
+ * `width` floats `map_stride` floats apart, in a buffer of `map_len` floats
+ * (`map_len >= map_stride * (height - 1) + width`).
+ */
+enum vq_status vq_ssim(const struct vq_gray_view *a,
+                       const struct vq_gray_view *b,
+                       double *mean,
+                       float *map,
+                       size_t map_stride,
+                       size_t map_len);
 
 /**
  * The default options (`threads = 0`: all cores).

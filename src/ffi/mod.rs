@@ -23,6 +23,7 @@ pub mod patterns;
 pub mod points;
 pub mod quality;
 pub mod sites;
+pub mod ssim;
 pub mod tessellation;
 
 use crate::error::{Error, ErrorKind};
