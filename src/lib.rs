@@ -30,6 +30,7 @@ pub mod image;
 pub mod quality;
 pub mod sites;
 pub mod ssim;
+pub mod study;
 pub mod tessellation;
 
 pub use error::{Error, ErrorKind, Result};
