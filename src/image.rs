@@ -221,29 +221,50 @@ impl GrayImage {
         l.max_alloc = Some(limits.max_alloc);
         reader.limits(l);
         let img = reader.decode().map_err(|e| decode_error(path, limits, e))?;
-        let (w, h) = (img.width() as usize, img.height() as usize);
-        if w == 0 || h == 0 {
-            return Err(Error::new(
-                ErrorKind::Decode,
-                format!("{}: image has zero size {w} x {h}", path.display()),
-            ));
+        from_dynamic(img, &path.display().to_string())
+    }
+
+    /// Decodes an in-memory PNG, JPEG or PNM file as 8-bit gray, as [`GrayImage::load`] does a
+    /// file (the format is guessed from the bytes; default [`LoadLimits`]).
+    pub fn decode(bytes: &[u8]) -> Result<Self> {
+        let limits = LoadLimits::default();
+        let mut reader = image::ImageReader::new(std::io::Cursor::new(bytes))
+            .with_guessed_format()
+            .map_err(|e| Error::new(ErrorKind::Decode, format!("cannot read image bytes: {e}")))?;
+        let mut l = image::Limits::default();
+        l.max_image_width = Some(limits.max_width);
+        l.max_image_height = Some(limits.max_height);
+        l.max_alloc = Some(limits.max_alloc);
+        reader.limits(l);
+        let img = reader
+            .decode()
+            .map_err(|e| decode_error(Path::new("<memory>"), &limits, e))?;
+        from_dynamic(img, "<memory>")
+    }
+}
+
+/// Gray pixels of a decoded image: gray taken as it is, colour converted with OpenCV's weights.
+fn from_dynamic(img: image::DynamicImage, label: &str) -> Result<GrayImage> {
+    let (w, h) = (img.width() as usize, img.height() as usize);
+    if w == 0 || h == 0 {
+        return Err(Error::new(
+            ErrorKind::Decode,
+            format!("{label}: image has zero size {w} x {h}"),
+        ));
+    }
+    use image::DynamicImage as D;
+    match img {
+        D::ImageLuma8(g) => GrayImage::from_vec(g.into_raw(), w, h),
+        D::ImageRgb8(rgb) => gray_from_interleaved(rgb.as_raw(), w, h, w * 3, ChannelOrder::Rgb),
+        D::ImageRgba8(rgba) => {
+            gray_from_interleaved(rgba.as_raw(), w, h, w * 4, ChannelOrder::Rgba)
         }
-        use image::DynamicImage as D;
-        match img {
-            D::ImageLuma8(g) => GrayImage::from_vec(g.into_raw(), w, h),
-            D::ImageRgb8(rgb) => {
-                gray_from_interleaved(rgb.as_raw(), w, h, w * 3, ChannelOrder::Rgb)
-            }
-            D::ImageRgba8(rgba) => {
-                gray_from_interleaved(rgba.as_raw(), w, h, w * 4, ChannelOrder::Rgba)
-            }
-            other if !other.color().has_color() => {
-                GrayImage::from_vec(other.to_luma8().into_raw(), w, h)
-            }
-            other => {
-                let rgb = other.to_rgb8();
-                gray_from_interleaved(rgb.as_raw(), w, h, w * 3, ChannelOrder::Rgb)
-            }
+        other if !other.color().has_color() => {
+            GrayImage::from_vec(other.to_luma8().into_raw(), w, h)
+        }
+        other => {
+            let rgb = other.to_rgb8();
+            gray_from_interleaved(rgb.as_raw(), w, h, w * 3, ChannelOrder::Rgb)
         }
     }
 }
@@ -495,6 +516,12 @@ mod tests {
         let root = env!("CARGO_MANIFEST_DIR");
         let g = GrayImage::load(format!("{root}/tests/data/astronaut_face_181x241.png")).unwrap();
         assert_eq!((g.width(), g.height()), (181, 241));
+        let bytes = std::fs::read(format!("{root}/tests/data/astronaut_face_181x241.png")).unwrap();
+        assert_eq!(GrayImage::decode(&bytes).unwrap(), g);
+        assert_eq!(
+            GrayImage::decode(b"not an image").unwrap_err().kind(),
+            ErrorKind::Decode
+        );
         let e = GrayImage::load(format!("{root}/tests/data/no_such_file.png")).unwrap_err();
         assert_eq!(e.kind(), ErrorKind::Io);
     }

@@ -23,6 +23,47 @@ enum Command {
     /// Tessellate sites (a CSV file of `x,y` lines, or uniform random sites) in a rectangle and
     /// print the quality summary and histogram.
     Tessellate(TessellateArgs),
+    /// The paper's experiment: run site generators on images, tessellate their sites and their
+    /// centroid sites, and print (and optionally write) the quality summaries.
+    Study(StudyArgs),
+    /// SSIM of two images (Wang et al. 2004) beside the q_all of each image's corner sites.
+    Compare(CompareArgs),
+}
+
+#[derive(Args)]
+struct StudyArgs {
+    /// Images (PNG, JPEG, PNM; colour is converted to gray) or directories of images, processed
+    /// in parallel. Without any, the bundled 181x241 astronaut face is used.
+    images: Vec<PathBuf>,
+    /// Comma-separated generators: corner, harris, edge, keypoint, dominant, modal, extrema,
+    /// random, grid, hex, poisson (or `all`). Default: the paper's corner, edge, dominant,
+    /// keypoint.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "corner,edge,dominant,keypoint"
+    )]
+    generators: Vec<String>,
+    /// Lloyd steps of the centroid sites (density = image intensity, floor 1); 0 skips them.
+    #[arg(long, value_name = "K", default_value_t = 1)]
+    centroidal: usize,
+    /// Write summary.csv and summary.json (one row per image x generator x centroidal) here.
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// Print the time of each stage (load, sites, tessellation) per image and generator.
+    #[arg(long)]
+    timings: bool,
+}
+
+#[derive(Args)]
+struct CompareArgs {
+    /// First image.
+    a: PathBuf,
+    /// Second image (same size as the first, at least 11x11).
+    b: PathBuf,
+    /// Write the SSIM map as an 8-bit gray PNG (0 -> black, 1 -> white; negatives clamped to 0).
+    #[arg(long, value_name = "FILE")]
+    map: Option<PathBuf>,
 }
 
 #[derive(Args)]
@@ -210,10 +251,15 @@ fn tessellate(a: TessellateArgs) -> Result<(), String> {
     Ok(())
 }
 
+#[path = "vq/study.rs"]
+mod study;
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let r = match cli.command {
         Command::Tessellate(a) => tessellate(a),
+        Command::Study(a) => study::run(a),
+        Command::Compare(a) => study::compare(a),
     };
     match r {
         Ok(()) => ExitCode::SUCCESS,
