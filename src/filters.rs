@@ -182,17 +182,6 @@ pub fn gaussian_kernel_f32(sigma: f64) -> Result<Vec<f32>> {
     Ok(k)
 }
 
-/// What [`gaussian_stream`] writes, for a source image `S` and its blur `B = G * S`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(crate) enum StreamMode {
-    /// `S := B` (blur in place).
-    Blur,
-    /// `next := B` and `S := B - S` (the next Gaussian level and the difference of Gaussians).
-    DogStep,
-    /// `S := B - S` (the last difference of Gaussians of an octave; `B` is not kept).
-    DogLast,
-}
-
 /// Whether the CPU has AVX2 and FMA (checked once; the result is cached by the standard library).
 #[inline(always)]
 pub(crate) fn has_avx2() -> bool {
@@ -206,77 +195,125 @@ pub(crate) fn has_avx2() -> bool {
     }
 }
 
-/// Horizontal pass of a symmetric float kernel with `BORDER_REFLECT_101`: `out = ker * src`
-/// (`half` is the kernel from its centre tap on). The same arithmetic on every CPU; compiled
-/// for AVX2 + FMA as well (wider vectors, fused multiply-adds) and dispatched at run time.
-fn hblur_row(src: &[f32], half: &[f32], pad: &mut [f32], out: &mut [f32]) {
+/// The vector instruction set the float row kernels run on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Isa {
+    /// Portable Rust (`FMA`: fused multiply-adds, as the vector paths).
+    Generic { fma: bool },
+    /// AVX2 + FMA, 8 lanes.
     #[cfg(target_arch = "x86_64")]
-    if has_avx2() {
-        // SAFETY: the CPU supports AVX2.
-        unsafe { hblur_row_avx2(src, half, pad, out) };
-        return;
-    }
-    hblur_row_impl::<false>(src, half, pad, out)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn hblur_row_avx2(src: &[f32], half: &[f32], pad: &mut [f32], out: &mut [f32]) {
-    hblur_row_impl::<true>(src, half, pad, out)
-}
-
-/// Vertical pass for one output row: `acc = sum_j half[|j|] * row_j`, the rows given by their
-/// offsets in `data` (`offs[r + j]` for tap `j`).
-fn vblur_row(data: &[f32], offs: &[usize], half: &[f32], acc: &mut [f32]) {
+    Avx2,
+    /// AVX-512F, 16 lanes.
     #[cfg(target_arch = "x86_64")]
-    if has_avx2() {
-        // SAFETY: the CPU supports AVX2.
-        unsafe { vblur_row_avx2(data, offs, half, acc) };
-        return;
-    }
-    vblur_row_impl::<false>(data, offs, half, acc)
+    Avx512,
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn vblur_row_avx2(data: &[f32], offs: &[usize], half: &[f32], acc: &mut [f32]) {
-    vblur_row_impl::<true>(data, offs, half, acc)
-}
-
-/// Columns per register block of the blur loops (4 AVX2 vectors of accumulators).
-const LANES: usize = 32;
-
-#[inline(always)]
-fn vblur_row_impl<const FMA: bool>(data: &[f32], offs: &[usize], half: &[f32], acc: &mut [f32]) {
-    let w = acc.len();
-    let r = half.len() - 1;
-    let mut x = 0;
-    while x + LANES <= w {
-        let mut a = [0f32; LANES];
-        let c = &data[offs[r] + x..offs[r] + x + LANES];
-        for i in 0..LANES {
-            a[i] = half[0] * c[i];
-        }
-        for (j, &kj) in half.iter().enumerate().skip(1) {
-            let p = &data[offs[r - j] + x..offs[r - j] + x + LANES];
-            let q = &data[offs[r + j] + x..offs[r + j] + x + LANES];
-            for i in 0..LANES {
-                a[i] = madd::<FMA>(kj, p[i] + q[i], a[i]);
+impl Isa {
+    /// The widest instruction set of this CPU. Every vector path performs the same fused
+    /// operations in the same order, so they give bitwise identical results; CPUs without FMA
+    /// round twice.
+    pub(crate) fn best() -> Isa {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if has_avx2() && std::is_x86_feature_detected!("avx512f") {
+                return Isa::Avx512;
+            }
+            if has_avx2() {
+                return Isa::Avx2;
             }
         }
-        acc[x..x + LANES].copy_from_slice(&a);
-        x += LANES;
+        Isa::Generic { fma: false }
     }
-    for (xx, d) in acc.iter_mut().enumerate().skip(x) {
-        let mut v = half[0] * data[offs[r] + xx];
-        for (j, &kj) in half.iter().enumerate().skip(1) {
-            v = madd::<FMA>(kj, data[offs[r - j] + xx] + data[offs[r + j] + xx], v);
+
+    /// Every instruction set this CPU can run (for tests).
+    #[cfg(test)]
+    pub(crate) fn available() -> Vec<Isa> {
+        let mut v = vec![Isa::Generic { fma: true }];
+        #[cfg(target_arch = "x86_64")]
+        {
+            if has_avx2() {
+                v.push(Isa::Avx2);
+            }
+            if has_avx2() && std::is_x86_feature_detected!("avx512f") {
+                v.push(Isa::Avx512);
+            }
         }
-        *d = v;
+        v
     }
 }
 
-/// `k * x + acc`: fused on CPUs with FMA (the AVX2 paths), two roundings elsewhere.
+/// Copies the samples of global columns `x0 - r .. x0 + n + r` of a row of width `w` into
+/// `pad`, extrapolated with `BORDER_REFLECT_101` at the row's ends; `input` holds global columns
+/// `in0 .. in0 + input.len()` (which must include every column needed).
+pub(crate) fn fill_pad(
+    input: &[f32],
+    in0: usize,
+    w: usize,
+    x0: usize,
+    n: usize,
+    r: usize,
+    pad: &mut [f32],
+) {
+    let len = n + 2 * r;
+    let first = x0 as isize - r as isize;
+    // The run of columns inside the row is copied at once; the reflected ends one by one.
+    let lo = (-first).clamp(0, len as isize) as usize;
+    let hi = ((w as isize - first).clamp(0, len as isize) as usize).max(lo);
+    for (k, p) in pad[..lo].iter_mut().enumerate() {
+        *p = input[border_index(first + k as isize, w, Border::Reflect101) - in0];
+    }
+    let start = (first + lo as isize) as usize - in0;
+    pad[lo..hi].copy_from_slice(&input[start..start + (hi - lo)]);
+    for (k, p) in pad[hi..len].iter_mut().enumerate() {
+        *p = input[border_index(first + (hi + k) as isize, w, Border::Reflect101) - in0];
+    }
+}
+
+/// Horizontal pass of a symmetric kernel over a padded row: `out[x] = half[0] pad[x + r] +
+/// sum_j half[j] (pad[x + r - j] + pad[x + r + j])`, `r = half.len() - 1`, `pad.len() >=
+/// out.len() + 2 r`. Each tap is one fused multiply-add on FMA CPUs (OpenCV's symmetric
+/// kernel order: centre first, then the pairs outwards).
+pub(crate) fn hblur(isa: Isa, pad: &[f32], half: &[f32], out: &mut [f32]) {
+    assert!(!half.is_empty() && pad.len() >= out.len() + 2 * (half.len() - 1));
+    match isa {
+        Isa::Generic { fma } => {
+            if fma {
+                hblur_generic::<true>(pad, half, out)
+            } else {
+                hblur_generic::<false>(pad, half, out)
+            }
+        }
+        // SAFETY: the CPU has the instruction set (Isa::best / Isa::available), and the slice
+        // lengths were checked above.
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx2 => unsafe { simd_avx2::hblur(pad, half, out) },
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx512 => unsafe { simd_avx512::hblur(pad, half, out) },
+    }
+}
+
+/// Vertical pass of a symmetric kernel: `out = half[0] rows[r] + sum_j half[j] (rows[r - j] +
+/// rows[r + j])` elementwise, `rows.len() == 2 r + 1`, every row at least `out.len()` long.
+pub(crate) fn vblur(isa: Isa, rows: &[&[f32]], half: &[f32], out: &mut [f32]) {
+    let r = half.len() - 1;
+    assert!(rows.len() == 2 * r + 1 && rows.iter().all(|row| row.len() >= out.len()));
+    match isa {
+        Isa::Generic { fma } => {
+            if fma {
+                vblur_generic::<true>(rows, half, out)
+            } else {
+                vblur_generic::<false>(rows, half, out)
+            }
+        }
+        // SAFETY: as in hblur.
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx2 => unsafe { simd_avx2::vblur(rows, half, out) },
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx512 => unsafe { simd_avx512::vblur(rows, half, out) },
+    }
+}
+
+/// `k * x + acc`: fused, or two roundings.
 #[inline(always)]
 fn madd<const FMA: bool>(k: f32, x: f32, acc: f32) -> f32 {
     if FMA {
@@ -286,42 +323,179 @@ fn madd<const FMA: bool>(k: f32, x: f32, acc: f32) -> f32 {
     }
 }
 
-#[inline(always)]
-fn hblur_row_impl<const FMA: bool>(src: &[f32], half: &[f32], pad: &mut [f32], out: &mut [f32]) {
-    let w = src.len();
+fn hblur_generic<const FMA: bool>(pad: &[f32], half: &[f32], out: &mut [f32]) {
     let r = half.len() - 1;
-    // The row with r reflected samples on each side, then register blocks over all of it.
-    pad[r..r + w].copy_from_slice(src);
-    for i in 0..r {
-        pad[i] = src[border_index(i as isize - r as isize, w, Border::Reflect101)];
-        pad[r + w + i] = src[border_index((w + i) as isize, w, Border::Reflect101)];
-    }
-    let pad = &pad[..w + 2 * r];
-    let mut x = 0;
-    while x + LANES <= w {
-        let mut a = [0f32; LANES];
-        let c = &pad[x + r..x + r + LANES];
-        for i in 0..LANES {
-            a[i] = half[0] * c[i];
-        }
+    for (x, o) in out.iter_mut().enumerate() {
+        let mut v = half[0] * pad[x + r];
         for (j, &kj) in half.iter().enumerate().skip(1) {
-            let p = &pad[x + r - j..x + r - j + LANES];
-            let q = &pad[x + r + j..x + r + j + LANES];
-            for i in 0..LANES {
-                a[i] = madd::<FMA>(kj, p[i] + q[i], a[i]);
-            }
-        }
-        out[x..x + LANES].copy_from_slice(&a);
-        x += LANES;
-    }
-    for (xx, o) in out.iter_mut().enumerate().skip(x) {
-        let mut v = half[0] * pad[xx + r];
-        for (j, &kj) in half.iter().enumerate().skip(1) {
-            v = madd::<FMA>(kj, pad[xx + r - j] + pad[xx + r + j], v);
+            v = madd::<FMA>(kj, pad[x + r - j] + pad[x + r + j], v);
         }
         *o = v;
     }
 }
+
+fn vblur_generic<const FMA: bool>(rows: &[&[f32]], half: &[f32], out: &mut [f32]) {
+    let r = half.len() - 1;
+    for (x, o) in out.iter_mut().enumerate() {
+        let mut v = half[0] * rows[r][x];
+        for (j, &kj) in half.iter().enumerate().skip(1) {
+            v = madd::<FMA>(kj, rows[r - j][x] + rows[r + j][x], v);
+        }
+        *o = v;
+    }
+}
+
+/// The float row kernels for one x86-64 vector width: `$w` lanes of `$v`, blocks of `BLOCK`
+/// accumulators per tap loop, the remainder one lane at a time with the same fused operations.
+#[cfg(target_arch = "x86_64")]
+macro_rules! simd_row_kernels {
+    ($module:ident, $feature:literal, $v:ty, $w:literal, $set1:ident, $loadu:ident,
+     $storeu:ident, $add:ident, $mul:ident, $fmadd:ident) => {
+        mod $module {
+            use std::arch::x86_64::*;
+
+            /// Vectors per block: enough independent accumulators to hide the FMA latency.
+            const BLOCK: usize = 8;
+
+            /// See [`super::hblur`].
+            ///
+            /// # Safety
+            /// The CPU supports the module's instruction set; `pad.len() >= out.len() + 2 r`.
+            #[target_feature(enable = $feature)]
+            pub(super) unsafe fn hblur(pad: &[f32], half: &[f32], out: &mut [f32]) {
+                let n = out.len();
+                let r = half.len() - 1;
+                let p = pad.as_ptr();
+                let o = out.as_mut_ptr();
+                let mut x = 0;
+                while x + BLOCK * $w <= n {
+                    let mut acc: [$v; BLOCK] = [$set1(0.0); BLOCK];
+                    let k0 = $set1(half[0]);
+                    for (v, a) in acc.iter_mut().enumerate() {
+                        *a = $mul(k0, $loadu(p.add(x + r + v * $w)));
+                    }
+                    for j in 1..=r {
+                        let kj = $set1(*half.get_unchecked(j));
+                        let lo = p.add(x + r - j);
+                        let hi = p.add(x + r + j);
+                        for (v, a) in acc.iter_mut().enumerate() {
+                            let s = $add($loadu(lo.add(v * $w)), $loadu(hi.add(v * $w)));
+                            *a = $fmadd(kj, s, *a);
+                        }
+                    }
+                    for (v, a) in acc.iter().enumerate() {
+                        $storeu(o.add(x + v * $w), *a);
+                    }
+                    x += BLOCK * $w;
+                }
+                while x + $w <= n {
+                    let mut a = $mul($set1(half[0]), $loadu(p.add(x + r)));
+                    for j in 1..=r {
+                        let s = $add($loadu(p.add(x + r - j)), $loadu(p.add(x + r + j)));
+                        a = $fmadd($set1(*half.get_unchecked(j)), s, a);
+                    }
+                    $storeu(o.add(x), a);
+                    x += $w;
+                }
+                for xx in x..n {
+                    let mut v = half[0] * *p.add(xx + r);
+                    for j in 1..=r {
+                        let s = *p.add(xx + r - j) + *p.add(xx + r + j);
+                        v = half.get_unchecked(j).mul_add(s, v);
+                    }
+                    *o.add(xx) = v;
+                }
+            }
+
+            /// See [`super::vblur`].
+            ///
+            /// # Safety
+            /// The CPU supports the module's instruction set; `rows.len() == 2 r + 1`, every
+            /// row at least `out.len()` long.
+            #[target_feature(enable = $feature)]
+            pub(super) unsafe fn vblur(rows: &[&[f32]], half: &[f32], out: &mut [f32]) {
+                let n = out.len();
+                let r = half.len() - 1;
+                let o = out.as_mut_ptr();
+                let mut x = 0;
+                while x + BLOCK * $w <= n {
+                    let mut acc: [$v; BLOCK] = [$set1(0.0); BLOCK];
+                    let k0 = $set1(half[0]);
+                    let c = rows.get_unchecked(r).as_ptr().add(x);
+                    for (v, a) in acc.iter_mut().enumerate() {
+                        *a = $mul(k0, $loadu(c.add(v * $w)));
+                    }
+                    for j in 1..=r {
+                        let kj = $set1(*half.get_unchecked(j));
+                        let lo = rows.get_unchecked(r - j).as_ptr().add(x);
+                        let hi = rows.get_unchecked(r + j).as_ptr().add(x);
+                        for (v, a) in acc.iter_mut().enumerate() {
+                            let s = $add($loadu(lo.add(v * $w)), $loadu(hi.add(v * $w)));
+                            *a = $fmadd(kj, s, *a);
+                        }
+                    }
+                    for (v, a) in acc.iter().enumerate() {
+                        $storeu(o.add(x + v * $w), *a);
+                    }
+                    x += BLOCK * $w;
+                }
+                while x + $w <= n {
+                    let mut a = $mul(
+                        $set1(half[0]),
+                        $loadu(rows.get_unchecked(r).as_ptr().add(x)),
+                    );
+                    for j in 1..=r {
+                        let lo = rows.get_unchecked(r - j).as_ptr().add(x);
+                        let hi = rows.get_unchecked(r + j).as_ptr().add(x);
+                        a = $fmadd(
+                            $set1(*half.get_unchecked(j)),
+                            $add($loadu(lo), $loadu(hi)),
+                            a,
+                        );
+                    }
+                    $storeu(o.add(x), a);
+                    x += $w;
+                }
+                for xx in x..n {
+                    let mut v = half[0] * *rows.get_unchecked(r).get_unchecked(xx);
+                    for j in 1..=r {
+                        let s = *rows.get_unchecked(r - j).get_unchecked(xx)
+                            + *rows.get_unchecked(r + j).get_unchecked(xx);
+                        v = half.get_unchecked(j).mul_add(s, v);
+                    }
+                    *o.add(xx) = v;
+                }
+            }
+        }
+    };
+}
+
+#[cfg(target_arch = "x86_64")]
+simd_row_kernels!(
+    simd_avx2,
+    "avx2,fma",
+    __m256,
+    8,
+    _mm256_set1_ps,
+    _mm256_loadu_ps,
+    _mm256_storeu_ps,
+    _mm256_add_ps,
+    _mm256_mul_ps,
+    _mm256_fmadd_ps
+);
+#[cfg(target_arch = "x86_64")]
+simd_row_kernels!(
+    simd_avx512,
+    "avx512f,avx2,fma",
+    __m512,
+    16,
+    _mm512_set1_ps,
+    _mm512_loadu_ps,
+    _mm512_storeu_ps,
+    _mm512_add_ps,
+    _mm512_mul_ps,
+    _mm512_fmadd_ps
+);
 
 /// A float buffer of `n` zeros; large ones are advised onto transparent huge pages before
 /// their first touch (fewer page faults for the scale-space images).
@@ -348,142 +522,6 @@ pub(crate) fn zeroed_f32(n: usize) -> Vec<f32> {
     }
     v.resize(n, 0.0);
     v
-}
-
-/// One band of rows `[a, b)` of [`gaussian_stream`]: `own` holds those rows of the source,
-/// `next` (mode `DogStep`) the same rows of the output, `halo` the horizontally filtered rows
-/// of the source outside the band that the band needs (filtered before anyone wrote).
-#[allow(clippy::too_many_arguments)]
-fn stream_band(
-    own: &mut [f32],
-    mut next: Option<&mut [f32]>,
-    a: usize,
-    b: usize,
-    w: usize,
-    h: usize,
-    half: &[f32],
-    mode: StreamMode,
-    halo: &[(usize, Vec<f32>)],
-) {
-    let r = half.len() - 1;
-    let mut ring = RowRing::<f32>::new(2 * r + 1, w);
-    let mut pad = vec![0f32; w + 2 * r];
-    let mut acc = vec![0f32; w];
-    let mut offs = vec![0usize; 2 * r + 1];
-    for y in a..b {
-        for (k, o) in offs.iter_mut().enumerate() {
-            let j = border_index(y as isize + k as isize - r as isize, h, Border::Reflect101);
-            if !ring.has(j) {
-                if (a..b).contains(&j) {
-                    let src = &own[(j - a) * w..(j - a + 1) * w];
-                    hblur_row(src, half, &mut pad, ring.claim(j));
-                } else {
-                    let row = &halo
-                        .iter()
-                        .find(|(i, _)| *i == j)
-                        .expect("halo row precomputed")
-                        .1;
-                    ring.claim(j).copy_from_slice(row);
-                }
-            }
-            *o = j;
-        }
-        for o in offs.iter_mut() {
-            *o = ring.offset(*o);
-        }
-        vblur_row(ring.data(), &offs, half, &mut acc);
-        let srow = &mut own[(y - a) * w..(y - a + 1) * w];
-        match mode {
-            StreamMode::Blur => srow.copy_from_slice(&acc),
-            StreamMode::DogStep => {
-                let nrow = &mut next.as_deref_mut().expect("DogStep needs an output")
-                    [(y - a) * w..(y - a + 1) * w];
-                for ((s, n), &v) in srow.iter_mut().zip(nrow.iter_mut()).zip(&acc) {
-                    *n = v;
-                    *s = v - *s;
-                }
-            }
-            StreamMode::DogLast => {
-                for (s, &v) in srow.iter_mut().zip(&acc) {
-                    *s = v - *s;
-                }
-            }
-        }
-    }
-}
-
-/// Separable Gaussian filtering of a `w x h` float image with the symmetric kernel `kernel`
-/// (odd length, `BORDER_REFLECT_101`, horizontal pass first as in OpenCV's `sepFilter2D`),
-/// streaming over rows with a ring of `kernel.len()` filtered rows, so that the result can
-/// replace the source in place ([`StreamMode`]). The rows are split into up to `threads`
-/// bands; the rows a band reads from its neighbours are filtered before any band writes.
-pub(crate) fn gaussian_stream(
-    src: &mut [f32],
-    next: Option<&mut [f32]>,
-    w: usize,
-    h: usize,
-    kernel: &[f32],
-    mode: StreamMode,
-    threads: usize,
-) {
-    use rayon::prelude::*;
-    assert!(kernel.len() % 2 == 1 && src.len() == w * h);
-    assert_eq!(next.is_some(), mode == StreamMode::DogStep);
-    let r = kernel.len() / 2;
-    let half = &kernel[r..];
-    let bands = row_chunks(h, threads, (2 * r + 1).max(32));
-    if bands.len() == 1 {
-        stream_band(src, next, 0, h, w, h, half, mode, &[]);
-        return;
-    }
-    // Phase 1: the rows outside each band that it needs, filtered while nothing is written.
-    let shared: &[f32] = src;
-    let halos: Vec<Vec<(usize, Vec<f32>)>> = bands
-        .par_iter()
-        .map(|&(a, b)| {
-            let mut rows: Vec<usize> = (a as isize - r as isize..(b + r) as isize)
-                .map(|v| border_index(v, h, Border::Reflect101))
-                .filter(|j| !(a..b).contains(j))
-                .collect();
-            rows.sort_unstable();
-            rows.dedup();
-            let mut pad = vec![0f32; w + 2 * r];
-            rows.into_iter()
-                .map(|j| {
-                    let mut out = vec![0f32; w];
-                    hblur_row(&shared[j * w..(j + 1) * w], half, &mut pad, &mut out);
-                    (j, out)
-                })
-                .collect()
-        })
-        .collect();
-    // Phase 2: each band streams over its own rows.
-    let mut own_parts = Vec::with_capacity(bands.len());
-    let mut rest = src;
-    for &(a, b) in &bands {
-        let (head, tail) = rest.split_at_mut((b - a) * w);
-        own_parts.push(head);
-        rest = tail;
-    }
-    let mut next_parts: Vec<Option<&mut [f32]>> = Vec::with_capacity(bands.len());
-    match next {
-        Some(n) => {
-            let mut rest = n;
-            for &(a, b) in &bands {
-                let (head, tail) = rest.split_at_mut((b - a) * w);
-                next_parts.push(Some(head));
-                rest = tail;
-            }
-        }
-        None => next_parts.extend(bands.iter().map(|_| None)),
-    }
-    own_parts
-        .into_par_iter()
-        .zip(next_parts)
-        .zip(bands.par_iter().zip(halos.par_iter()))
-        .for_each(|((own, nx), (&(a, b), halo))| {
-            stream_band(own, nx, a, b, w, h, half, mode, halo)
-        });
 }
 
 #[cfg(test)]
@@ -575,37 +613,83 @@ mod tests {
         assert!(gaussian_kernel_f32(f64::NAN).is_err());
     }
 
+    /// The separable blur of a whole image with the row kernels, as the keypoint pyramid runs
+    /// them: padded horizontal pass, then the vertical pass over reflected rows.
+    fn blur_with_kernels(isa: Isa, src: &[f32], w: usize, h: usize, k: &[f32]) -> Vec<f32> {
+        let r = k.len() / 2;
+        let half = &k[r..];
+        let mut tmp = vec![0f32; w * h];
+        let mut pad = vec![0f32; w + 2 * r];
+        for y in 0..h {
+            fill_pad(&src[y * w..(y + 1) * w], 0, w, 0, w, r, &mut pad);
+            hblur(isa, &pad, half, &mut tmp[y * w..(y + 1) * w]);
+        }
+        let mut out = vec![0f32; w * h];
+        for y in 0..h {
+            let rows: Vec<&[f32]> = (0..2 * r + 1)
+                .map(|j| {
+                    let yy =
+                        border_index(y as isize + j as isize - r as isize, h, Border::Reflect101);
+                    &tmp[yy * w..(yy + 1) * w]
+                })
+                .collect();
+            vblur(isa, &rows, half, &mut out[y * w..(y + 1) * w]);
+        }
+        out
+    }
+
     #[test]
-    fn streamed_blur_matches_reference_in_every_mode() {
-        for &(w, h, sigma, threads) in &[
-            (37usize, 29usize, 1.3f64, 1usize),
-            (50, 200, 2.5, 3),
-            (9, 7, 3.1, 2),
-            (64, 130, 1.0, 4),
+    fn row_kernels_match_the_reference_and_each_other() {
+        for &(w, h, sigma) in &[
+            (37usize, 29usize, 1.3f64),
+            (50, 200, 2.5),
+            (9, 7, 3.1),
+            (300, 130, 1.0),
+            (1, 5, 1.2),
         ] {
             let src: Vec<f32> = (0..w * h)
                 .map(|i| ((i * 7919 % 251) as f32) * 0.5 + (i % w) as f32)
                 .collect();
             let k = gaussian_kernel_f32(sigma).unwrap();
             let want = blur_reference(&src, w, h, &k);
-            let close = |a: &[f32], b: &[f32]| {
-                a.iter()
-                    .zip(b)
-                    .all(|(x, y)| (x - y).abs() <= 1e-3 * (1.0 + y.abs()))
-            };
-            let mut s = src.clone();
-            gaussian_stream(&mut s, None, w, h, &k, StreamMode::Blur, threads);
-            assert!(close(&s, &want), "blur {w}x{h} threads {threads}");
-            let mut s = src.clone();
-            let mut n = vec![0f32; w * h];
-            gaussian_stream(&mut s, Some(&mut n), w, h, &k, StreamMode::DogStep, threads);
-            assert!(close(&n, &want));
-            let dog: Vec<f32> = want.iter().zip(&src).map(|(b, a)| b - a).collect();
-            assert!(close(&s, &dog));
-            let mut s = src.clone();
-            gaussian_stream(&mut s, None, w, h, &k, StreamMode::DogLast, threads);
-            assert!(close(&s, &dog));
+            let fused = blur_with_kernels(Isa::Generic { fma: true }, &src, w, h, &k);
+            for isa in Isa::available() {
+                let got = blur_with_kernels(isa, &src, w, h, &k);
+                assert!(
+                    got.iter()
+                        .zip(&want)
+                        .all(|(x, y)| (x - y).abs() <= 1e-3 * (1.0 + y.abs())),
+                    "{isa:?} {w}x{h}"
+                );
+                // Every vector path does the same fused operations in the same order.
+                assert!(
+                    got.iter()
+                        .zip(&fused)
+                        .all(|(a, b)| a.to_bits() == b.to_bits()),
+                    "{isa:?} {w}x{h} differs from the portable fused path"
+                );
+            }
+            let plain = blur_with_kernels(Isa::Generic { fma: false }, &src, w, h, &k);
+            assert!(plain
+                .iter()
+                .zip(&want)
+                .all(|(x, y)| (x - y).abs() <= 1e-3 * (1.0 + y.abs())));
         }
+    }
+
+    #[test]
+    fn padding_reflects_at_the_row_ends_only() {
+        let row: Vec<f32> = (0..10).map(|v| v as f32).collect();
+        let mut pad = vec![0f32; 10];
+        // Columns -3..7 of the whole row: 3 2 1 | 0 1 2 3 4 5 6.
+        fill_pad(&row, 0, 10, 0, 4, 3, &mut pad);
+        assert_eq!(&pad[..10], &[3., 2., 1., 0., 1., 2., 3., 4., 5., 6.]);
+        // A segment in the middle of the row, given columns 2..10: no reflection on the left.
+        fill_pad(&row[2..], 2, 10, 5, 2, 3, &mut pad);
+        assert_eq!(&pad[..8], &[2., 3., 4., 5., 6., 7., 8., 9.]);
+        // The right end reflects: columns 6..14 -> 6 7 8 9 8 7 6 5.
+        fill_pad(&row[4..], 4, 10, 9, 2, 3, &mut pad);
+        assert_eq!(&pad[..8], &[6., 7., 8., 9., 8., 7., 6., 5.]);
     }
 
     #[test]

@@ -37,7 +37,10 @@
 
 use super::num_threads;
 use crate::error::{checked_mul, Error, Result};
-use crate::filters::{gaussian_kernel_f32, gaussian_stream, row_chunks, zeroed_f32, StreamMode};
+use crate::filters::{gaussian_kernel_f32, row_chunks, zeroed_f32, Isa};
+use scale_space::{run_band, BandOut, OctavePlan, Source};
+
+mod scale_space;
 use crate::geometry::Point;
 use crate::image::GrayView;
 
@@ -155,71 +158,6 @@ fn for_bands<T: Send>(bands: &[(usize, usize)], f: impl Fn(usize, usize) -> T + 
         bands.iter().map(|&(a, b)| f(a, b)).collect()
     } else {
         bands.par_iter().map(|&(a, b)| f(a, b)).collect()
-    }
-}
-
-/// The float base image before its blur: the pixels, upsampled 2x bilinearly when asked.
-fn base_image(img: &GrayView<'_>, upsample: bool, out: &mut [f32], threads: usize) {
-    use rayon::prelude::*;
-    let (w, h) = (img.width(), img.height());
-    if !upsample {
-        let rows: Vec<&mut [f32]> = out.chunks_mut(w).collect();
-        let conv = |(y, row): (usize, &mut [f32])| {
-            for (d, &s) in row.iter_mut().zip(img.row(y)) {
-                *d = s as f32;
-            }
-        };
-        if threads <= 1 {
-            rows.into_iter().enumerate().for_each(conv);
-        } else {
-            rows.into_par_iter().enumerate().for_each(conv);
-        }
-        return;
-    }
-    let (bw, bh) = (2 * w, 2 * h);
-    // Source index and weight of the second tap for output row d (INTER_LINEAR, 2x).
-    let tap = |d: usize, n: usize| -> (usize, f32) {
-        if d == 0 {
-            (0, 0.0)
-        } else if d % 2 == 0 {
-            (d / 2 - 1, 0.75)
-        } else if d / 2 + 1 < n {
-            (d / 2, 0.25)
-        } else {
-            (n - 1, 0.0)
-        }
-    };
-    // Horizontal 2x: out[2k] = s[k-1]/4 + 3 s[k]/4, out[2k+1] = 3 s[k]/4 + s[k+1]/4, the end
-    // samples replicated (out[0] = s[0], out[2w-1] = s[w-1]).
-    let hrow = |y: usize, out: &mut [f32]| {
-        let src = img.row(y);
-        out[0] = src[0] as f32;
-        out[2 * w - 1] = src[w - 1] as f32;
-        for (k, pair) in src.windows(2).enumerate() {
-            let (a, b) = (pair[0] as f32, pair[1] as f32);
-            out[2 * k + 1] = a * 0.75 + b * 0.25;
-            out[2 * k + 2] = a * 0.25 + b * 0.75;
-        }
-    };
-    let rows: Vec<(usize, &mut [f32])> = out.chunks_mut(bw).enumerate().collect();
-    let _ = bh;
-    let make = |r1: &mut Vec<f32>, (y, row): (usize, &mut [f32])| {
-        let (sy, f) = tap(y, h);
-        hrow(sy, row);
-        if f != 0.0 {
-            hrow(sy + 1, r1);
-            for (d, &b) in row.iter_mut().zip(r1.iter()) {
-                *d = *d * (1.0 - f) + b * f;
-            }
-        }
-    };
-    if threads <= 1 {
-        let mut r1 = vec![0f32; bw];
-        rows.into_iter().for_each(|row| make(&mut r1, row));
-    } else {
-        rows.into_par_iter()
-            .with_min_len(16)
-            .for_each_init(|| vec![0f32; bw], make);
     }
 }
 
@@ -363,79 +301,153 @@ fn adjust(
     Some((x, y, size, layer, contr.abs()))
 }
 
-/// The cheap necessary conditions of an extremum, for a row segment: `mask[i] = 1` when the
-/// centre value `v = s[0][i]` passes `|v| > threshold` and is `>=` (for `v > 0`) or `<=` (for
-/// `v < 0`) its left, right, upper and lower neighbours and the values above and below in
-/// scale (`s[1..7]`). Compiled for AVX2 too, dispatched at run time.
-fn candidate_mask(s: [&[f32]; 7], threshold: f32, mask: &mut [u8]) {
+/// The DoG extrema of one row: pushes to `found` every column `c` in `c0..c1` where the value
+/// `v` of the middle row of the middle layer of `rows` (three layers of three consecutive rows,
+/// `rows[3 * layer + row]`) has `|v| > t` and is `>=` (for `v > 0`) or `<=` (for `v < 0`) all
+/// its 26 neighbours, OpenCV's test. As the 3x3x3 block contains `v` itself, that is `v` being
+/// the block's maximum (or minimum): 27 vector maxima and minima per block of columns, exact on
+/// every instruction set.
+fn row_extrema(rows: [&[f32]; 9], c0: usize, c1: usize, t: f32, found: &mut Vec<usize>) {
+    assert!(c0 >= 1 && c1 < rows[0].len() && rows.iter().all(|r| r.len() == rows[0].len()));
+    let mut c = c0;
     #[cfg(target_arch = "x86_64")]
-    if crate::filters::has_avx2() {
-        // SAFETY: the CPU supports AVX2.
-        unsafe { candidate_mask_avx2(s, threshold, mask) };
-        return;
+    match Isa::best() {
+        // SAFETY: the CPU supports the instruction set; columns c - 1 ..= c1 exist.
+        Isa::Avx512 => c = unsafe { row_extrema_avx512(&rows, c0, c1, t, found) },
+        Isa::Avx2 => c = unsafe { row_extrema_avx2(&rows, c0, c1, t, found) },
+        Isa::Generic { .. } => {}
     }
-    candidate_mask_impl(s, threshold, mask)
+    for c in c..c1 {
+        let (mut mx, mut mn) = (f32::NEG_INFINITY, f32::INFINITY);
+        for row in &rows {
+            for &v in &row[c - 1..=c + 1] {
+                mx = if v > mx { v } else { mx };
+                mn = if v < mn { v } else { mn };
+            }
+        }
+        let v = rows[4][c];
+        if (v > t && v >= mx) || (v < -t && v <= mn) {
+            found.push(c);
+        }
+    }
 }
 
+/// [`row_extrema`] for the blocks of 16 columns from `c0`; returns the first column left.
+///
+/// # Safety
+/// AVX-512F; every row has columns `c0 - 1 ..= c1`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn row_extrema_avx512(
+    rows: &[&[f32]; 9],
+    c0: usize,
+    c1: usize,
+    t: f32,
+    found: &mut Vec<usize>,
+) -> usize {
+    use std::arch::x86_64::*;
+    let p = rows.map(|r| r.as_ptr());
+    let (tp, tn) = (_mm512_set1_ps(t), _mm512_set1_ps(-t));
+    let mut c = c0;
+    while c + 16 <= c1 {
+        // The threshold and the 6 face neighbours first: most blocks stop here.
+        let v = _mm512_loadu_ps(p[4].add(c));
+        let mut hi = _mm512_cmp_ps_mask::<_CMP_GT_OQ>(v, tp);
+        let mut lo = _mm512_cmp_ps_mask::<_CMP_LT_OQ>(v, tn);
+        for q in [
+            p[4].add(c - 1),
+            p[4].add(c + 1),
+            p[3].add(c),
+            p[5].add(c),
+            p[1].add(c),
+            p[7].add(c),
+        ] {
+            let n = _mm512_loadu_ps(q);
+            hi &= _mm512_cmp_ps_mask::<_CMP_GE_OQ>(v, n);
+            lo &= _mm512_cmp_ps_mask::<_CMP_LE_OQ>(v, n);
+        }
+        if hi | lo == 0 {
+            c += 16;
+            continue;
+        }
+        let mut mx = _mm512_loadu_ps(p[0].add(c - 1));
+        let mut mn = mx;
+        for q in p {
+            for d in 0..3 {
+                let v = _mm512_loadu_ps(q.add(c - 1 + d));
+                mx = _mm512_max_ps(mx, v);
+                mn = _mm512_min_ps(mn, v);
+            }
+        }
+        hi &= _mm512_cmp_ps_mask::<_CMP_GE_OQ>(v, mx);
+        lo &= _mm512_cmp_ps_mask::<_CMP_LE_OQ>(v, mn);
+        let mut bits = (hi | lo) as u32;
+        while bits != 0 {
+            found.push(c + bits.trailing_zeros() as usize);
+            bits &= bits - 1;
+        }
+        c += 16;
+    }
+    c
+}
+
+/// [`row_extrema`] for the blocks of 8 columns from `c0`; returns the first column left.
+///
+/// # Safety
+/// AVX2; every row has columns `c0 - 1 ..= c1`.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn candidate_mask_avx2(s: [&[f32]; 7], threshold: f32, mask: &mut [u8]) {
-    candidate_mask_impl(s, threshold, mask)
-}
-
-#[inline(always)]
-fn candidate_mask_impl(s: [&[f32]; 7], t: f32, mask: &mut [u8]) {
-    let n = mask.len();
-    let [v, a, b, c, d, e, f] = s.map(|x| &x[..n]);
-    for i in 0..n {
-        let x = v[i];
-        let mx = (x > t)
-            & (x >= a[i])
-            & (x >= b[i])
-            & (x >= c[i])
-            & (x >= d[i])
-            & (x >= e[i])
-            & (x >= f[i]);
-        let mn = (x < -t)
-            & (x <= a[i])
-            & (x <= b[i])
-            & (x <= c[i])
-            & (x <= d[i])
-            & (x <= e[i])
-            & (x <= f[i]);
-        mask[i] = (mx | mn) as u8;
+unsafe fn row_extrema_avx2(
+    rows: &[&[f32]; 9],
+    c0: usize,
+    c1: usize,
+    t: f32,
+    found: &mut Vec<usize>,
+) -> usize {
+    use std::arch::x86_64::*;
+    let p = rows.map(|r| r.as_ptr());
+    let (tp, tn) = (_mm256_set1_ps(t), _mm256_set1_ps(-t));
+    let mut c = c0;
+    while c + 8 <= c1 {
+        // The threshold and the 6 face neighbours first: most blocks stop here.
+        let v = _mm256_loadu_ps(p[4].add(c));
+        let mut hi = _mm256_cmp_ps::<_CMP_GT_OQ>(v, tp);
+        let mut lo = _mm256_cmp_ps::<_CMP_LT_OQ>(v, tn);
+        for q in [
+            p[4].add(c - 1),
+            p[4].add(c + 1),
+            p[3].add(c),
+            p[5].add(c),
+            p[1].add(c),
+            p[7].add(c),
+        ] {
+            let n = _mm256_loadu_ps(q);
+            hi = _mm256_and_ps(hi, _mm256_cmp_ps::<_CMP_GE_OQ>(v, n));
+            lo = _mm256_and_ps(lo, _mm256_cmp_ps::<_CMP_LE_OQ>(v, n));
+        }
+        if _mm256_movemask_ps(_mm256_or_ps(hi, lo)) == 0 {
+            c += 8;
+            continue;
+        }
+        let mut mx = _mm256_loadu_ps(p[0].add(c - 1));
+        let mut mn = mx;
+        for q in p {
+            for d in 0..3 {
+                let v = _mm256_loadu_ps(q.add(c - 1 + d));
+                mx = _mm256_max_ps(mx, v);
+                mn = _mm256_min_ps(mn, v);
+            }
+        }
+        let hi = _mm256_and_ps(hi, _mm256_cmp_ps::<_CMP_GE_OQ>(v, mx));
+        let lo = _mm256_and_ps(lo, _mm256_cmp_ps::<_CMP_LE_OQ>(v, mn));
+        let mut bits = _mm256_movemask_ps(_mm256_or_ps(hi, lo)) as u32;
+        while bits != 0 {
+            found.push(c + bits.trailing_zeros() as usize);
+            bits &= bits - 1;
+        }
+        c += 8;
     }
-}
-
-/// Whether `val` at `(r, c)` of layer `l` is >= (maximum) or <= (minimum) its 26 neighbours.
-#[inline(always)]
-fn is_extremum(oct: &Octave<'_>, l: usize, r: usize, c: usize, val: f32) -> bool {
-    let w = oct.w;
-    let i = r * w + c;
-    let cur = &oct.dogs[l];
-    let prv = &oct.dogs[l - 1];
-    let nxt = &oct.dogs[l + 1];
-    let offs = [
-        i - w - 1,
-        i - w,
-        i - w + 1,
-        i - 1,
-        i + 1,
-        i + w - 1,
-        i + w,
-        i + w + 1,
-    ];
-    if val > 0.0 {
-        offs.iter().all(|&j| val >= cur[j])
-            && prv[i] <= val
-            && nxt[i] <= val
-            && offs.iter().all(|&j| val >= prv[j] && val >= nxt[j])
-    } else {
-        offs.iter().all(|&j| val <= cur[j])
-            && prv[i] >= val
-            && nxt[i] >= val
-            && offs.iter().all(|&j| val <= prv[j] && val <= nxt[j])
-    }
+    c
 }
 
 /// Detects DoG keypoints as OpenCV 4.6's `SIFT::detect` does (without orientations, so each
@@ -495,73 +507,99 @@ pub fn detect_keypoints(img: &GrayView<'_>, params: &SiftParams) -> Result<Vec<K
         sigma: sigma_f,
     };
 
-    // bufs[i]: Gaussian level i until level i + 1 exists, then DoG layer i.
-    let mut bufs: Vec<Vec<f32>> = Vec::with_capacity(nl + 2);
-    bufs.push(zeroed_f32(base_len));
-    base_image(img, params.upsample, &mut bufs[0], threads);
-    gaussian_stream(
-        &mut bufs[0],
-        None,
-        bw,
-        bh,
-        &base_kernel,
-        StreamMode::Blur,
-        threads,
-    );
-    for _ in 1..nl + 2 {
-        bufs.push(Vec::new());
-    }
-    let mut next_base: Vec<f32> = Vec::new();
+    let isa = Isa::best();
+    let half = |k: &[f32]| k[k.len() / 2..].to_vec();
+    let base_half = half(&base_kernel);
+    let level_halves: Vec<Vec<f32>> = kernels.iter().map(|k| half(k)).collect();
+    // dogs[i]: DoG layer i of the current octave; base: the current octave's base (after the
+    // first); next: the next octave's base.
+    let mut dogs: Vec<Vec<f32>> = (0..nl + 2).map(|_| zeroed_f32(base_len)).collect();
+    let mut base: Vec<f32> = Vec::new();
+    let mut next: Vec<f32> = Vec::new();
     let mut out: Vec<Keypoint> = Vec::new();
     let (mut ow, mut oh) = (bw, bh);
     for o in 0..n_octaves {
         let n = ow * oh;
-        for b in bufs.iter_mut().skip(1) {
-            if b.is_empty() {
-                *b = zeroed_f32(n);
-            } else {
-                b.truncate(n);
-            }
+        for d in dogs.iter_mut() {
+            d.truncate(n);
         }
         let last_octave = o + 1 == n_octaves || ow / 2 == 0 || oh / 2 == 0;
-        for i in 0..=nl + 1 {
-            if i == nl && !last_octave {
-                // Level nl seeds the next octave: keep every second pixel of every second row.
-                let (nw, nh) = (ow / 2, oh / 2);
-                next_base.clear();
-                next_base.reserve_exact(nw * nh);
-                let g = &bufs[nl];
-                for y in 0..nh {
-                    let row = &g[2 * y * ow..2 * y * ow + ow];
-                    next_base.extend((0..nw).map(|x| row[2 * x]));
-                }
+        let (nw, nh) = (ow / 2, oh / 2);
+        next.clear();
+        if !last_octave {
+            next.resize(nw * nh, 0.0);
+        }
+        let mut stage_kernels: Vec<&[f32]> = Vec::with_capacity(nl + 3);
+        if o == 0 {
+            stage_kernels.push(&base_half);
+        }
+        stage_kernels.extend(level_halves.iter().map(|k| k.as_slice()));
+        let plan = OctavePlan {
+            w: ow,
+            h: oh,
+            kernels: &stage_kernels,
+            base_blur: o == 0,
+            seed_level: (!last_octave).then_some(nl),
+        };
+        let src = if o == 0 {
+            Source::Image {
+                img,
+                upsample: params.upsample,
             }
-            if i <= nl {
-                let (lo, hi) = bufs.split_at_mut(i + 1);
-                gaussian_stream(
-                    &mut lo[i],
-                    Some(&mut hi[0]),
-                    ow,
-                    oh,
-                    &kernels[i],
-                    StreamMode::DogStep,
-                    threads,
-                );
-            } else {
-                gaussian_stream(
-                    &mut bufs[i],
-                    None,
-                    ow,
-                    oh,
-                    &kernels[i],
-                    StreamMode::DogLast,
-                    threads,
-                );
+        } else {
+            Source::Base(&base)
+        };
+        // Row bands (even boundaries, so that each band seeds whole rows of the next base),
+        // each recomputing the rows its chain reaches beyond it: worth it for tall octaves only.
+        let reach: usize = stage_kernels.iter().map(|k| k.len() - 1).sum();
+        let parts = if threads > 1 && oh >= threads * 4 * reach.max(16) {
+            threads
+        } else {
+            1
+        };
+        let per = oh.div_ceil(parts).next_multiple_of(2);
+        let bands: Vec<(usize, usize)> = (0..parts)
+            .map(|i| ((i * per).min(oh), ((i + 1) * per).min(oh)))
+            .filter(|(a, b)| a < b)
+            .collect();
+        let mut band_outs: Vec<BandOut<'_>> = bands
+            .iter()
+            .map(|&(a, b)| BandOut {
+                a,
+                b,
+                dogs: Vec::with_capacity(nl + 2),
+                next: None,
+            })
+            .collect();
+        for d in dogs.iter_mut() {
+            let mut rest: &mut [f32] = d;
+            for bo in band_outs.iter_mut() {
+                let (head, tail) = rest.split_at_mut((bo.b - bo.a) * ow);
+                bo.dogs.push(head);
+                rest = tail;
             }
+        }
+        if !last_octave {
+            let mut rest: &mut [f32] = &mut next;
+            for bo in band_outs.iter_mut() {
+                let rows = (bo.b.div_ceil(2).min(nh)).saturating_sub(bo.a / 2);
+                let (head, tail) = rest.split_at_mut(rows * nw);
+                bo.next = Some(head);
+                rest = tail;
+            }
+        }
+        if band_outs.len() == 1 {
+            let bo = band_outs.pop().expect("one band");
+            run_band(&plan, &src, isa, bo);
+        } else {
+            use rayon::prelude::*;
+            band_outs
+                .into_par_iter()
+                .for_each(|bo| run_band(&plan, &src, isa, bo));
         }
         if ow > 2 * IMG_BORDER && oh > 2 * IMG_BORDER {
             let oct = Octave {
-                dogs: &bufs,
+                dogs: &dogs,
                 w: ow,
                 h: oh,
             };
@@ -573,43 +611,32 @@ pub fn detect_keypoints(img: &GrayView<'_>, params: &SiftParams) -> Result<Vec<K
             let found = for_bands(&bands, |a, b| {
                 let mut kps = Vec::new();
                 let (c0, c1) = (IMG_BORDER, ow - IMG_BORDER);
-                let mut mask = vec![0u8; c1 - c0];
+                let mut cols = Vec::new();
                 for l in 1..=nl {
-                    let (cur, prv, nxt) = (&oct.dogs[l], &oct.dogs[l - 1], &oct.dogs[l + 1]);
                     for r in a..b {
-                        let i0 = r * ow;
-                        candidate_mask(
+                        let row =
+                            |layer: usize, rr: usize| &oct.dogs[layer][rr * ow..(rr + 1) * ow];
+                        cols.clear();
+                        row_extrema(
                             [
-                                &cur[i0 + c0..i0 + c1],
-                                &cur[i0 + c0 - 1..i0 + c1 - 1],
-                                &cur[i0 + c0 + 1..i0 + c1 + 1],
-                                &cur[i0 - ow + c0..i0 - ow + c1],
-                                &cur[i0 + ow + c0..i0 + ow + c1],
-                                &prv[i0 + c0..i0 + c1],
-                                &nxt[i0 + c0..i0 + c1],
+                                row(l - 1, r - 1),
+                                row(l - 1, r),
+                                row(l - 1, r + 1),
+                                row(l, r - 1),
+                                row(l, r),
+                                row(l, r + 1),
+                                row(l + 1, r - 1),
+                                row(l + 1, r),
+                                row(l + 1, r + 1),
                             ],
+                            c0,
+                            c1,
                             threshold,
-                            &mut mask,
+                            &mut cols,
                         );
-                        for (block, m8) in mask.chunks(8).enumerate() {
-                            let any = match <[u8; 8]>::try_from(m8) {
-                                Ok(b) => u64::from_ne_bytes(b) != 0,
-                                Err(_) => m8.iter().any(|&m| m != 0),
-                            };
-                            if !any {
-                                continue;
-                            }
-                            for (j, &m) in m8.iter().enumerate() {
-                                if m == 0 {
-                                    continue;
-                                }
-                                let c = c0 + block * 8 + j;
-                                if !is_extremum(&oct, l, r, c, cur[i0 + c]) {
-                                    continue;
-                                }
-                                if let Some(kp) = adjust(&oct, o, l, r, c, &k) {
-                                    kps.push(kp);
-                                }
+                        for &c in &cols {
+                            if let Some(kp) = adjust(&oct, o, l, r, c, &k) {
+                                kps.push(kp);
                             }
                         }
                     }
@@ -635,11 +662,11 @@ pub fn detect_keypoints(img: &GrayView<'_>, params: &SiftParams) -> Result<Vec<K
         if last_octave {
             break;
         }
-        bufs[0] = std::mem::take(&mut next_base);
-        ow /= 2;
-        oh /= 2;
+        std::mem::swap(&mut base, &mut next);
+        ow = nw;
+        oh = nh;
     }
-    drop(bufs);
+    drop(dogs);
     out.sort_by(|a, b| {
         a.x.total_cmp(&b.x)
             .then(a.y.total_cmp(&b.y))

@@ -1,0 +1,41 @@
+//! Quick timing of the keypoint detector on one thread:
+//! `cargo run --release --example kpperf -- IMAGE [WIDTH HEIGHT] [REPS]` (the image is resized
+//! bilinearly to WIDTH x HEIGHT when given).
+use std::time::Instant;
+use voronoi_quality::image::GrayImage;
+use voronoi_quality::sites::{detect_keypoints, set_num_threads, SiftParams};
+fn main() {
+    let a: Vec<String> = std::env::args().collect();
+    let path = a
+        .get(1)
+        .map(String::as_str)
+        .unwrap_or("tests/data/camera.png");
+    let mut img = GrayImage::load(path).unwrap();
+    if let (Some(w), Some(h)) = (
+        a.get(2)
+            .and_then(|s| s.parse::<u32>().ok())
+            .filter(|&w| w > 0),
+        a.get(3).and_then(|s| s.parse::<u32>().ok()),
+    ) {
+        let v = img.view();
+        let g = image::GrayImage::from_raw(
+            v.width() as u32,
+            v.height() as u32,
+            img.as_bytes().to_vec(),
+        )
+        .unwrap();
+        let r = image::imageops::resize(&g, w, h, image::imageops::FilterType::Triangle);
+        img = GrayImage::from_vec(r.into_raw(), w as usize, h as usize).unwrap();
+    }
+    let reps: usize = a.get(4).and_then(|s| s.parse().ok()).unwrap_or(5);
+    set_num_threads(1);
+    for _ in 0..reps {
+        let t0 = Instant::now();
+        let k = detect_keypoints(&img.view(), &SiftParams::default()).unwrap();
+        println!(
+            "{} keypoints, {:.1} ms",
+            k.len(),
+            t0.elapsed().as_secs_f64() * 1e3
+        );
+    }
+}
