@@ -313,6 +313,32 @@ pub(crate) fn vblur(isa: Isa, rows: &[&[f32]], half: &[f32], out: &mut [f32]) {
     }
 }
 
+/// Output rows of one [`vblur_rows`] call.
+pub(crate) const VROWS: usize = 4;
+
+/// [`vblur`] for [`VROWS`] consecutive output rows at once: `rows` holds the `2 r + VROWS`
+/// input rows from `r` above the first output row to `r` below the last, and output row `k`
+/// goes to `out[k * n..(k + 1) * n]`. Each input row is loaded once for all the output rows
+/// (a sliding window of registers), which quarters the memory traffic of the vertical pass;
+/// the arithmetic of each output is that of [`vblur`], bit for bit.
+pub(crate) fn vblur_rows(isa: Isa, rows: &[&[f32]], half: &[f32], out: &mut [f32], n: usize) {
+    let r = half.len() - 1;
+    assert!(rows.len() == 2 * r + VROWS && rows.iter().all(|row| row.len() >= n));
+    assert!(out.len() >= VROWS * n);
+    match isa {
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: the CPU has the instruction set, and the lengths were checked above.
+        Isa::Avx512 => unsafe { simd_avx512::vblur_rows(rows, half, out, n) },
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx2 => unsafe { simd_avx2::vblur_rows(rows, half, out, n) },
+        Isa::Generic { .. } => {
+            for (k, o) in out[..VROWS * n].chunks_exact_mut(n).enumerate() {
+                vblur(isa, &rows[k..k + 2 * r + 1], half, o);
+            }
+        }
+    }
+}
+
 /// `k * x + acc`: fused, or two roundings.
 #[inline(always)]
 fn madd<const FMA: bool>(k: f32, x: f32, acc: f32) -> f32 {
@@ -349,7 +375,7 @@ fn vblur_generic<const FMA: bool>(rows: &[&[f32]], half: &[f32], out: &mut [f32]
 /// accumulators per tap loop, the remainder one lane at a time with the same fused operations.
 #[cfg(target_arch = "x86_64")]
 macro_rules! simd_row_kernels {
-    ($module:ident, $feature:literal, $v:ty, $w:literal, $set1:ident, $loadu:ident,
+    ($module:ident, $feature:literal, $v:ty, $w:literal, $vb:literal, $set1:ident, $loadu:ident,
      $storeu:ident, $add:ident, $mul:ident, $fmadd:ident) => {
         mod $module {
             use std::arch::x86_64::*;
@@ -466,6 +492,79 @@ macro_rules! simd_row_kernels {
                     *o.add(xx) = v;
                 }
             }
+            /// See [`super::vblur_rows`]: `$vb` vectors of columns per block, for each a
+            /// window of `VROWS` rows above and below that slides outwards one row per tap.
+            ///
+            /// # Safety
+            /// The CPU supports the module's instruction set; the lengths checked by
+            /// `super::vblur_rows`.
+            #[target_feature(enable = $feature)]
+            pub(super) unsafe fn vblur_rows(
+                rows: &[&[f32]],
+                half: &[f32],
+                out: &mut [f32],
+                n: usize,
+            ) {
+                const K: usize = super::VROWS;
+                const VB: usize = $vb;
+                let r = half.len() - 1;
+                let o = out.as_mut_ptr();
+                let p: Vec<*const f32> = rows.iter().map(|row| row.as_ptr()).collect();
+                let p = p.as_slice();
+                let k0 = $set1(half[0]);
+                let mut x = 0;
+                while x + VB * $w <= n {
+                    let mut acc: [[$v; K]; VB] = [[$set1(0.0); K]; VB];
+                    // lo[v][k] = row (r + k - j), hi[v][k] = row (r + k + j) at tap j.
+                    let mut lo: [[$v; K]; VB] = [[$set1(0.0); K]; VB];
+                    let mut hi: [[$v; K]; VB] = [[$set1(0.0); K]; VB];
+                    for v in 0..VB {
+                        for k in 0..K {
+                            let c = $loadu(p.get_unchecked(r + k).add(x + v * $w));
+                            acc[v][k] = $mul(k0, c);
+                            lo[v][k] = c;
+                            hi[v][k] = c;
+                        }
+                    }
+                    for j in 1..=r {
+                        let kj = $set1(*half.get_unchecked(j));
+                        let plo = p.get_unchecked(r - j);
+                        let phi = p.get_unchecked(r + K - 1 + j);
+                        for v in 0..VB {
+                            // Slide: lo gains row r - j at its front, hi row r + K - 1 + j at
+                            // its back.
+                            for k in (1..K).rev() {
+                                lo[v][k] = lo[v][k - 1];
+                            }
+                            lo[v][0] = $loadu(plo.add(x + v * $w));
+                            for k in 0..K - 1 {
+                                hi[v][k] = hi[v][k + 1];
+                            }
+                            hi[v][K - 1] = $loadu(phi.add(x + v * $w));
+                            for k in 0..K {
+                                acc[v][k] = $fmadd(kj, $add(lo[v][k], hi[v][k]), acc[v][k]);
+                            }
+                        }
+                    }
+                    for v in 0..VB {
+                        for k in 0..K {
+                            $storeu(o.add(k * n + x + v * $w), acc[v][k]);
+                        }
+                    }
+                    x += VB * $w;
+                }
+                for xx in x..n {
+                    for k in 0..K {
+                        let mut s = half[0] * *p.get_unchecked(r + k).add(xx);
+                        for j in 1..=r {
+                            let a = *p.get_unchecked(r + k - j).add(xx)
+                                + *p.get_unchecked(r + k + j).add(xx);
+                            s = half.get_unchecked(j).mul_add(a, s);
+                        }
+                        *o.add(k * n + xx) = s;
+                    }
+                }
+            }
         }
     };
 }
@@ -476,6 +575,7 @@ simd_row_kernels!(
     "avx2,fma",
     __m256,
     8,
+    1,
     _mm256_set1_ps,
     _mm256_loadu_ps,
     _mm256_storeu_ps,
@@ -489,6 +589,7 @@ simd_row_kernels!(
     "avx512f,avx2,fma",
     __m512,
     16,
+    2,
     _mm512_set1_ps,
     _mm512_loadu_ps,
     _mm512_storeu_ps,

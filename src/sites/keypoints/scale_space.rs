@@ -15,7 +15,9 @@
 //! `GaussianBlur`: horizontal pass, then vertical, `BORDER_REFLECT_101`), so the result does not
 //! depend on the row bands the work is split into.
 
-use crate::filters::{border_index, fill_pad, hblur, vblur, Border, Isa, RowRing};
+use crate::filters::{
+    border_index, fill_pad, hblur, vblur, vblur_rows, Border, Isa, RowRing, VROWS,
+};
 use crate::image::GrayView;
 
 /// Where the rows of an octave's first stage come from.
@@ -122,6 +124,62 @@ struct Stage<'k> {
     hor: RowRing<f32>,
     /// The input rows themselves (for the difference).
     raw: Option<RowRing<f32>>,
+    /// Output rows computed ahead (the vertical pass makes [`VROWS`] at once): rows
+    /// `pending_lo..pending_lo + pending_n`, row by row.
+    pending: Vec<f32>,
+    pending_lo: usize,
+    pending_n: usize,
+}
+
+impl Stage<'_> {
+    /// Whether the next output row can be emitted now: it was computed ahead, or the input
+    /// rows of a whole batch have arrived (of a single row at the end of the range).
+    fn ready(&self, h: usize) -> bool {
+        let t = self.next_out;
+        if t >= self.hi {
+            return false;
+        }
+        if (self.pending_lo..self.pending_lo + self.pending_n).contains(&t) {
+            return true;
+        }
+        if t + VROWS <= self.hi {
+            self.received >= (t + VROWS + self.r).min(h)
+        } else {
+            self.received >= (t + 1 + self.r).min(h)
+        }
+    }
+
+    /// Computes the next output row (and the rest of its batch) unless it is pending.
+    fn compute(&mut self, isa: Isa, w: usize, h: usize) {
+        let t = self.next_out;
+        if !(self.pending_lo..self.pending_lo + self.pending_n).contains(&t) {
+            let count = if t + VROWS <= self.hi { VROWS } else { 1 };
+            let taps: Vec<&[f32]> = (0..2 * self.r + count)
+                .map(|i| {
+                    let y = border_index(
+                        t as isize + i as isize - self.r as isize,
+                        h,
+                        Border::Reflect101,
+                    );
+                    assert!(self.hor.has(y), "row {y} left the ring");
+                    self.hor.row(y)
+                })
+                .collect();
+            if count == VROWS {
+                vblur_rows(isa, &taps, self.half, &mut self.pending, w);
+            } else {
+                vblur(isa, &taps, self.half, &mut self.pending[..w]);
+            }
+            self.pending_lo = t;
+            self.pending_n = count;
+        }
+    }
+
+    /// The next output row, once computed.
+    fn next_row(&self, w: usize) -> &[f32] {
+        let k = self.next_out - self.pending_lo;
+        &self.pending[k * w..(k + 1) * w]
+    }
 }
 
 /// The DoG rows a band writes: for each layer, rows `a..b` of the layer.
@@ -165,14 +223,16 @@ pub(super) fn run_band(plan: &OctavePlan<'_>, src: &Source<'_>, isa: Isa, mut ou
                 hi: ranges[s].1,
                 next_out: ranges[s].0,
                 received: 0,
-                hor: RowRing::new(2 * r + 1, w),
-                raw: dog.map(|_| RowRing::new(r + 2, w)),
+                hor: RowRing::new(2 * r + VROWS, w),
+                raw: dog.map(|_| RowRing::new(r + VROWS + 1, w)),
+                pending: vec![0f32; VROWS * w],
+                pending_lo: 0,
+                pending_n: 0,
             }
         })
         .collect();
     let mut pad = vec![0f32; w + 2 * plan.kernels.iter().map(|k| k.len() - 1).max().unwrap_or(0)];
     let mut scratch = [vec![0f32; w], vec![0f32; w], vec![0f32; w]];
-    let mut emitted = vec![0f32; w];
     let push = |st: &mut Stage<'_>, y: usize, row: &[f32], pad: &mut [f32]| {
         if let Some(raw) = st.raw.as_mut() {
             raw.claim(y).copy_from_slice(row);
@@ -189,29 +249,23 @@ pub(super) fn run_band(plan: &OctavePlan<'_>, src: &Source<'_>, isa: Isa, mut ou
         }
         // Emit one row at a time from the deepest stage that can, so that a stage consumes
         // each row before the one above it sends the next (its rings hold just its window).
-        while let Some(s) = (0..n).rev().find(|&s| {
-            let st = &stages[s];
-            st.next_out < st.hi && st.received >= (st.next_out + st.r + 1).min(h)
-        }) {
-            let st = &stages[s];
+        while let Some(s) = (0..n).rev().find(|&s| stages[s].ready(h)) {
+            let (head, tail) = stages.split_at_mut(s + 1);
+            let st = &mut head[s];
             let t = st.next_out;
-            // Level `st.level`, row t.
-            let taps: Vec<&[f32]> = (0..=2 * st.r)
-                .map(|j| {
-                    let j = t as isize + j as isize - st.r as isize;
-                    st.hor.row(border_index(j, h, Border::Reflect101))
-                })
-                .collect();
-            vblur(isa, &taps, st.half, &mut emitted);
+            let (dog, level) = (st.dog, st.level);
             let own = (out.a..out.b).contains(&t);
-            if let (Some(layer), true) = (st.dog, own) {
+            st.compute(isa, w, h);
+            let st = &*st;
+            let emitted = st.next_row(w);
+            if let (Some(layer), true) = (dog, own) {
                 let prev = st.raw.as_ref().expect("a DoG stage keeps its input").row(t);
                 let d = &mut out.dogs[layer][(t - out.a) * w..(t - out.a + 1) * w];
-                for ((d, &g), &p) in d.iter_mut().zip(&emitted).zip(prev) {
+                for ((d, &g), &p) in d.iter_mut().zip(emitted).zip(prev) {
                     *d = g - p;
                 }
             }
-            if own && Some(st.level) == plan.seed_level && t % 2 == 0 {
+            if own && Some(level) == plan.seed_level && t % 2 == 0 {
                 if let Some(next) = out.next.as_deref_mut() {
                     let nw = w / 2;
                     let k = t / 2 - out.a.div_ceil(2);
@@ -223,10 +277,10 @@ pub(super) fn run_band(plan: &OctavePlan<'_>, src: &Source<'_>, isa: Isa, mut ou
                     }
                 }
             }
-            stages[s].next_out = t + 1;
-            if s + 1 < n {
-                push(&mut stages[s + 1], t, &emitted, &mut pad);
+            if let Some(down) = tail.first_mut() {
+                push(down, t, emitted, &mut pad);
             }
+            head[s].next_out = t + 1;
         }
     }
     debug_assert!(stages.iter().all(|st| st.next_out == st.hi));
