@@ -28,14 +28,25 @@ fn main() {
         img = GrayImage::from_vec(r.into_raw(), w as usize, h as usize).unwrap();
     }
     let reps: usize = a.get(4).and_then(|s| s.parse().ok()).unwrap_or(5);
-    set_num_threads(1);
+    let threads: usize = a.get(5).and_then(|s| s.parse().ok()).unwrap_or(1);
+    set_num_threads(threads);
+    let cpu = || {
+        let mut ts = libc::timespec {
+            tv_sec: 0,
+            tv_nsec: 0,
+        };
+        // SAFETY: a valid out-pointer.
+        unsafe { libc::clock_gettime(libc::CLOCK_PROCESS_CPUTIME_ID, &mut ts) };
+        ts.tv_sec as f64 * 1e3 + ts.tv_nsec as f64 * 1e-6
+    };
     for _ in 0..reps {
-        let t0 = Instant::now();
+        let (t0, c0) = (Instant::now(), cpu());
         let k = detect_keypoints(&img.view(), &SiftParams::default()).unwrap();
         println!(
-            "{} keypoints, {:.1} ms",
+            "{} keypoints, {:.1} ms wall, {:.1} ms cpu",
             k.len(),
-            t0.elapsed().as_secs_f64() * 1e3
+            t0.elapsed().as_secs_f64() * 1e3,
+            cpu() - c0
         );
     }
 }

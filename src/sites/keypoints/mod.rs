@@ -38,7 +38,7 @@
 use super::num_threads;
 use crate::error::{checked_mul, Error, Result};
 use crate::filters::{gaussian_kernel_f32, row_chunks, zeroed_f32, Isa};
-use scale_space::{run_band, BandOut, OctavePlan, Source};
+use scale_space::{extrema_in_row, run_band, searched_row, BandOut, OctavePlan, Source};
 
 mod scale_space;
 use crate::geometry::Point;
@@ -540,6 +540,9 @@ pub fn detect_keypoints(img: &GrayView<'_>, params: &SiftParams) -> Result<Vec<K
             kernels: &stage_kernels,
             base_blur: o == 0,
             seed_level: (!last_octave).then_some(nl),
+            layers: nl,
+            threshold,
+            border: IMG_BORDER,
         };
         let src = if o == 0 {
             Source::Image {
@@ -588,60 +591,44 @@ pub fn detect_keypoints(img: &GrayView<'_>, params: &SiftParams) -> Result<Vec<K
                 rest = tail;
             }
         }
-        if band_outs.len() == 1 {
+        let mut extrema: Vec<(usize, usize, usize)> = if band_outs.len() == 1 {
             let bo = band_outs.pop().expect("one band");
-            run_band(&plan, &src, isa, bo);
+            run_band(&plan, &src, isa, bo)
         } else {
             use rayon::prelude::*;
             band_outs
                 .into_par_iter()
-                .for_each(|bo| run_band(&plan, &src, isa, bo));
+                .map(|bo| run_band(&plan, &src, isa, bo))
+                .flatten()
+                .collect()
+        };
+        // The rows on either side of a seam between bands, which saw only half their
+        // neighbourhood.
+        {
+            let whole: Vec<&[f32]> = dogs.iter().map(|d| d.as_slice()).collect();
+            let mut cols = Vec::new();
+            for &(a, _) in bands.iter().skip(1) {
+                for r in [a - 1, a] {
+                    if searched_row(&plan, r) {
+                        for l in 1..=nl {
+                            extrema_in_row(&plan, &whole, 0, l, r, &mut extrema, &mut cols);
+                        }
+                    }
+                }
+            }
         }
-        if ow > 2 * IMG_BORDER && oh > 2 * IMG_BORDER {
+        if !extrema.is_empty() {
             let oct = Octave {
                 dogs: &dogs,
                 w: ow,
                 h: oh,
             };
-            let rows = oh - 2 * IMG_BORDER;
-            let bands: Vec<(usize, usize)> = row_chunks(rows, threads * 4, 16)
-                .into_iter()
-                .map(|(a, b)| (a + IMG_BORDER, b + IMG_BORDER))
-                .collect();
-            let found = for_bands(&bands, |a, b| {
-                let mut kps = Vec::new();
-                let (c0, c1) = (IMG_BORDER, ow - IMG_BORDER);
-                let mut cols = Vec::new();
-                for l in 1..=nl {
-                    for r in a..b {
-                        let row =
-                            |layer: usize, rr: usize| &oct.dogs[layer][rr * ow..(rr + 1) * ow];
-                        cols.clear();
-                        row_extrema(
-                            [
-                                row(l - 1, r - 1),
-                                row(l - 1, r),
-                                row(l - 1, r + 1),
-                                row(l, r - 1),
-                                row(l, r),
-                                row(l, r + 1),
-                                row(l + 1, r - 1),
-                                row(l + 1, r),
-                                row(l + 1, r + 1),
-                            ],
-                            c0,
-                            c1,
-                            threshold,
-                            &mut cols,
-                        );
-                        for &c in &cols {
-                            if let Some(kp) = adjust(&oct, o, l, r, c, &k) {
-                                kps.push(kp);
-                            }
-                        }
-                    }
-                }
-                kps
+            let chunks: Vec<(usize, usize)> = row_chunks(extrema.len(), threads * 4, 256);
+            let found = for_bands(&chunks, |a, b| {
+                extrema[a..b]
+                    .iter()
+                    .filter_map(|&(l, r, c)| adjust(&oct, o, l, r, c, &k))
+                    .collect::<Vec<_>>()
             });
             let octave = o as i32 + first_octave as i32;
             let s = if params.upsample { 0.5f32 } else { 1.0 };

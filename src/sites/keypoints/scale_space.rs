@@ -106,6 +106,54 @@ pub(super) struct OctavePlan<'k> {
     pub base_blur: bool,
     /// The level whose decimation seeds the next octave (`nOctaveLayers`), when there is one.
     pub seed_level: Option<usize>,
+    /// `nOctaveLayers`: extrema are searched in the DoG layers `1..=layers`.
+    pub layers: usize,
+    /// The extremum threshold on `|D|`.
+    pub threshold: f32,
+    /// Extrema closer than this to the border are ignored.
+    pub border: usize,
+}
+
+/// A DoG extremum: layer, row, column.
+pub(super) type Extremum = (usize, usize, usize);
+
+/// The extrema of DoG layer `l` in row `r`, the layers `l - 1 ..= l + 1` given whole
+/// (`dogs[i]` holds rows `first..` of layer `i`).
+pub(super) fn extrema_in_row(
+    plan: &OctavePlan<'_>,
+    dogs: &[&[f32]],
+    first: usize,
+    l: usize,
+    r: usize,
+    found: &mut Vec<Extremum>,
+    cols: &mut Vec<usize>,
+) {
+    let w = plan.w;
+    let row = |layer: usize, rr: usize| &dogs[layer][(rr - first) * w..(rr - first + 1) * w];
+    cols.clear();
+    super::row_extrema(
+        [
+            row(l - 1, r - 1),
+            row(l - 1, r),
+            row(l - 1, r + 1),
+            row(l, r - 1),
+            row(l, r),
+            row(l, r + 1),
+            row(l + 1, r - 1),
+            row(l + 1, r),
+            row(l + 1, r + 1),
+        ],
+        plan.border,
+        w - plan.border,
+        plan.threshold,
+        cols,
+    );
+    found.extend(cols.iter().map(|&c| (l, r, c)));
+}
+
+/// Whether row `r` of an octave is searched for extrema.
+pub(super) fn searched_row(plan: &OctavePlan<'_>, r: usize) -> bool {
+    plan.w > 2 * plan.border && r >= plan.border && r + plan.border < plan.h
 }
 
 /// One stage of the chain (see the module documentation).
@@ -192,8 +240,17 @@ pub(super) struct BandOut<'o> {
 }
 
 /// Runs the chain of `plan` over the rows `out.a..out.b` of the octave (reading whatever rows
-/// of the source those need) and writes their DoG rows and next-octave base rows.
-pub(super) fn run_band(plan: &OctavePlan<'_>, src: &Source<'_>, isa: Isa, mut out: BandOut<'_>) {
+/// of the source those need), writes their DoG rows and next-octave base rows, and returns the
+/// extrema of the rows `a + 1 .. b - 1` (found while their DoG rows are still in cache; the
+/// first and last row of the band need a neighbour's rows).
+pub(super) fn run_band(
+    plan: &OctavePlan<'_>,
+    src: &Source<'_>,
+    isa: Isa,
+    mut out: BandOut<'_>,
+) -> Vec<Extremum> {
+    let mut found = Vec::new();
+    let mut cols = Vec::new();
     let (w, h) = (plan.w, plan.h);
     let n = plan.kernels.len();
     // Output ranges, from the last stage back: stage s needs rows lo - r_s .. hi + r_s of its
@@ -281,7 +338,15 @@ pub(super) fn run_band(plan: &OctavePlan<'_>, src: &Source<'_>, isa: Isa, mut ou
                 push(down, t, emitted, &mut pad);
             }
             head[s].next_out = t + 1;
+            // D layer `dog` row t completes the neighbourhood of layer dog - 1, row t - 1.
+            if let (Some(d), true) = (dog, own) {
+                if d >= 2 && d - 1 <= plan.layers && t >= out.a + 2 && searched_row(plan, t - 1) {
+                    let dogs: Vec<&[f32]> = out.dogs.iter().map(|d| &**d).collect();
+                    extrema_in_row(plan, &dogs, out.a, d - 1, t - 1, &mut found, &mut cols);
+                }
+            }
         }
     }
     debug_assert!(stages.iter().all(|st| st.next_out == st.hi));
+    found
 }
