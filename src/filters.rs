@@ -116,20 +116,6 @@ impl<T: Copy + Default> RowRing<T> {
         self.keys[r % self.keys.len()] == r
     }
 
-    /// The offset of row `r`'s slot in [`RowRing::data`] (the row must be present).
-    #[inline(always)]
-    pub(crate) fn offset(&self, r: usize) -> usize {
-        let s = r % self.keys.len();
-        debug_assert_eq!(self.keys[s], r);
-        s * self.len
-    }
-
-    /// All slots, back to back (index them with [`RowRing::offset`]).
-    #[inline(always)]
-    pub(crate) fn data(&self) -> &[T] {
-        &self.data
-    }
-
     #[inline(always)]
     pub(crate) fn row(&self, r: usize) -> &[T] {
         let s = r % self.keys.len();
@@ -597,33 +583,6 @@ simd_row_kernels!(
     _mm512_mul_ps,
     _mm512_fmadd_ps
 );
-
-/// A float buffer of `n` zeros; large ones are advised onto transparent huge pages before
-/// their first touch (fewer page faults for the scale-space images).
-pub(crate) fn zeroed_f32(n: usize) -> Vec<f32> {
-    const HUGE: usize = 2 << 20;
-    let bytes = n * 4;
-    if !(cfg!(target_os = "linux") && bytes >= 2 * HUGE) {
-        return vec![0f32; n];
-    }
-    // One spare huge page of capacity, so that the 2 MiB-aligned pages covering all the
-    // buffer but its first partial page lie inside the allocation.
-    let mut v: Vec<f32> = Vec::with_capacity(n + HUGE / 4);
-    #[cfg(target_os = "linux")]
-    {
-        let p = v.as_mut_ptr() as usize;
-        let a = p.next_multiple_of(HUGE);
-        let end = (p + v.capacity() * 4) / HUGE * HUGE;
-        if end > a {
-            // SAFETY: advisory only, on memory this vector owns, before it is touched.
-            unsafe {
-                libc::madvise(a as *mut libc::c_void, end - a, libc::MADV_HUGEPAGE);
-            }
-        }
-    }
-    v.resize(n, 0.0);
-    v
-}
 
 #[cfg(test)]
 mod tests {

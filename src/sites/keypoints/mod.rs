@@ -37,8 +37,10 @@
 
 use super::num_threads;
 use crate::error::{checked_mul, Error, Result};
-use crate::filters::{gaussian_kernel_f32, row_chunks, zeroed_f32, Isa};
-use scale_space::{extrema_in_row, run_band, searched_row, BandOut, OctavePlan, Source};
+use crate::filters::{gaussian_kernel_f32, Isa};
+use scale_space::{
+    refine_on_patches, run_band, BandFound, BandMode, BandOut, OctavePlan, Source, REFINE_MARGIN,
+};
 
 mod scale_space;
 use crate::geometry::Point;
@@ -151,28 +153,42 @@ fn level_sigmas(p: &SiftParams) -> Vec<f64> {
     sig
 }
 
-/// Runs `f(band_index, start, end)` over row bands, in parallel when there are several.
-fn for_bands<T: Send>(bands: &[(usize, usize)], f: impl Fn(usize, usize) -> T + Sync) -> Vec<T> {
-    use rayon::prelude::*;
-    if bands.len() <= 1 {
-        bands.iter().map(|&(a, b)| f(a, b)).collect()
-    } else {
-        bands.par_iter().map(|&(a, b)| f(a, b)).collect()
-    }
+/// Read access to the DoG values of an octave (`w` x `h`).
+trait DogRows {
+    /// The 3x3x3 values around `(layer, r, c)`: `[layer - 1 ..= layer + 1][r - 1 ..= r + 1][c -
+    /// 1 ..= c + 1]`, or `None` when they are not at hand.
+    fn cube(&self, layer: usize, r: usize, c: usize) -> Option<[[[f32; 3]; 3]; 3]>;
+    fn width(&self) -> usize;
+    fn height(&self) -> usize;
 }
 
-/// One octave's DoG layers, read-only, for the extremum search and refinement.
-struct Octave<'a> {
-    dogs: &'a [Vec<f32>],
-    w: usize,
-    h: usize,
+/// The cube of [`DogRows::cube`] from a row accessor.
+#[inline]
+fn cube_of<'a>(
+    row: impl Fn(usize, usize) -> Option<&'a [f32]>,
+    layer: usize,
+    r: usize,
+    c: usize,
+) -> Option<[[[f32; 3]; 3]; 3]> {
+    let mut q = [[[0f32; 3]; 3]; 3];
+    for (li, rows) in q.iter_mut().enumerate() {
+        for (ri, v) in rows.iter_mut().enumerate() {
+            let row = row(layer + li - 1, r + ri - 1)?;
+            v.copy_from_slice(row.get(c - 1..c + 2)?);
+        }
+    }
+    Some(q)
 }
 
-impl Octave<'_> {
-    #[inline(always)]
-    fn at(&self, layer: usize, r: usize, c: usize) -> f32 {
-        self.dogs[layer][r * self.w + c]
-    }
+/// A refined keypoint in its octave's pixels: x, y, size, layer, response.
+type Refined = (f32, f32, f32, usize, f32);
+
+/// The outcome of [`adjust`].
+enum Adjusted {
+    Found(Refined),
+    Rejected,
+    /// The refinement needed the cube around row `r`, column `c`, which was not at hand.
+    Missing(usize, usize),
 }
 
 /// The 3x3 solve of OpenCV's `Matx33f::solve(b, DECOMP_LU)` (Cramer's rule, zero when
@@ -206,39 +222,45 @@ struct Refine {
     sigma: f32,
 }
 
-/// OpenCV's `adjustLocalExtrema`: the refined keypoint in octave `o`'s pixels (position,
-/// size, layer, response), or `None` when rejected.
+/// OpenCV's `adjustLocalExtrema`: the refined keypoint in octave `o`'s pixels, rejected, or
+/// missing a DoG row of `dogs` (the result is the same whatever rows `dogs` has at hand, as
+/// long as it has those the refinement visits).
 fn adjust(
-    oct: &Octave<'_>,
+    dogs: &impl DogRows,
     o: usize,
     mut layer: usize,
     mut r: usize,
     mut c: usize,
     k: &Refine,
-) -> Option<(f32, f32, f32, usize, f32)> {
+) -> Adjusted {
     const IMG_SCALE: f32 = 1.0 / 255.0;
     const DERIV: f32 = IMG_SCALE * 0.5;
     const SECOND: f32 = IMG_SCALE;
     const CROSS: f32 = IMG_SCALE * 0.25;
+    let (w, h) = (dogs.width(), dogs.height());
+    // The 3x3x3 values around (layer, r, 1): [0] the layer below, [1] this one, [2] above;
+    // rows r - 1, r, r + 1; columns c - 1, c, c + 1.
     let (mut xi, mut xr, mut xc) = (0f32, 0f32, 0f32);
     let mut converged = false;
+    let mut q = match dogs.cube(layer, r, c) {
+        Some(q) => q,
+        None => return Adjusted::Missing(r, c),
+    };
     for _ in 0..MAX_INTERP_STEPS {
-        let v = |l: usize, rr: usize, cc: usize| oct.at(l, rr, cc);
-        let (p, n) = (layer - 1, layer + 1);
+        let v = |l: usize, rr: usize, cc: usize| q[l][rr][cc];
+        let (p, m, n) = (0, 1, 2);
         let d = [
-            (v(layer, r, c + 1) - v(layer, r, c - 1)) * DERIV,
-            (v(layer, r + 1, c) - v(layer, r - 1, c)) * DERIV,
-            (v(n, r, c) - v(p, r, c)) * DERIV,
+            (v(m, 1, 2) - v(m, 1, 0)) * DERIV,
+            (v(m, 2, 1) - v(m, 0, 1)) * DERIV,
+            (v(n, 1, 1) - v(p, 1, 1)) * DERIV,
         ];
-        let v2 = v(layer, r, c) * 2.0;
-        let dxx = (v(layer, r, c + 1) + v(layer, r, c - 1) - v2) * SECOND;
-        let dyy = (v(layer, r + 1, c) + v(layer, r - 1, c) - v2) * SECOND;
-        let dss = (v(n, r, c) + v(p, r, c) - v2) * SECOND;
-        let dxy = (v(layer, r + 1, c + 1) - v(layer, r + 1, c - 1) - v(layer, r - 1, c + 1)
-            + v(layer, r - 1, c - 1))
-            * CROSS;
-        let dxs = (v(n, r, c + 1) - v(n, r, c - 1) - v(p, r, c + 1) + v(p, r, c - 1)) * CROSS;
-        let dys = (v(n, r + 1, c) - v(n, r - 1, c) - v(p, r + 1, c) + v(p, r - 1, c)) * CROSS;
+        let v2 = v(m, 1, 1) * 2.0;
+        let dxx = (v(m, 1, 2) + v(m, 1, 0) - v2) * SECOND;
+        let dyy = (v(m, 2, 1) + v(m, 0, 1) - v2) * SECOND;
+        let dss = (v(n, 1, 1) + v(p, 1, 1) - v2) * SECOND;
+        let dxy = (v(m, 2, 2) - v(m, 2, 0) - v(m, 0, 2) + v(m, 0, 0)) * CROSS;
+        let dxs = (v(n, 1, 2) - v(n, 1, 0) - v(p, 1, 2) + v(p, 1, 0)) * CROSS;
+        let dys = (v(n, 2, 1) - v(n, 0, 1) - v(p, 2, 1) + v(p, 0, 1)) * CROSS;
         let x = solve3([[dxx, dxy, dxs], [dxy, dyy, dys], [dxs, dys, dss]], d);
         xi = -x[2];
         xr = -x[1];
@@ -249,7 +271,7 @@ fn adjust(
         }
         let big = (i32::MAX / 3) as f32;
         if xi.abs() > big || xr.abs() > big || xc.abs() > big {
-            return None;
+            return Adjusted::Rejected;
         }
         let nc = c as i64 + xc.round_ties_even() as i64;
         let nr = r as i64 + xr.round_ties_even() as i64;
@@ -257,48 +279,50 @@ fn adjust(
         if nl < 1
             || nl > k.n_layers as i64
             || nc < IMG_BORDER as i64
-            || nc >= (oct.w - IMG_BORDER) as i64
+            || nc >= (w - IMG_BORDER) as i64
             || nr < IMG_BORDER as i64
-            || nr >= (oct.h - IMG_BORDER) as i64
+            || nr >= (h - IMG_BORDER) as i64
         {
-            return None;
+            return Adjusted::Rejected;
         }
         c = nc as usize;
         r = nr as usize;
         layer = nl as usize;
+        q = match dogs.cube(layer, r, c) {
+            Some(q) => q,
+            None => return Adjusted::Missing(r, c),
+        };
     }
     if !converged {
-        return None;
+        return Adjusted::Rejected;
     }
-    let v = |l: usize, rr: usize, cc: usize| oct.at(l, rr, cc);
-    let (p, n) = (layer - 1, layer + 1);
+    let v = |l: usize, rr: usize, cc: usize| q[l][rr][cc];
+    let (p, m, n) = (0, 1, 2);
     let d = [
-        (v(layer, r, c + 1) - v(layer, r, c - 1)) * DERIV,
-        (v(layer, r + 1, c) - v(layer, r - 1, c)) * DERIV,
-        (v(n, r, c) - v(p, r, c)) * DERIV,
+        (v(m, 1, 2) - v(m, 1, 0)) * DERIV,
+        (v(m, 2, 1) - v(m, 0, 1)) * DERIV,
+        (v(n, 1, 1) - v(p, 1, 1)) * DERIV,
     ];
     let t = d[0] * xc + d[1] * xr + d[2] * xi;
-    let contr = v(layer, r, c) * IMG_SCALE + t * 0.5;
+    let contr = v(m, 1, 1) * IMG_SCALE + t * 0.5;
     if contr.abs() * (k.n_layers as f32) < k.contrast_threshold {
-        return None;
+        return Adjusted::Rejected;
     }
-    let v2 = v(layer, r, c) * 2.0;
-    let dxx = (v(layer, r, c + 1) + v(layer, r, c - 1) - v2) * SECOND;
-    let dyy = (v(layer, r + 1, c) + v(layer, r - 1, c) - v2) * SECOND;
-    let dxy = (v(layer, r + 1, c + 1) - v(layer, r + 1, c - 1) - v(layer, r - 1, c + 1)
-        + v(layer, r - 1, c - 1))
-        * CROSS;
+    let v2 = v(m, 1, 1) * 2.0;
+    let dxx = (v(m, 1, 2) + v(m, 1, 0) - v2) * SECOND;
+    let dyy = (v(m, 2, 1) + v(m, 0, 1) - v2) * SECOND;
+    let dxy = (v(m, 2, 2) - v(m, 2, 0) - v(m, 0, 2) + v(m, 0, 0)) * CROSS;
     let tr = dxx + dyy;
     let det = dxx * dyy - dxy * dxy;
     let e = k.edge_threshold;
     if det <= 0.0 || tr * tr * e >= (e + 1.0) * (e + 1.0) * det {
-        return None;
+        return Adjusted::Rejected;
     }
     let scale = (1u64 << o) as f32;
     let x = (c as f32 + xc) * scale;
     let y = (r as f32 + xr) * scale;
     let size = k.sigma * 2f32.powf((layer as f32 + xi) / k.n_layers as f32) * scale * 2.0;
-    Some((x, y, size, layer, contr.abs()))
+    Adjusted::Found((x, y, size, layer, contr.abs()))
 }
 
 /// The DoG extrema of one row: pushes to `found` every column `c` in `c0..c1` where the value
@@ -457,6 +481,16 @@ unsafe fn row_extrema_avx2(
 /// Errors: bad parameters; an image (after the optional upsampling) smaller than the largest
 /// Gaussian kernel of the first octave; sizes that overflow.
 pub fn detect_keypoints(img: &GrayView<'_>, params: &SiftParams) -> Result<Vec<Keypoint>> {
+    detect_with_margin(img, params, REFINE_MARGIN)
+}
+
+/// [`detect_keypoints`] with the rows the bands keep around an extremum for its refinement
+/// (the result does not depend on it).
+fn detect_with_margin(
+    img: &GrayView<'_>,
+    params: &SiftParams,
+    margin: usize,
+) -> Result<Vec<Keypoint>> {
     check_params(params)?;
     let nl = params.n_octave_layers;
     let (w, h) = (img.width(), img.height());
@@ -511,18 +545,14 @@ pub fn detect_keypoints(img: &GrayView<'_>, params: &SiftParams) -> Result<Vec<K
     let half = |k: &[f32]| k[k.len() / 2..].to_vec();
     let base_half = half(&base_kernel);
     let level_halves: Vec<Vec<f32>> = kernels.iter().map(|k| half(k)).collect();
-    // dogs[i]: DoG layer i of the current octave; base: the current octave's base (after the
-    // first); next: the next octave's base.
-    let mut dogs: Vec<Vec<f32>> = (0..nl + 2).map(|_| zeroed_f32(base_len)).collect();
+    // base: the current octave's base (after the first); next: the next octave's base. The DoG
+    // layers live in the bands' rings; they are stored whole only to redo the rare refinements
+    // that moved beyond the rings.
     let mut base: Vec<f32> = Vec::new();
     let mut next: Vec<f32> = Vec::new();
     let mut out: Vec<Keypoint> = Vec::new();
     let (mut ow, mut oh) = (bw, bh);
     for o in 0..n_octaves {
-        let n = ow * oh;
-        for d in dogs.iter_mut() {
-            d.truncate(n);
-        }
         let last_octave = o + 1 == n_octaves || ow / 2 == 0 || oh / 2 == 0;
         let (nw, nh) = (ow / 2, oh / 2);
         next.clear();
@@ -543,6 +573,7 @@ pub fn detect_keypoints(img: &GrayView<'_>, params: &SiftParams) -> Result<Vec<K
             layers: nl,
             threshold,
             border: IMG_BORDER,
+            margin,
         };
         let src = if o == 0 {
             Source::Image {
@@ -570,18 +601,13 @@ pub fn detect_keypoints(img: &GrayView<'_>, params: &SiftParams) -> Result<Vec<K
             .map(|&(a, b)| BandOut {
                 a,
                 b,
-                dogs: Vec::with_capacity(nl + 2),
+                mode: BandMode::Search {
+                    refine: &k,
+                    octave: o,
+                },
                 next: None,
             })
             .collect();
-        for d in dogs.iter_mut() {
-            let mut rest: &mut [f32] = d;
-            for bo in band_outs.iter_mut() {
-                let (head, tail) = rest.split_at_mut((bo.b - bo.a) * ow);
-                bo.dogs.push(head);
-                rest = tail;
-            }
-        }
         if !last_octave {
             let mut rest: &mut [f32] = &mut next;
             for bo in band_outs.iter_mut() {
@@ -591,49 +617,30 @@ pub fn detect_keypoints(img: &GrayView<'_>, params: &SiftParams) -> Result<Vec<K
                 rest = tail;
             }
         }
-        let mut extrema: Vec<(usize, usize, usize)> = if band_outs.len() == 1 {
+        let found: Vec<BandFound> = if band_outs.len() == 1 {
             let bo = band_outs.pop().expect("one band");
-            run_band(&plan, &src, isa, bo)
+            vec![run_band(&plan, &src, isa, bo)]
         } else {
             use rayon::prelude::*;
             band_outs
                 .into_par_iter()
                 .map(|bo| run_band(&plan, &src, isa, bo))
-                .flatten()
                 .collect()
         };
-        // The rows on either side of a seam between bands, which saw only half their
-        // neighbourhood.
-        {
-            let whole: Vec<&[f32]> = dogs.iter().map(|d| d.as_slice()).collect();
-            let mut cols = Vec::new();
-            for &(a, _) in bands.iter().skip(1) {
-                for r in [a - 1, a] {
-                    if searched_row(&plan, r) {
-                        for l in 1..=nl {
-                            extrema_in_row(&plan, &whole, 0, l, r, &mut extrema, &mut cols);
-                        }
-                    }
-                }
-            }
+        let mut refined: Vec<Refined> = Vec::new();
+        let mut missing = Vec::new();
+        for f in found {
+            refined.extend(f.keypoints);
+            missing.extend(f.missing);
         }
-        if !extrema.is_empty() {
-            let oct = Octave {
-                dogs: &dogs,
-                w: ow,
-                h: oh,
-            };
-            let chunks: Vec<(usize, usize)> = row_chunks(extrema.len(), threads * 4, 256);
-            let found = for_bands(&chunks, |a, b| {
-                extrema[a..b]
-                    .iter()
-                    .filter_map(|&(l, r, c)| adjust(&oct, o, l, r, c, &k))
-                    .collect::<Vec<_>>()
-            });
+        if !missing.is_empty() {
+            refined.extend(refine_on_patches(&plan, &src, isa, o, &k, &missing));
+        }
+        {
             let octave = o as i32 + first_octave as i32;
             let s = if params.upsample { 0.5f32 } else { 1.0 };
             let shift = if params.upsample { UPSAMPLE_SHIFT } else { 0.0 };
-            for (x, y, size, layer, resp) in found.into_iter().flatten() {
+            for (x, y, size, layer, resp) in refined {
                 let size = size * s;
                 out.push(Keypoint {
                     x: (x * s) as f64 + shift,
@@ -653,7 +660,6 @@ pub fn detect_keypoints(img: &GrayView<'_>, params: &SiftParams) -> Result<Vec<K
         ow = nw;
         oh = nh;
     }
-    drop(dogs);
     out.sort_by(|a, b| {
         a.x.total_cmp(&b.x)
             .then(a.y.total_cmp(&b.y))
@@ -796,6 +802,36 @@ mod tests {
         let e = detect_keypoints(&img.view(), &p).unwrap_err();
         assert_eq!(e.kind(), ErrorKind::NonFinite);
         assert!(e.message().contains("sigma"));
+    }
+
+    #[test]
+    fn bands_and_patches_do_not_change_the_result() {
+        let root = env!("CARGO_MANIFEST_DIR");
+        let img = GrayImage::load(format!("{root}/tests/data/camera.png")).unwrap();
+        let p = SiftParams::default();
+        crate::sites::set_num_threads(1);
+        let one = detect_with_margin(&img.view(), &p, REFINE_MARGIN).unwrap();
+        // Margins of 1 and 3 rows send most refinements to the patches; 200 rows none.
+        for margin in [1, 3, 200] {
+            let m = detect_with_margin(&img.view(), &p, margin).unwrap();
+            assert!(
+                m == one,
+                "margin {margin}: {} keypoints, not {}",
+                m.len(),
+                one.len()
+            );
+        }
+        // Two and three row bands (camera's first octave is 1024 rows high).
+        for threads in [2, 3] {
+            crate::sites::set_num_threads(threads);
+            let t = detect_with_margin(&img.view(), &p, REFINE_MARGIN).unwrap();
+            let t1 = detect_with_margin(&img.view(), &p, 1).unwrap();
+            crate::sites::set_num_threads(0);
+            assert!(t == one, "{threads} threads");
+            assert!(t1 == one, "{threads} threads, margin 1");
+        }
+        crate::sites::set_num_threads(0);
+        assert_eq!(one.len(), 662);
     }
 
     #[test]

@@ -20,6 +20,8 @@ use crate::filters::{
 };
 use crate::image::GrayView;
 
+use super::{adjust, cube_of, Adjusted, DogRows, Refine, Refined};
+
 /// Where the rows of an octave's first stage come from.
 pub(super) enum Source<'a> {
     /// The 8-bit image as floats, upsampled 2x bilinearly (`INTER_LINEAR`) when `upsample`.
@@ -97,6 +99,7 @@ fn upsample_row(src: &[u8], out: &mut [f32]) {
 
 /// What an octave computes: its size, the half kernels of its stages (the first is the base
 /// blur when `base_blur`), and the level that seeds the next octave.
+#[derive(Clone, Copy)]
 pub(super) struct OctavePlan<'k> {
     pub w: usize,
     pub h: usize,
@@ -112,24 +115,28 @@ pub(super) struct OctavePlan<'k> {
     pub threshold: f32,
     /// Extrema closer than this to the border are ignored.
     pub border: usize,
+    /// [`REFINE_MARGIN`] (smaller in tests, to exercise the patches).
+    pub margin: usize,
 }
 
 /// A DoG extremum: layer, row, column.
 pub(super) type Extremum = (usize, usize, usize);
 
-/// The extrema of DoG layer `l` in row `r`, the layers `l - 1 ..= l + 1` given whole
-/// (`dogs[i]` holds rows `first..` of layer `i`).
-pub(super) fn extrema_in_row(
+/// Rows below an extremum that are computed before it is refined, and the rows above it the
+/// rings keep: a refinement that moves farther is redone on patches ([`refine_on_patches`]).
+/// 24 rows leave about one extremum in a thousand to the patches.
+pub(super) const REFINE_MARGIN: usize = 24;
+
+/// The extrema of DoG layer `l` in row `r`, the rows of layers `l - 1 ..= l + 1` given by
+/// `row(layer, r)`.
+pub(super) fn extrema_in_row<'d>(
     plan: &OctavePlan<'_>,
-    dogs: &[&[f32]],
-    first: usize,
+    row: impl Fn(usize, usize) -> &'d [f32],
     l: usize,
     r: usize,
     found: &mut Vec<Extremum>,
     cols: &mut Vec<usize>,
 ) {
-    let w = plan.w;
-    let row = |layer: usize, rr: usize| &dogs[layer][(rr - first) * w..(rr - first + 1) * w];
     cols.clear();
     super::row_extrema(
         [
@@ -144,7 +151,7 @@ pub(super) fn extrema_in_row(
             row(l + 1, r + 1),
         ],
         plan.border,
-        w - plan.border,
+        plan.w - plan.border,
         plan.threshold,
         cols,
     );
@@ -156,7 +163,35 @@ pub(super) fn searched_row(plan: &OctavePlan<'_>, r: usize) -> bool {
     plan.w > 2 * plan.border && r >= plan.border && r + plan.border < plan.h
 }
 
-/// One stage of the chain (see the module documentation).
+/// The DoG rows a searching band keeps: rings of recent whole rows per layer.
+struct RingDogs<'a> {
+    rings: &'a [RowRing<f32>],
+    w: usize,
+    h: usize,
+}
+
+impl DogRows for RingDogs<'_> {
+    fn cube(&self, layer: usize, r: usize, c: usize) -> Option<[[[f32; 3]; 3]; 3]> {
+        cube_of(
+            |l, r| {
+                let ring = self.rings.get(l)?;
+                (r < self.h && ring.has(r)).then(|| ring.row(r))
+            },
+            layer,
+            r,
+            c,
+        )
+    }
+    fn width(&self) -> usize {
+        self.w
+    }
+    fn height(&self) -> usize {
+        self.h
+    }
+}
+
+/// One stage of the chain (see the module documentation), on the columns `cin` of its input
+/// and `cout` of its output (the whole width, or a patch).
 struct Stage<'k> {
     half: &'k [f32],
     r: usize,
@@ -164,22 +199,28 @@ struct Stage<'k> {
     dog: Option<usize>,
     /// The level this stage emits.
     level: usize,
-    /// Output rows `lo..hi` are emitted.
+    cin: (usize, usize),
+    cout: (usize, usize),
+    /// Output rows `..hi` are emitted, from `next_out` on.
     hi: usize,
     next_out: usize,
     received: usize,
-    /// Horizontal blurs of the input rows.
+    /// Horizontal blurs of the input rows (`cout` wide).
     hor: RowRing<f32>,
-    /// The input rows themselves (for the difference).
+    /// The input rows themselves (`cin` wide, for the difference).
     raw: Option<RowRing<f32>>,
     /// Output rows computed ahead (the vertical pass makes [`VROWS`] at once): rows
-    /// `pending_lo..pending_lo + pending_n`, row by row.
+    /// `pending_lo..pending_lo + pending_n`, `cout` wide.
     pending: Vec<f32>,
     pending_lo: usize,
     pending_n: usize,
 }
 
 impl Stage<'_> {
+    fn width_out(&self) -> usize {
+        self.cout.1 - self.cout.0
+    }
+
     /// Whether the next output row can be emitted now: it was computed ahead, or the input
     /// rows of a whole batch have arrived (of a single row at the end of the range).
     fn ready(&self, h: usize) -> bool {
@@ -198,8 +239,9 @@ impl Stage<'_> {
     }
 
     /// Computes the next output row (and the rest of its batch) unless it is pending.
-    fn compute(&mut self, isa: Isa, w: usize, h: usize) {
+    fn compute(&mut self, isa: Isa, h: usize) {
         let t = self.next_out;
+        let n = self.width_out();
         if !(self.pending_lo..self.pending_lo + self.pending_n).contains(&t) {
             let count = if t + VROWS <= self.hi { VROWS } else { 1 };
             let taps: Vec<&[f32]> = (0..2 * self.r + count)
@@ -214,9 +256,9 @@ impl Stage<'_> {
                 })
                 .collect();
             if count == VROWS {
-                vblur_rows(isa, &taps, self.half, &mut self.pending, w);
+                vblur_rows(isa, &taps, self.half, &mut self.pending, n);
             } else {
-                vblur(isa, &taps, self.half, &mut self.pending[..w]);
+                vblur(isa, &taps, self.half, &mut self.pending[..n]);
             }
             self.pending_lo = t;
             self.pending_n = count;
@@ -224,45 +266,81 @@ impl Stage<'_> {
     }
 
     /// The next output row, once computed.
-    fn next_row(&self, w: usize) -> &[f32] {
+    fn next_row(&self) -> &[f32] {
+        let n = self.width_out();
         let k = self.next_out - self.pending_lo;
-        &self.pending[k * w..(k + 1) * w]
+        &self.pending[k * n..(k + 1) * n]
     }
 }
 
-/// The DoG rows a band writes: for each layer, rows `a..b` of the layer.
+/// What a band does with its DoG rows.
+pub(super) enum BandMode<'o> {
+    /// Search rows `a..b` for extrema and refine them (octave `octave`), keeping only rings of
+    /// DoG rows.
+    Search { refine: &'o Refine, octave: usize },
+    /// Write DoG rows `a..b`, columns `cols`, of every layer (`dogs[layer]`, row by row).
+    Store {
+        cols: (usize, usize),
+        dogs: Vec<&'o mut [f32]>,
+    },
+}
+
+/// The rows of a band and what to do with them.
 pub(super) struct BandOut<'o> {
     pub a: usize,
     pub b: usize,
-    pub dogs: Vec<&'o mut [f32]>,
+    pub mode: BandMode<'o>,
     /// Rows `a.div_ceil(2)..` of the next octave's base (`w / 2` samples each), when seeded.
     pub next: Option<&'o mut [f32]>,
 }
 
+/// What a searching band found.
+#[derive(Default)]
+pub(super) struct BandFound {
+    /// Refined keypoints (octave pixels).
+    pub keypoints: Vec<Refined>,
+    /// Extrema whose refinement left the rings.
+    pub missing: Vec<Extremum>,
+}
+
 /// Runs the chain of `plan` over the rows `out.a..out.b` of the octave (reading whatever rows
-/// of the source those need), writes their DoG rows and next-octave base rows, and returns the
-/// extrema of the rows `a + 1 .. b - 1` (found while their DoG rows are still in cache; the
-/// first and last row of the band need a neighbour's rows).
+/// and columns of the source those need), writes their next-octave base rows, and either
+/// searches and refines their extrema or stores their DoG values ([`BandMode`]).
 pub(super) fn run_band(
     plan: &OctavePlan<'_>,
     src: &Source<'_>,
     isa: Isa,
     mut out: BandOut<'_>,
-) -> Vec<Extremum> {
-    let mut found = Vec::new();
-    let mut cols = Vec::new();
+) -> BandFound {
     let (w, h) = (plan.w, plan.h);
     let n = plan.kernels.len();
-    // Output ranges, from the last stage back: stage s needs rows lo - r_s .. hi + r_s of its
-    // input (clamped to the image; reflection supplies the rest).
-    let mut ranges = vec![(0usize, 0usize); n];
-    let (mut lo, mut hi) = (out.a, out.b);
+    let (search, (x0, x1)) = match &out.mode {
+        BandMode::Search { .. } => (true, (0, w)),
+        BandMode::Store { cols, .. } => (false, *cols),
+    };
+    assert!(x0 < x1 && x1 <= w && out.a < out.b && out.b <= h);
+    assert!(
+        search || out.next.is_none(),
+        "a stored patch seeds no octave"
+    );
+    // Output rows and columns, from the last stage back: stage s needs rows (columns) lo - r_s
+    // .. hi + r_s of its input (clamped to the image; reflection supplies the rest). A search
+    // also needs the margin rows around the band.
+    let margin = if search { plan.margin } else { 0 };
+    let mut rows = vec![(0usize, 0usize); n];
+    let mut cols = vec![(0usize, 0usize); n + 1];
+    let (mut lo, mut hi) = (out.a.saturating_sub(margin), (out.b + margin).min(h));
+    let (mut clo, mut chi) = (x0, x1);
     for s in (0..n).rev() {
-        ranges[s] = (lo, hi);
+        rows[s] = (lo, hi);
+        cols[s + 1] = (clo, chi);
         let r = plan.kernels[s].len() - 1;
         lo = lo.saturating_sub(r);
         hi = (hi + r).min(h);
+        clo = clo.saturating_sub(r);
+        chi = (chi + r).min(w);
     }
+    cols[0] = (clo, chi);
     let (src_lo, src_hi) = (lo, hi);
     let mut stages: Vec<Stage<'_>> = plan
         .kernels
@@ -272,57 +350,110 @@ pub(super) fn run_band(
             let r = half.len() - 1;
             let level = if plan.base_blur { s } else { s + 1 };
             let dog = (level > 0).then(|| level - 1);
+            let (cin, cout) = (cols[s], cols[s + 1]);
+            let nout = cout.1 - cout.0;
             Stage {
                 half,
                 r,
                 dog,
                 level,
-                hi: ranges[s].1,
-                next_out: ranges[s].0,
+                cin,
+                cout,
+                hi: rows[s].1,
+                next_out: rows[s].0,
                 received: 0,
-                hor: RowRing::new(2 * r + VROWS, w),
-                raw: dog.map(|_| RowRing::new(r + VROWS + 1, w)),
-                pending: vec![0f32; VROWS * w],
+                hor: RowRing::new(2 * r + VROWS, nout),
+                raw: dog.map(|_| RowRing::new(r + VROWS + 1, cin.1 - cin.0)),
+                pending: vec![0f32; VROWS * nout],
                 pending_lo: 0,
                 pending_n: 0,
             }
         })
         .collect();
-    let mut pad = vec![0f32; w + 2 * plan.kernels.iter().map(|k| k.len() - 1).max().unwrap_or(0)];
+    // DoG rings (search): layer d holds the rows from REFINE_MARGIN + 1 above the row the last
+    // layer has reached to as far as its own stage runs ahead of the last stage.
+    let last_layer = stages.iter().filter_map(|st| st.dog).max().unwrap_or(0);
+    let mut rings: Vec<RowRing<f32>> = if search {
+        (0..=last_layer)
+            .map(|d| {
+                let ahead: usize = stages
+                    .iter()
+                    .filter(|st| st.dog.is_some_and(|e| e > d))
+                    .map(|st| st.r + VROWS + 1)
+                    .sum();
+                RowRing::new(ahead + 2 * plan.margin + 4, w)
+            })
+            .collect()
+    } else {
+        Vec::new()
+    };
+    let mut found = BandFound::default();
+    let mut queue: std::collections::VecDeque<Extremum> = std::collections::VecDeque::new();
+    let mut cols_found = Vec::new();
+    let rmax = plan.kernels.iter().map(|k| k.len() - 1).max().unwrap_or(0);
+    let mut pad = vec![0f32; w + 2 * rmax];
     let mut scratch = [vec![0f32; w], vec![0f32; w], vec![0f32; w]];
     let push = |st: &mut Stage<'_>, y: usize, row: &[f32], pad: &mut [f32]| {
         if let Some(raw) = st.raw.as_mut() {
             raw.claim(y).copy_from_slice(row);
         }
-        let pad = &mut pad[..w + 2 * st.r];
-        fill_pad(row, 0, w, 0, w, st.r, pad);
+        let n = st.width_out();
+        let pad = &mut pad[..n + 2 * st.r];
+        fill_pad(row, st.cin.0, w, st.cout.0, n, st.r, pad);
         hblur(isa, pad, st.half, st.hor.claim(y));
         st.received = y + 1;
+    };
+    let params: Option<(&Refine, usize)> = match &out.mode {
+        BandMode::Search { refine, octave } => Some((*refine, *octave)),
+        BandMode::Store { .. } => None,
+    };
+    let refine = |rings: &[RowRing<f32>], e: Extremum, found: &mut BandFound| {
+        if let Some((refine, octave)) = params {
+            let dogs = RingDogs { rings, w, h };
+            match adjust(&dogs, octave, e.0, e.1, e.2, refine) {
+                Adjusted::Found(kp) => found.keypoints.push(kp),
+                Adjusted::Rejected => {}
+                Adjusted::Missing(..) => found.missing.push(e),
+            }
+        }
     };
     for y in src_lo..src_hi {
         {
             let row = src.row(y, w, h, &mut scratch);
-            push(&mut stages[0], y, row, &mut pad);
+            let (c0, c1) = stages[0].cin;
+            push(&mut stages[0], y, &row[c0..c1], &mut pad);
         }
         // Emit one row at a time from the deepest stage that can, so that a stage consumes
         // each row before the one above it sends the next (its rings hold just its window).
         while let Some(s) = (0..n).rev().find(|&s| stages[s].ready(h)) {
             let (head, tail) = stages.split_at_mut(s + 1);
-            let st = &mut head[s];
+            head[s].compute(isa, h);
+            let st = &head[s];
             let t = st.next_out;
-            let (dog, level) = (st.dog, st.level);
             let own = (out.a..out.b).contains(&t);
-            st.compute(isa, w, h);
-            let st = &*st;
-            let emitted = st.next_row(w);
-            if let (Some(layer), true) = (dog, own) {
-                let prev = st.raw.as_ref().expect("a DoG stage keeps its input").row(t);
-                let d = &mut out.dogs[layer][(t - out.a) * w..(t - out.a + 1) * w];
-                for ((d, &g), &p) in d.iter_mut().zip(emitted).zip(prev) {
-                    *d = g - p;
+            let emitted = st.next_row();
+            if let Some(layer) = st.dog {
+                // The DoG columns x0..x1 (all of the row when searching; a stage's output
+                // is wider than the last stage's).
+                let raw = st.raw.as_ref().expect("a DoG stage keeps its input").row(t);
+                let prev = &raw[x0 - st.cin.0..];
+                let emitted = &emitted[x0 - st.cout.0..];
+                let d: Option<&mut [f32]> = match &mut out.mode {
+                    BandMode::Search { .. } => Some(rings[layer].claim(t)),
+                    BandMode::Store { dogs, .. } if own => {
+                        let n = x1 - x0;
+                        let k = t - out.a;
+                        Some(&mut dogs[layer][k * n..(k + 1) * n])
+                    }
+                    BandMode::Store { .. } => None,
+                };
+                if let Some(d) = d {
+                    for ((d, &g), &p) in d.iter_mut().zip(emitted).zip(prev) {
+                        *d = g - p;
+                    }
                 }
             }
-            if own && Some(level) == plan.seed_level && t % 2 == 0 {
+            if own && Some(st.level) == plan.seed_level && t % 2 == 0 {
                 if let Some(next) = out.next.as_deref_mut() {
                     let nw = w / 2;
                     let k = t / 2 - out.a.div_ceil(2);
@@ -337,16 +468,140 @@ pub(super) fn run_band(
             if let Some(down) = tail.first_mut() {
                 push(down, t, emitted, &mut pad);
             }
+            let dog = st.dog;
             head[s].next_out = t + 1;
-            // D layer `dog` row t completes the neighbourhood of layer dog - 1, row t - 1.
-            if let (Some(d), true) = (dog, own) {
-                if d >= 2 && d - 1 <= plan.layers && t >= out.a + 2 && searched_row(plan, t - 1) {
-                    let dogs: Vec<&[f32]> = out.dogs.iter().map(|d| &**d).collect();
-                    extrema_in_row(plan, &dogs, out.a, d - 1, t - 1, &mut found, &mut cols);
+            if search && dog == Some(last_layer) {
+                // Row t of the last layer completes the neighbourhoods of row t - 1, and the
+                // margin below the extrema of row t - REFINE_MARGIN.
+                if t >= 1 && (out.a..out.b).contains(&(t - 1)) && searched_row(plan, t - 1) {
+                    let get = |layer: usize, r: usize| {
+                        assert!(
+                            rings[layer].has(r),
+                            "DoG row {r} of layer {layer} left its ring"
+                        );
+                        rings[layer].row(r)
+                    };
+                    for l in 1..=plan.layers {
+                        let before = queue.len();
+                        let mut e = Vec::new();
+                        extrema_in_row(plan, get, l, t - 1, &mut e, &mut cols_found);
+                        queue.extend(e);
+                        debug_assert!(queue.len() >= before);
+                    }
+                }
+                while queue.front().is_some_and(|e| e.1 + plan.margin <= t) {
+                    let e = queue.pop_front().expect("a queued extremum");
+                    refine(&rings, e, &mut found);
                 }
             }
         }
     }
+    for e in std::mem::take(&mut queue) {
+        refine(&rings, e, &mut found);
+    }
     debug_assert!(stages.iter().all(|st| st.next_out == st.hi));
     found
+}
+
+/// A stored block of every DoG layer: rows `a..b`, columns `x0..x1`.
+struct Patch {
+    a: usize,
+    b: usize,
+    x0: usize,
+    x1: usize,
+    dogs: Vec<Vec<f32>>,
+}
+
+/// DoG values from stored patches.
+struct Patches {
+    patches: Vec<Patch>,
+    w: usize,
+    h: usize,
+}
+
+impl DogRows for Patches {
+    fn cube(&self, layer: usize, r: usize, c: usize) -> Option<[[[f32; 3]; 3]; 3]> {
+        let p = self
+            .patches
+            .iter()
+            .find(|p| p.a < r && r + 1 < p.b && p.x0 < c && c + 1 < p.x1)?;
+        let n = p.x1 - p.x0;
+        cube_of(
+            |l, rr| {
+                let k = rr - p.a;
+                let row = p.dogs.get(l)?.get(k * n..(k + 1) * n)?;
+                Some(row)
+            },
+            layer,
+            r,
+            c - p.x0,
+        )
+    }
+    fn width(&self) -> usize {
+        self.w
+    }
+    fn height(&self) -> usize {
+        self.h
+    }
+}
+
+/// Refines the extrema whose refinement left the rings of their band, on patches of the DoG
+/// layers computed around every cube the refinement visits (the values are those of the
+/// streamed chain, bit for bit).
+pub(super) fn refine_on_patches(
+    plan: &OctavePlan<'_>,
+    src: &Source<'_>,
+    isa: Isa,
+    octave: usize,
+    refine: &Refine,
+    missing: &[Extremum],
+) -> Vec<Refined> {
+    /// Half size of a patch around a missing cube.
+    const HALF: usize = 8;
+    let (w, h) = (plan.w, plan.h);
+    let layers = plan.kernels.len() - usize::from(plan.base_blur);
+    let plan = OctavePlan {
+        seed_level: None,
+        ..*plan
+    };
+    let mut patches = Patches {
+        patches: Vec::new(),
+        w,
+        h,
+    };
+    let mut out = Vec::new();
+    for &(l, r, c) in missing {
+        loop {
+            match adjust(&patches, octave, l, r, c, refine) {
+                Adjusted::Found(kp) => {
+                    out.push(kp);
+                    break;
+                }
+                Adjusted::Rejected => break,
+                Adjusted::Missing(mr, mc) => {
+                    let (a, b) = (mr.saturating_sub(HALF), (mr + HALF + 1).min(h));
+                    let (x0, x1) = (mc.saturating_sub(HALF), (mc + HALF + 1).min(w));
+                    let mut dogs: Vec<Vec<f32>> = (0..layers)
+                        .map(|_| vec![0f32; (b - a) * (x1 - x0)])
+                        .collect();
+                    run_band(
+                        &plan,
+                        src,
+                        isa,
+                        BandOut {
+                            a,
+                            b,
+                            mode: BandMode::Store {
+                                cols: (x0, x1),
+                                dogs: dogs.iter_mut().map(|d| d.as_mut_slice()).collect(),
+                            },
+                            next: None,
+                        },
+                    );
+                    patches.patches.push(Patch { a, b, x0, x1, dogs });
+                }
+            }
+        }
+    }
+    out
 }
