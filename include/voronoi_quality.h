@@ -27,6 +27,12 @@
 #define VQ_VERSION_STRING "0.1.0"
 
 /**
+ * Number of histogram bins of a study row (over [0, 1], bin `k` is `[k/10, (k+1)/10)`, the last
+ * one closed).
+ */
+#define VQ_STUDY_BINS 10
+
+/**
  * Label of a cell edge lying on the domain side `y = y_min`.
  */
 #define VQ_BORDER_Y_MIN -1
@@ -147,11 +153,6 @@ typedef enum vq_thinning {
 } vq_thinning;
 
 /**
- * A site generator of the study.
- */
-typedef struct Generator Generator;
-
-/**
  * A density constant on each pixel of an image, with its prefix tables (opaque). Create with
  * `vq_density_new_*`, release with `vq_density_free`.
  */
@@ -173,6 +174,12 @@ typedef struct vq_keypoints vq_keypoints;
  * `vq_points_count` and `vq_points_data`, release it with `vq_points_free`.
  */
 typedef struct vq_points vq_points;
+
+/**
+ * The rows of a study (opaque), from `vq_study_new`: read them with `vq_study_row_count` and
+ * `vq_study_row` (or `vq_study_rows`), release them with `vq_study_free`.
+ */
+typedef struct vq_study vq_study;
 
 /**
  * A clipped Voronoi tessellation (opaque). Create with `vq_tessellation_new`, release with
@@ -478,6 +485,70 @@ typedef struct vq_canny_params {
 } vq_canny_params;
 
 /**
+ * A site generator of the study: one of the `VQ_GENERATOR_*` values (0 to
+ * `VQ_GENERATOR_COUNT - 1`). A plain integer rather than a C enum, so that every value a caller
+ * passes can be checked: any other value is rejected with `VQ_STATUS_INVALID_ARGUMENT`.
+ */
+typedef uint32_t vq_generator;
+
+/**
+ * One tessellation of a study: the sites of one generator (`centroidal_steps == 0`) or its
+ * centroid sites after `centroidal_steps` Lloyd iterations, and the quality of its cells.
+ * When the generator gave no site, `sites` and `cells` are 0, the histogram is all zeros and
+ * the quality figures are NaN.
+ */
+typedef struct vq_study_row {
+  /**
+   * The generator (a `VQ_GENERATOR_*` value).
+   */
+  vq_generator generator;
+  /**
+   * 0 for the generator's own sites, else the number of Lloyd steps of its centroid sites.
+   */
+  size_t centroidal_steps;
+  /**
+   * Number of sites (duplicates merged for the centroid sites).
+   */
+  size_t sites;
+  /**
+   * Number of cells of the tessellation (distinct sites); the histogram counts them.
+   */
+  size_t cells;
+  /**
+   * The paper's `q_all`: the mean cell quality, in (0, 1] (NaN without sites).
+   */
+  double q_all;
+  /**
+   * Mean quality of the cells not touching the image border (NaN when every cell does).
+   */
+  double interior_q_all;
+  /**
+   * Smallest cell quality.
+   */
+  double min;
+  /**
+   * Largest cell quality.
+   */
+  double max;
+  /**
+   * Standard deviation of the cell qualities (population).
+   */
+  double std_dev;
+  /**
+   * Cell qualities counted in `VQ_STUDY_BINS` equal bins over [0, 1].
+   */
+  uint64_t histogram[VQ_STUDY_BINS];
+  /**
+   * Seconds spent computing the sites (the generator, or the Lloyd steps).
+   */
+  double sites_seconds;
+  /**
+   * Seconds spent on the tessellation and its summary.
+   */
+  double tessellation_seconds;
+} vq_study_row;
+
+/**
  * Options for `vq_tessellation_new`. Initialise with `vq_tessellation_options_default()`.
  */
 typedef struct vq_tessellation_options {
@@ -565,6 +636,68 @@ typedef struct vq_quality_summary {
    */
   double std_dev;
 } vq_quality_summary;
+
+/**
+ * `goodFeaturesToTrack` corners with OpenCV's defaults and no corner limit (quality level
+ * 0.01, minimum distance 1, block 3, gradient 3, minimum eigenvalue).
+ */
+#define VQ_GENERATOR_CORNER 0
+
+/**
+ * 3x3 maxima of the Harris response (block 2, aperture 3, k 0.04) above 0.01 of its maximum.
+ */
+#define VQ_GENERATOR_HARRIS 1
+
+/**
+ * Canny (50, 150) edge pixels, thinned to at most 4000 spread evenly over the raster order.
+ */
+#define VQ_GENERATOR_EDGE 2
+
+/**
+ * DoG keypoints as OpenCV's SIFT detector with its defaults (duplicate locations merged).
+ */
+#define VQ_GENERATOR_KEYPOINT 3
+
+/**
+ * Pixels at the displaced modal intensity `M - a` (`a = 10` when `M >= 10`, else 0), at most
+ * 2000.
+ */
+#define VQ_GENERATOR_DOMINANT 4
+
+/**
+ * Pixels at the modal intensity `M`, at most 2000.
+ */
+#define VQ_GENERATOR_MODAL 5
+
+/**
+ * Pixels at the minimum and at the maximum intensity, at most 2000 of each.
+ */
+#define VQ_GENERATOR_EXTREMA 6
+
+/**
+ * 500 uniform random sites (seed 1).
+ */
+#define VQ_GENERATOR_RANDOM 7
+
+/**
+ * A square grid with the spacing that gives about 500 sites.
+ */
+#define VQ_GENERATOR_GRID 8
+
+/**
+ * A hexagonal lattice with the spacing that gives about 500 sites.
+ */
+#define VQ_GENERATOR_HEX 9
+
+/**
+ * Poisson-disk sites (30 attempts, seed 1) with a radius that gives roughly 500.
+ */
+#define VQ_GENERATOR_POISSON 10
+
+/**
+ * Number of generators: the valid `vq_generator` values are 0 to `VQ_GENERATOR_COUNT - 1`.
+ */
+#define VQ_GENERATOR_COUNT 11
 
 
 
@@ -983,6 +1116,73 @@ enum vq_status vq_ssim(const struct vq_gray_view *a,
                        float *map,
                        size_t map_stride,
                        size_t map_len);
+
+/**
+ * The lower-case name of a generator (`"corner"`, `"harris"`, `"edge"`, `"keypoint"`,
+ * `"dominant"`, `"modal"`, `"extrema"`, `"random"`, `"grid"`, `"hex"`, `"poisson"`; static,
+ * never to be freed), or NULL when `generator` is not a `VQ_GENERATOR_*` value.
+ */
+const char *vq_generator_name(vq_generator generator);
+
+/**
+ * Parses a generator name (as `vq_generator_name` gives; case and surrounding white space
+ * ignored) into `*out`. Errors: NULL `name` or `out`, a name that is not UTF-8 or not a
+ * generator (`VQ_STATUS_INVALID_ARGUMENT`, the message lists the names).
+ */
+enum vq_status vq_generator_from_name(const char *name, vq_generator *out);
+
+/**
+ * Writes the paper's four generators, `VQ_GENERATOR_CORNER`, `VQ_GENERATOR_EDGE`,
+ * `VQ_GENERATOR_DOMINANT`, `VQ_GENERATOR_KEYPOINT`, to `buffer` and 4 to `*count`. With
+ * `capacity < 4` only `*count` is written and `VQ_STATUS_BUFFER_TOO_SMALL` returned (so
+ * `buffer = NULL, capacity = 0` queries the count).
+ */
+enum vq_status vq_paper_generators(vq_generator *buffer, size_t capacity, size_t *count);
+
+/**
+ * Runs the study on `image`: each of the `n_generators` generators (`VQ_GENERATOR_*` values;
+ * repeats allowed) computes its sites with the parameters documented on its value, the sites
+ * are tessellated in the image rectangle and, when `centroidal_steps > 0`, so are their centroid
+ * sites after `centroidal_steps` Lloyd iterations under the density `max(I, 1)`. The generators
+ * run in parallel; the image is only read during the call. On success `*out` receives the rows:
+ * for each generator in order, the row of its sites, then (when `centroidal_steps > 0`) the row
+ * of its centroid sites, so `n_generators` or `2 * n_generators` rows. On failure `*out` is set
+ * to NULL.
+ *
+ * Errors: NULL `image`, `image->data`, `generators` or `out` (`VQ_STATUS_NULL_POINTER`); an
+ * empty image, a stride below the width, `n_generators == 0` or a value that is not a
+ * generator (`VQ_STATUS_INVALID_ARGUMENT`, the message names the index); an image too small
+ * for a generator (the keypoints need 14 x 14) or any error of a generator.
+ */
+enum vq_status vq_study_new(const struct vq_gray_view *image,
+                            const vq_generator *generators,
+                            size_t n_generators,
+                            size_t centroidal_steps,
+                            struct vq_study **out);
+
+/**
+ * Releases a study (NULL is allowed).
+ */
+void vq_study_free(struct vq_study *study);
+
+/**
+ * Writes the number of rows of the study to `*out`.
+ */
+enum vq_status vq_study_row_count(const struct vq_study *study, size_t *out);
+
+/**
+ * Copies row `index` of the study to `*out` (`VQ_STATUS_INDEX_OUT_OF_RANGE` when
+ * `index >= vq_study_row_count`).
+ */
+enum vq_status vq_study_row(const struct vq_study *study, size_t index, struct vq_study_row *out);
+
+/**
+ * Borrows all rows: `*rows` receives a pointer to `*count` consecutive rows (in the order of
+ * `vq_study_row`), valid until the study is freed.
+ */
+enum vq_status vq_study_rows(const struct vq_study *study,
+                             const struct vq_study_row **rows,
+                             size_t *count);
 
 /**
  * The default options (`threads = 0`: all cores).

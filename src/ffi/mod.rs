@@ -24,6 +24,7 @@ pub mod points;
 pub mod quality;
 pub mod sites;
 pub mod ssim;
+pub mod study;
 pub mod tessellation;
 
 use crate::error::{Error, ErrorKind};
