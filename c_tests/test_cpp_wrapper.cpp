@@ -6,6 +6,8 @@
 //     edges, density and tessellation as a copied ROI; maps are written into an output ROI in
 //     place without touching the pixels around it;
 //   * BGR / BGRA input converted exactly as cv::cvtColor; unsupported Mat types throw.
+//   * vq::study (the paper's experiment in one call) and vq::ssim: RAII, rows against the
+//     individual calls they summarise, ROI against copy, bad generators and sizes throw.
 // Exits non-zero when any check fails.
 
 #include <opencv2/core.hpp>
@@ -16,6 +18,7 @@
 // Included twice on purpose: the guards make the second inclusion a no-op.
 #include "voronoi_quality.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -311,6 +314,114 @@ static void test_colour(const cv::Mat &bgr) {
     expect_error("moved-from image", VQ_STATUS_NULL_POINTER, "", [&] { (void)img.view(); });
 }
 
+static bool same_row(const vq_study_row &a, const vq_study_row &b) {
+    // Everything but the timings; NaN figures (no interior cell) compare equal.
+    auto eq = [](double x, double y) { return x == y || (std::isnan(x) && std::isnan(y)); };
+    return a.generator == b.generator && a.centroidal_steps == b.centroidal_steps &&
+           a.sites == b.sites && a.cells == b.cells && eq(a.q_all, b.q_all) &&
+           eq(a.interior_q_all, b.interior_q_all) && eq(a.min, b.min) && eq(a.max, b.max) &&
+           eq(a.std_dev, b.std_dev) &&
+           std::memcmp(a.histogram, b.histogram, sizeof a.histogram) == 0;
+}
+
+static void test_study(const cv::Mat &gray) {
+    static_assert(!std::is_copy_constructible_v<vq::study>, "move-only");
+    static_assert(std::is_nothrow_move_constructible_v<vq::study>, "noexcept move");
+    static_assert(std::is_nothrow_move_assignable_v<vq::study>, "noexcept move");
+
+    CHECK(vq::generator_name(VQ_GENERATOR_HEX) == "hex");
+    CHECK(vq::generator_from_name("Keypoint") == VQ_GENERATOR_KEYPOINT);
+    const std::vector<vq_generator> paper = vq::paper_generators();
+    CHECK((paper == std::vector<vq_generator>{VQ_GENERATOR_CORNER, VQ_GENERATOR_EDGE,
+                                              VQ_GENERATOR_DOMINANT, VQ_GENERATOR_KEYPOINT}));
+    const std::vector<vq_generator> all = vq::all_generators();
+    CHECK(all.size() == VQ_GENERATOR_COUNT && all.back() == VQ_GENERATOR_POISSON);
+    for (vq_generator g : all) CHECK(vq::generator_from_name(vq::generator_name(g)) == g);
+    expect_error("generator name", VQ_STATUS_INVALID_ARGUMENT, "11",
+                 [] { (void)vq::generator_name(VQ_GENERATOR_COUNT); });
+    expect_error("generator from name", VQ_STATUS_INVALID_ARGUMENT, "unknown generator",
+                 [] { (void)vq::generator_from_name("voronoi"); });
+
+    // The paper's study (default generators, one Lloyd step) on a Mat and on an ROI of it.
+    const vq::study s = vq::study_of(gray);
+    CHECK(s.size() == 2 * paper.size());
+    const vq::span<vq_study_row> rows = s.rows();
+    CHECK(rows.size() == s.size());
+    for (std::size_t i = 0; i < rows.size(); i++) {
+        const vq_study_row &r = rows[i];
+        CHECK(r.generator == paper[i / 2] && r.centroidal_steps == i % 2);
+        CHECK(same_row(r, s.row(i)));
+        std::uint64_t total = 0;
+        for (std::uint64_t h : r.histogram) total += h;
+        CHECK(r.sites > 0 && r.cells > 0 && r.cells <= r.sites && total == r.cells);
+        CHECK(r.q_all > 0.0 && r.q_all <= 1.0 && r.min <= r.q_all && r.q_all <= r.max);
+        CHECK(r.sites_seconds >= 0.0 && r.tessellation_seconds >= 0.0);
+        std::printf("study %-8s %s: %5zu sites, q_all %.6f, interior %.6f\n",
+                    vq::generator_name(r.generator).c_str(),
+                    r.centroidal_steps ? "centroid" : "sites   ", r.sites, r.q_all,
+                    r.interior_q_all);
+    }
+    // The corner row is goodFeaturesToTrack's sites, tessellated in the image rectangle.
+    const vq::points corners = vq::good_features_to_track(gray);
+    vq::tessellation tc(corners, vq::rect_for(gray));
+    const vq::quality_summary qc = tc.summary(VQ_STUDY_BINS);
+    CHECK(rows[0].sites == corners.size() && rows[0].cells == tc.cell_count());
+    CHECK(rows[0].q_all == qc.stats.mean && rows[0].min == qc.stats.min);
+    CHECK(std::equal(qc.histogram.begin(), qc.histogram.end(), rows[0].histogram));
+    // Its centroid row: one Lloyd step under max(I, 1).
+    const std::vector<vq_point> cs = vq::density_of(gray, false, 1.0).centroid_sites(corners.to_vector(), 1);
+    CHECK(rows[1].sites == cs.size() && rows[1].q_all == vq::tessellation(cs, vq::rect_for(gray)).q_all());
+
+    cv::Mat roi = embed(gray, 5, 7);
+    const vq::study sr = vq::study_of(roi, {VQ_GENERATOR_EDGE, VQ_GENERATOR_GRID}, 0);
+    CHECK(sr.size() == 2);
+    CHECK(same_row(sr.row(0), s.row(2)));
+    CHECK(sr.row(1).generator == VQ_GENERATOR_GRID && sr.row(1).centroidal_steps == 0);
+
+    // Moves, errors.
+    vq::study moved(vq::study_of(gray, {VQ_GENERATOR_HEX}, 2));
+    vq_study *raw = moved.get();
+    vq::study other = std::move(moved);
+    CHECK(moved.get() == nullptr && other.get() == raw && other.size() == 2);
+    CHECK(other.row(1).centroidal_steps == 2);
+    expect_error("moved-from study", VQ_STATUS_NULL_POINTER, "study", [&] { (void)moved.size(); });
+    expect_error("row index", VQ_STATUS_INDEX_OUT_OF_RANGE, "row 2", [&] { (void)other.row(2); });
+    expect_error("bad generator", VQ_STATUS_INVALID_ARGUMENT, "generators[1]",
+                 [&] { vq::study_of(gray, {VQ_GENERATOR_EDGE, 4000000000u}); });
+    expect_error("no generator", VQ_STATUS_INVALID_ARGUMENT, "n_generators is 0",
+                 [&] { vq::study_of(gray, {}); });
+    expect_error("study CV_16UC1", VQ_STATUS_INVALID_ARGUMENT, "CV_16UC1",
+                 [] { vq::study_of(cv::Mat(20, 20, CV_16UC1, cv::Scalar(3))); });
+}
+
+static void test_ssim(const cv::Mat &gray) {
+    cv::Mat blurred;
+    cv::GaussianBlur(gray, blurred, cv::Size(5, 5), 1.2);
+    CHECK(std::fabs(vq::ssim(gray, gray) - 1.0) < 1e-12);
+    const double m = vq::ssim(gray, blurred);
+    CHECK(m > 0.3 && m < 0.99);
+    // ROIs are read in place; the map goes into an output ROI, the frame around it untouched.
+    cv::Mat ra = embed(gray, 3, 4), rb = embed(blurred, 8, 1);
+    cv::Mat frame(gray.rows + 6, gray.cols + 6, CV_32FC1, cv::Scalar(-7.0f));
+    cv::Mat out = frame(cv::Rect(3, 3, gray.cols, gray.rows));
+    const uchar *before = out.data;
+    CHECK(vq::ssim(ra, rb, out) == m);
+    CHECK(out.data == before && frame.at<float>(2, 2) == -7.0f &&
+          frame.at<float>(frame.rows - 1, frame.cols - 1) == -7.0f);
+    std::vector<float> v;
+    CHECK(vq::ssim(gray.clone(), blurred.clone(), out) == m);
+    const vq_gray_view va = vq::gray_mat(gray).view(), vb = vq::gray_mat(blurred).view();
+    CHECK(vq::ssim(va, vb, v) == m && v.size() == gray.total());
+    CHECK(v[7 * gray.cols + 9] == out.at<float>(7, 9));
+    // The mean is the map's mean with 5 pixels cropped from each side.
+    CHECK(std::fabs(cv::mean(out(cv::Rect(5, 5, gray.cols - 10, gray.rows - 10)))[0] - m) < 1e-6);
+    expect_error("ssim sizes", VQ_STATUS_INVALID_ARGUMENT, "same size",
+                 [&] { (void)vq::ssim(gray, gray(cv::Rect(0, 0, 50, 50))); });
+    expect_error("ssim too small", VQ_STATUS_INVALID_ARGUMENT, "at least 11",
+                 [&] { (void)vq::ssim(gray(cv::Rect(0, 0, 10, 40)), gray(cv::Rect(1, 1, 10, 40))); });
+    std::printf("SSIM face vs blurred: %.6f\n", m);
+}
+
 int main() {
     const cv::Mat gray = cv::imread("tests/data/astronaut_face_181x241.png", cv::IMREAD_GRAYSCALE);
     if (gray.empty()) {
@@ -333,6 +444,8 @@ int main() {
         test_bad_mats();
         test_roi(gray);
         test_colour(bgr);
+        test_study(gray);
+        test_ssim(gray);
     } catch (const vq::error &e) {
         std::printf("FAIL unexpected vq::error: %s\n", e.what());
         return 2;

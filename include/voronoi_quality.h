@@ -177,7 +177,7 @@ typedef struct vq_points vq_points;
 
 /**
  * The rows of a study (opaque), from `vq_study_new`: read them with `vq_study_row_count` and
- * `vq_study_row` (or `vq_study_rows`), release them with `vq_study_free`.
+ * `vq_study_row_at` (or `vq_study_rows`), release them with `vq_study_free`.
  */
 typedef struct vq_study vq_study;
 
@@ -1174,11 +1174,13 @@ enum vq_status vq_study_row_count(const struct vq_study *study, size_t *out);
  * Copies row `index` of the study to `*out` (`VQ_STATUS_INDEX_OUT_OF_RANGE` when
  * `index >= vq_study_row_count`).
  */
-enum vq_status vq_study_row(const struct vq_study *study, size_t index, struct vq_study_row *out);
+enum vq_status vq_study_row_at(const struct vq_study *study,
+                               size_t index,
+                               struct vq_study_row *out);
 
 /**
  * Borrows all rows: `*rows` receives a pointer to `*count` consecutive rows (in the order of
- * `vq_study_row`), valid until the study is freed.
+ * `vq_study_row_at`), valid until the study is freed.
  */
 enum vq_status vq_study_rows(const struct vq_study *study,
                              const struct vq_study_row **rows,

@@ -4,7 +4,7 @@
  *  - Every failing call throws vq::error, which carries the vq_status and the library's
  *    vq_last_error_message() (see error::status()).
  *  - Every handle has a move-only RAII owner that calls the matching vq_*_free: vq::points,
- *    vq::image, vq::density, vq::tessellation.
+ *    vq::keypoints, vq::image, vq::density, vq::tessellation, vq::study.
  *  - Outputs are std::vector (owned) or vq::span (borrowed from a handle, valid while it lives).
  *  - When <opencv2/core.hpp> is included before this header, overloads taking const cv::Mat&
  *    (CV_8UC1 used in place with step[0] as the stride, so an ROI costs no copy; CV_8UC3 BGR /
@@ -542,6 +542,100 @@ inline points keypoint_sites(const vq_gray_view &img,
     return points(detail::take(st, p));
 }
 
+// ---- SSIM and the study ----------------------------------------------------------------------
+
+/** Mean SSIM of two gray images of the same size (at least 11 x 11), as scikit-image (vq_ssim). */
+inline double ssim(const vq_gray_view &a, const vq_gray_view &b) {
+    double mean = 0.0;
+    check(vq_ssim(&a, &b, &mean, nullptr, 0, 0));
+    return mean;
+}
+/** Mean SSIM, and the SSIM of every pixel into `map` (a.width * a.height floats, row-major). */
+inline double ssim(const vq_gray_view &a, const vq_gray_view &b, std::vector<float> &map) {
+    if (a.width != 0 && a.height > SIZE_MAX / a.width)
+        throw error(VQ_STATUS_OVERFLOW, "width * height overflows");
+    map.resize(a.width * a.height);
+    double mean = 0.0;
+    check(vq_ssim(&a, &b, &mean, map.empty() ? nullptr : map.data(), a.width, map.size()));
+    return mean;
+}
+
+/** The name of a generator ("corner", ...); throws vq::error for a value that is not one. */
+inline std::string generator_name(vq_generator g) {
+    const char *s = vq_generator_name(g);
+    if (s == nullptr)
+        throw error(VQ_STATUS_INVALID_ARGUMENT,
+                    "vq: " + std::to_string(g) + " is not a vq_generator (expected 0 to " +
+                        std::to_string(VQ_GENERATOR_COUNT - 1) + ")");
+    return s;
+}
+/** The generator called `name` (case-insensitive, as vq_generator_from_name). */
+inline vq_generator generator_from_name(const std::string &name) {
+    vq_generator g = 0;
+    check(vq_generator_from_name(name.c_str(), &g));
+    return g;
+}
+/** The paper's four generators: corner, edge, dominant, keypoint (vq_paper_generators). */
+inline std::vector<vq_generator> paper_generators() {
+    std::size_t n = 0;
+    const vq_status st = vq_paper_generators(nullptr, 0, &n);
+    if (st != VQ_STATUS_OK && st != VQ_STATUS_BUFFER_TOO_SMALL) check(st);
+    std::vector<vq_generator> out(n);
+    check(vq_paper_generators(out.data(), out.size(), &n));
+    out.resize(n);
+    return out;
+}
+/** Every generator, VQ_GENERATOR_CORNER to VQ_GENERATOR_COUNT - 1. */
+inline std::vector<vq_generator> all_generators() {
+    std::vector<vq_generator> out;
+    for (vq_generator g = 0; g < VQ_GENERATOR_COUNT; g++) out.push_back(g);
+    return out;
+}
+
+/**
+ * An owned study (vq_study_new): the paper's experiment on one image, one row per tessellation
+ * (for each generator in order its sites, then its centroid sites when centroidal_steps > 0).
+ */
+class study {
+  public:
+    study() noexcept = default;
+    /** Takes ownership of `p` (may be NULL: every accessor then throws). */
+    explicit study(vq_study *p) noexcept : h_(p) {}
+    /** Runs `generators` on `img`, with `centroidal_steps` Lloyd steps for the centroid rows. */
+    explicit study(const vq_gray_view &img,
+                   const std::vector<vq_generator> &generators = paper_generators(),
+                   std::size_t centroidal_steps = 1) {
+        vq_study *p = nullptr;
+        check(vq_study_new(&img, generators.data(), generators.size(), centroidal_steps, &p));
+        h_ = handle_type(p);
+    }
+    /** Number of rows. */
+    std::size_t size() const {
+        std::size_t n = 0;
+        check(vq_study_row_count(h_.get(), &n));
+        return n;
+    }
+    /** A copy of row `i` (throws with VQ_STATUS_INDEX_OUT_OF_RANGE past the end). */
+    vq_study_row row(std::size_t i) const {
+        vq_study_row r;
+        check(vq_study_row_at(h_.get(), i, &r));
+        return r;
+    }
+    /** All rows, borrowed from this study. */
+    span<vq_study_row> rows() const {
+        const vq_study_row *p = nullptr;
+        std::size_t n = 0;
+        check(vq_study_rows(h_.get(), &p, &n));
+        return span<vq_study_row>(p, n);
+    }
+    vq_study *get() const noexcept { return h_.get(); }
+    vq_study *release() noexcept { return h_.release(); }
+
+  private:
+    using handle_type = detail::handle<vq_study, vq_study_free>;
+    handle_type h_;
+};
+
 // ---- quality of single elements ---------------------------------------------------------------
 
 inline double polygon_quality(const vq_point *vertices, std::size_t n) {
@@ -762,6 +856,26 @@ inline density density_of(const cv::Mat &img, bool inverted = false, double floo
                                     floor);
     }
     return density::from_gray(gray_mat(img).view(), inverted, floor);
+}
+/** Mean SSIM of two images of the same size (gray, or colour converted through gray_mat). */
+inline double ssim(const cv::Mat &a, const cv::Mat &b) {
+    return ssim(gray_mat(a).view(), gray_mat(b).view());
+}
+/** Mean SSIM, and the SSIM map into `map` (CV_32FC1, a's size; reused when it fits, ROI allowed). */
+inline double ssim(const cv::Mat &a, const cv::Mat &b, cv::Mat &map) {
+    gray_mat ga(a), gb(b);
+    detail::prepare_output(map, a.rows, a.cols, CV_32FC1);
+    const vq_gray_view va = ga.view(), vb = gb.view();
+    double mean = 0.0;
+    check(vq_ssim(&va, &vb, &mean, map.ptr<float>(), detail::float_stride(map),
+                  detail::elements_available(map)));
+    return mean;
+}
+/** The study of an image (gray, or colour converted through gray_mat; see vq::study). */
+inline study study_of(const cv::Mat &img,
+                      const std::vector<vq_generator> &generators = paper_generators(),
+                      std::size_t centroidal_steps = 1) {
+    return study(gray_mat(img).view(), generators, centroidal_steps);
 }
 /** The tessellation of OpenCV points in an image's domain. */
 template <class T>

@@ -224,7 +224,7 @@ impl TryFrom<&StudyRow> for vq_study_row {
 }
 
 /// The rows of a study (opaque), from `vq_study_new`: read them with `vq_study_row_count` and
-/// `vq_study_row` (or `vq_study_rows`), release them with `vq_study_free`.
+/// `vq_study_row_at` (or `vq_study_rows`), release them with `vq_study_free`.
 pub struct vq_study {
     rows: Vec<vq_study_row>,
 }
@@ -287,7 +287,7 @@ pub unsafe extern "C" fn vq_study_row_count(study: *const vq_study, out: *mut us
 /// Copies row `index` of the study to `*out` (`VQ_STATUS_INDEX_OUT_OF_RANGE` when
 /// `index >= vq_study_row_count`).
 #[no_mangle]
-pub unsafe extern "C" fn vq_study_row(
+pub unsafe extern "C" fn vq_study_row_at(
     study: *const vq_study,
     index: usize,
     out: *mut vq_study_row,
@@ -306,7 +306,7 @@ pub unsafe extern "C" fn vq_study_row(
 }
 
 /// Borrows all rows: `*rows` receives a pointer to `*count` consecutive rows (in the order of
-/// `vq_study_row`), valid until the study is freed.
+/// `vq_study_row_at`), valid until the study is freed.
 #[no_mangle]
 pub unsafe extern "C" fn vq_study_rows(
     study: *const vq_study,
@@ -432,7 +432,7 @@ mod tests {
             assert_eq!(count, 6);
             for (i, r) in rust.iter().enumerate() {
                 let mut c = std::mem::zeroed::<vq_study_row>();
-                assert_eq!(vq_study_row(s, i, &mut c), vq_status::VQ_STATUS_OK);
+                assert_eq!(vq_study_row_at(s, i, &mut c), vq_status::VQ_STATUS_OK);
                 assert_eq!(c, *rows.add(i));
                 assert_eq!(c.generator, c_generator(r.generator));
                 assert_eq!(c.centroidal_steps, r.centroidal_steps);
@@ -445,12 +445,12 @@ mod tests {
             }
             let mut c = std::mem::zeroed::<vq_study_row>();
             assert_eq!(
-                vq_study_row(s, 6, &mut c),
+                vq_study_row_at(s, 6, &mut c),
                 vq_status::VQ_STATUS_INDEX_OUT_OF_RANGE
             );
             assert!(msg().contains("row 6"), "{}", msg());
             assert_eq!(
-                vq_study_row(s, 0, null_mut()),
+                vq_study_row_at(s, 0, null_mut()),
                 vq_status::VQ_STATUS_NULL_POINTER
             );
             vq_study_free(s);
