@@ -199,6 +199,62 @@ static void test_quality_functions(void) {
     CHECK_STATUS(vq_tetrahedron_quality(NULL, &q), VQ_STATUS_NULL_POINTER);
 }
 
+/* Enumerations taken from C are checked integers: an out-of-range value is an error, not UB. */
+static void test_bad_enum_values(void) {
+    CHECK(strcmp(vq_status_name(VQ_STATUS_INTERNAL), "VQ_STATUS_INTERNAL") == 0);
+    CHECK(strcmp(vq_status_name((vq_status)12345), "VQ_STATUS_UNKNOWN") == 0);
+    CHECK(strcmp(vq_status_name(12), "VQ_STATUS_UNKNOWN") == 0);
+    CHECK(strcmp(vq_status_name(-1), "VQ_STATUS_UNKNOWN") == 0);
+
+    /* One red and one blue pixel, BGR and RGB. */
+    const uint8_t bgr[6] = {0, 0, 255, 255, 0, 0};
+    uint8_t gray[2] = {0, 0};
+    CHECK_STATUS(vq_gray_from_interleaved(bgr, 2, 1, 6, VQ_CHANNELS_BGR, gray, 2, 2), VQ_STATUS_OK);
+    CHECK(gray[0] == 76 && gray[1] == 29);
+    vq_channel_order order = VQ_CHANNELS_RGB;
+    CHECK_STATUS(vq_gray_from_interleaved(bgr, 2, 1, 6, order, gray, 2, 2), VQ_STATUS_OK);
+    CHECK(gray[0] == 29 && gray[1] == 76);
+    gray[0] = gray[1] = 42;
+    CHECK_STATUS(vq_gray_from_interleaved(bgr, 2, 1, 6, (vq_channel_order)99, gray, 2, 2),
+                 VQ_STATUS_INVALID_ARGUMENT);
+    CHECK(strstr(vq_last_error_message(), "`order` is 99") != NULL);
+    CHECK(strstr(vq_last_error_message(), "vq_channel_order") != NULL);
+    CHECK(gray[0] == 42 && gray[1] == 42);
+    CHECK_STATUS(vq_gray_from_interleaved(bgr, 2, 1, 6, (vq_channel_order)-1, gray, 2, 2),
+                 VQ_STATUS_INVALID_ARGUMENT);
+    CHECK(strstr(vq_last_error_message(), "4294967295") != NULL);
+
+    /* A vertical step edge. */
+    enum { W = 24, H = 20 };
+    uint8_t img[W * H];
+    for (int p = 0; p < W * H; p++) img[p] = (p % W) >= 12 ? 220 : 20;
+    vq_gray_view v = {img, W, H, W};
+    vq_canny_params cp = vq_canny_params_default();
+    CHECK(cp.thinning == VQ_THINNING_NONE);
+    vq_points *pts = NULL;
+    CHECK_STATUS(vq_canny_sites(&v, &cp, &pts), VQ_STATUS_OK);
+    size_t all = vq_points_count(pts);
+    CHECK(all >= 10);
+    vq_points_free(pts);
+    cp.thinning = VQ_THINNING_AT_MOST;
+    cp.thinning_value = 3;
+    CHECK_STATUS(vq_canny_sites(&v, &cp, &pts), VQ_STATUS_OK);
+    CHECK(vq_points_count(pts) == 3);
+    vq_points_free(pts);
+    cp.thinning = 99;
+    pts = (vq_points *)&cp; /* garbage on purpose: must be reset to NULL */
+    CHECK_STATUS(vq_canny_sites(&v, &cp, &pts), VQ_STATUS_INVALID_ARGUMENT);
+    CHECK(pts == NULL);
+    CHECK(strstr(vq_last_error_message(), "`params->thinning` is 99") != NULL);
+    CHECK(strstr(vq_last_error_message(), "vq_thinning") != NULL);
+    /* vq_canny ignores the thinning. */
+    uint8_t edges[W * H];
+    CHECK_STATUS(vq_canny(&v, &cp, edges, W, sizeof edges), VQ_STATUS_OK);
+
+    /* The study's generators (see also test_study.c). */
+    CHECK(vq_generator_name((vq_generator)99) == NULL);
+}
+
 static void test_random(void) {
     enum { N = 20000 };
     vq_point *sites = malloc(N * sizeof *sites);
@@ -230,6 +286,7 @@ int main(void) {
     test_lattice();
     test_bad_input();
     test_quality_functions();
+    test_bad_enum_values();
     test_random();
     if (failures) {
         fprintf(stderr, "%d checks failed\n", failures);

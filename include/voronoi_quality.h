@@ -9,6 +9,9 @@
  *  - vq_last_error_message() describes the most recent failure on the calling thread.
  *  - Handles come from vq_*_new and are released with the matching vq_*_free (NULL is allowed).
  *  - Pointers returned by accessors borrow from the handle and live until it is freed.
+ *  - Enumerations passed to the library (vq_channel_order, vq_thinning, vq_generator) are
+ *    uint32_t typedefs with #defined VQ_* values; any other value is rejected with
+ *    VQ_STATUS_INVALID_ARGUMENT. vq_status stays an enum: it is only returned.
  *  - Pixel convention: pixel (i, j) (column i, row j) is the unit square centred on the point
  *    (i, j); a W x H image covers [-0.5, W - 0.5] x [-0.5, H - 0.5].
  */
@@ -113,46 +116,6 @@ typedef enum vq_status {
 } vq_status;
 
 /**
- * Channel layout of interleaved 8-bit colour data.
- */
-typedef enum vq_channel_order {
-  /**
-   * Red, green, blue.
-   */
-  VQ_CHANNELS_RGB = 0,
-  /**
-   * Blue, green, red (OpenCV's default).
-   */
-  VQ_CHANNELS_BGR = 1,
-  /**
-   * Red, green, blue, alpha.
-   */
-  VQ_CHANNELS_RGBA = 2,
-  /**
-   * Blue, green, red, alpha.
-   */
-  VQ_CHANNELS_BGRA = 3,
-} vq_channel_order;
-
-/**
- * How edge sites are thinned.
- */
-typedef enum vq_thinning {
-  /**
-   * All edge pixels.
-   */
-  VQ_THINNING_NONE = 0,
-  /**
-   * Every `thinning_value`-th edge pixel in raster order (value >= 1).
-   */
-  VQ_THINNING_EVERY_KTH = 1,
-  /**
-   * At most `thinning_value` edge pixels, spread evenly over the raster order.
-   */
-  VQ_THINNING_AT_MOST = 2,
-} vq_thinning;
-
-/**
  * A density constant on each pixel of an image, with its prefix tables (opaque). Create with
  * `vq_density_new_*`, release with `vq_density_free`.
  */
@@ -255,6 +218,13 @@ typedef struct vq_lloyd_step {
    */
   double max_move;
 } vq_lloyd_step;
+
+/**
+ * Channel layout of interleaved 8-bit colour data: one of the `VQ_CHANNELS_*` values. A plain
+ * integer rather than a C enum, so that every value a caller passes can be checked: any other
+ * value is rejected with `VQ_STATUS_INVALID_ARGUMENT`.
+ */
+typedef uint32_t vq_channel_order;
 
 /**
  * Decoding limits for `vq_image_load`.
@@ -455,6 +425,13 @@ typedef struct vq_gftt_params {
 } vq_gftt_params;
 
 /**
+ * How edge sites are thinned: one of the `VQ_THINNING_*` values. A plain integer rather than a
+ * C enum, so that every value a caller stores can be checked: `vq_canny_sites` rejects any other
+ * value with `VQ_STATUS_INVALID_ARGUMENT`.
+ */
+typedef uint32_t vq_thinning;
+
+/**
  * Parameters of the Canny functions (those of `cv::Canny`, plus the site thinning).
  */
 typedef struct vq_canny_params {
@@ -475,9 +452,10 @@ typedef struct vq_canny_params {
    */
   bool l2_gradient;
   /**
-   * Thinning of the edge sites (`vq_canny_sites` only). Default none.
+   * Thinning of the edge sites, a `VQ_THINNING_*` value (`vq_canny_sites` only; `vq_canny`
+   * ignores it). Default `VQ_THINNING_NONE`.
    */
-  enum vq_thinning thinning;
+  vq_thinning thinning;
   /**
    * The thinning's k or maximum count. Default 0.
    */
@@ -638,6 +616,41 @@ typedef struct vq_quality_summary {
 } vq_quality_summary;
 
 /**
+ * Red, green, blue.
+ */
+#define VQ_CHANNELS_RGB 0
+
+/**
+ * Blue, green, red (OpenCV's default).
+ */
+#define VQ_CHANNELS_BGR 1
+
+/**
+ * Red, green, blue, alpha (alpha ignored).
+ */
+#define VQ_CHANNELS_RGBA 2
+
+/**
+ * Blue, green, red, alpha (alpha ignored).
+ */
+#define VQ_CHANNELS_BGRA 3
+
+/**
+ * All edge pixels.
+ */
+#define VQ_THINNING_NONE 0
+
+/**
+ * Every `thinning_value`-th edge pixel in raster order (value >= 1).
+ */
+#define VQ_THINNING_EVERY_KTH 1
+
+/**
+ * At most `thinning_value` edge pixels, spread evenly over the raster order.
+ */
+#define VQ_THINNING_AT_MOST 2
+
+/**
  * `goodFeaturesToTrack` corners with OpenCV's defaults and no corner limit (quality level
  * 0.01, minimum distance 1, block 3, gradient 3, minimum eigenvalue).
  */
@@ -720,9 +733,12 @@ const char *vq_last_error_message(void);
 const char *vq_version(void);
 
 /**
- * The short name of a status code, e.g. `"VQ_STATUS_NULL_POINTER"` (static, never NULL).
+ * The short name of a status code, e.g. `"VQ_STATUS_NULL_POINTER"`, or `"VQ_STATUS_UNKNOWN"`
+ * when `status` is not a `vq_status` value (static, never NULL, never to be freed). The
+ * parameter is an `int`, not a `vq_status`, so that any value is accepted; a `vq_status`
+ * converts to it implicitly.
  */
-const char *vq_status_name(enum vq_status status);
+const char *vq_status_name(int status);
 
 /**
  * Creates the uniform density `rho = 1` on a `width x height` image domain.
@@ -815,13 +831,14 @@ enum vq_status vq_centroid_sites(const struct vq_density *density,
  * Converts interleaved 8-bit colour (`width` pixels per row, rows `stride` bytes apart) into
  * gray exactly as OpenCV 4's `cvtColor(COLOR_BGR2GRAY)` (or RGB2GRAY, ...): weights 0.299,
  * 0.587, 0.114 in 15-bit fixed point, rounded. The result goes to `out` (rows `out_stride`
- * bytes apart, `out_len` bytes available).
+ * bytes apart, `out_len` bytes available). `order` is a `VQ_CHANNELS_*` value; any other is
+ * rejected with `VQ_STATUS_INVALID_ARGUMENT`, before the pixels are read.
  */
 enum vq_status vq_gray_from_interleaved(const uint8_t *data,
                                         size_t width,
                                         size_t height,
                                         size_t stride,
-                                        enum vq_channel_order order,
+                                        vq_channel_order order,
                                         uint8_t *out,
                                         size_t out_stride,
                                         size_t out_len);
@@ -1090,6 +1107,8 @@ enum vq_status vq_canny(const struct vq_gray_view *image,
 
 /**
  * The Canny edge pixels in raster order, thinned as `params` says, as a new point array.
+ * A `params->thinning` that is not a `VQ_THINNING_*` value is rejected with
+ * `VQ_STATUS_INVALID_ARGUMENT`.
  */
 enum vq_status vq_canny_sites(const struct vq_gray_view *image,
                               const struct vq_canny_params *params,

@@ -53,24 +53,41 @@ pub(crate) unsafe fn gray_view<'a>(v: *const vq_gray_view, name: &str) -> Result
     )
 }
 
-/// Channel layout of interleaved 8-bit colour data.
-#[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum vq_channel_order {
-    /// Red, green, blue.
-    VQ_CHANNELS_RGB = 0,
-    /// Blue, green, red (OpenCV's default).
-    VQ_CHANNELS_BGR = 1,
-    /// Red, green, blue, alpha.
-    VQ_CHANNELS_RGBA = 2,
-    /// Blue, green, red, alpha.
-    VQ_CHANNELS_BGRA = 3,
+/// Channel layout of interleaved 8-bit colour data: one of the `VQ_CHANNELS_*` values. A plain
+/// integer rather than a C enum, so that every value a caller passes can be checked: any other
+/// value is rejected with `VQ_STATUS_INVALID_ARGUMENT`.
+pub type vq_channel_order = u32;
+
+/// Red, green, blue.
+pub const VQ_CHANNELS_RGB: vq_channel_order = 0;
+/// Blue, green, red (OpenCV's default).
+pub const VQ_CHANNELS_BGR: vq_channel_order = 1;
+/// Red, green, blue, alpha (alpha ignored).
+pub const VQ_CHANNELS_RGBA: vq_channel_order = 2;
+/// Blue, green, red, alpha (alpha ignored).
+pub const VQ_CHANNELS_BGRA: vq_channel_order = 3;
+
+/// The Rust channel order of a C value, or an error naming `what`.
+pub(crate) fn channel_order_of(order: vq_channel_order, what: &str) -> Result<ChannelOrder> {
+    Ok(match order {
+        VQ_CHANNELS_RGB => ChannelOrder::Rgb,
+        VQ_CHANNELS_BGR => ChannelOrder::Bgr,
+        VQ_CHANNELS_RGBA => ChannelOrder::Rgba,
+        VQ_CHANNELS_BGRA => ChannelOrder::Bgra,
+        _ => {
+            return Err(Error::invalid(format!(
+                "`{what}` is {order}, not a vq_channel_order (expected VQ_CHANNELS_RGB (0), \
+                 VQ_CHANNELS_BGR (1), VQ_CHANNELS_RGBA (2) or VQ_CHANNELS_BGRA (3))"
+            )))
+        }
+    })
 }
 
 /// Converts interleaved 8-bit colour (`width` pixels per row, rows `stride` bytes apart) into
 /// gray exactly as OpenCV 4's `cvtColor(COLOR_BGR2GRAY)` (or RGB2GRAY, ...): weights 0.299,
 /// 0.587, 0.114 in 15-bit fixed point, rounded. The result goes to `out` (rows `out_stride`
-/// bytes apart, `out_len` bytes available).
+/// bytes apart, `out_len` bytes available). `order` is a `VQ_CHANNELS_*` value; any other is
+/// rejected with `VQ_STATUS_INVALID_ARGUMENT`, before the pixels are read.
 #[no_mangle]
 pub unsafe extern "C" fn vq_gray_from_interleaved(
     data: *const u8,
@@ -83,12 +100,7 @@ pub unsafe extern "C" fn vq_gray_from_interleaved(
     out_len: usize,
 ) -> vq_status {
     guard(|| {
-        let order = match order {
-            vq_channel_order::VQ_CHANNELS_RGB => ChannelOrder::Rgb,
-            vq_channel_order::VQ_CHANNELS_BGR => ChannelOrder::Bgr,
-            vq_channel_order::VQ_CHANNELS_RGBA => ChannelOrder::Rgba,
-            vq_channel_order::VQ_CHANNELS_BGRA => ChannelOrder::Bgra,
-        };
+        let order = channel_order_of(order, "order")?;
         let row_bytes = width
             .checked_mul(order.channels())
             .ok_or_else(|| Error::overflow("width * channels overflows"))?;
@@ -291,7 +303,7 @@ mod tests {
                     2,
                     1,
                     6,
-                    vq_channel_order::VQ_CHANNELS_BGR,
+                    VQ_CHANNELS_BGR,
                     out.as_mut_ptr(),
                     2,
                     2
@@ -305,13 +317,71 @@ mod tests {
                     2,
                     1,
                     6,
-                    vq_channel_order::VQ_CHANNELS_BGR,
+                    VQ_CHANNELS_BGR,
                     out.as_mut_ptr(),
                     2,
                     1
                 ),
                 vq_status::VQ_STATUS_BUFFER_TOO_SMALL
             );
+        }
+    }
+
+    #[test]
+    fn channel_orders_are_checked() {
+        let msg = || {
+            unsafe { CStr::from_ptr(crate::ffi::vq_last_error_message()) }
+                .to_string_lossy()
+                .into_owned()
+        };
+        // One red pixel then one blue, with room for a fourth channel.
+        let px = [255u8, 0, 0, 7, 0, 0, 255, 7];
+        let expected = [
+            (VQ_CHANNELS_RGB, 3, [76u8, 29]),
+            (VQ_CHANNELS_BGR, 3, [29, 76]),
+            (VQ_CHANNELS_RGBA, 4, [76, 29]),
+            (VQ_CHANNELS_BGRA, 4, [29, 76]),
+        ];
+        for (order, channels, gray) in expected {
+            assert_eq!(channel_order_of(order, "o").unwrap().channels(), channels);
+            let src: Vec<u8> = if channels == 3 {
+                [&px[0..3], &px[4..7]].concat()
+            } else {
+                px.to_vec()
+            };
+            let mut out = [0u8; 2];
+            let st = unsafe {
+                vq_gray_from_interleaved(
+                    src.as_ptr(),
+                    2,
+                    1,
+                    src.len(),
+                    order,
+                    out.as_mut_ptr(),
+                    2,
+                    2,
+                )
+            };
+            assert_eq!(st, vq_status::VQ_STATUS_OK, "{order}: {}", msg());
+            assert_eq!(out, gray, "order {order}");
+        }
+        for bad in [4u32, 99, u32::MAX] {
+            let mut out = [42u8; 2];
+            let st = unsafe {
+                vq_gray_from_interleaved(px.as_ptr(), 2, 1, 8, bad, out.as_mut_ptr(), 2, 2)
+            };
+            assert_eq!(st, vq_status::VQ_STATUS_INVALID_ARGUMENT);
+            let m = msg();
+            assert!(
+                m.contains(&format!("`order` is {bad}")) && m.contains("vq_channel_order"),
+                "{m}"
+            );
+            assert_eq!(out, [42, 42], "nothing written");
+            // Checked before the pointers: a bad order with NULL data is still that error.
+            let st = unsafe {
+                vq_gray_from_interleaved(std::ptr::null(), 2, 1, 8, bad, out.as_mut_ptr(), 2, 2)
+            };
+            assert_eq!(st, vq_status::VQ_STATUS_INVALID_ARGUMENT);
         }
     }
 }

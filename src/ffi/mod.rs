@@ -12,6 +12,18 @@
 //! * Opaque handles are created by a `vq_*_new` function and released by the matching
 //!   `vq_*_free`, which accepts NULL.
 //! * Pointers returned by accessors borrow from the handle and stay valid until it is freed.
+//! * No Rust enum receives a value from C: C allows any integer in an enum, and a Rust enum
+//!   holding an undeclared value is undefined behaviour. Enumerations passed in (arguments and
+//!   fields read by the library: `vq_channel_order`, `vq_thinning`, `vq_generator`) are
+//!   `uint32_t` typedefs with `#define`d `VQ_*` values, checked on use (any other value gives
+//!   `VQ_STATUS_INVALID_ARGUMENT` naming it); `vq_status_name` takes an `int`. `vq_status`
+//!   stays a C enum because it only goes out (the return value of every function).
+//! * Flags are C `bool` (`_Bool`) and Rust `bool`, which share one ABI. A C `bool` written by
+//!   ordinary C (assignment, initialisation, conversion) is always 0 or 1, so the Rust `bool`
+//!   is sound; only bytes forced into one (`memcpy`, type punning, uninitialised memory) could
+//!   hold another value, and such a value is no valid `bool` to C compilers either (GCC and
+//!   Clang also assume 0 or 1). So flags (`upsample`, `use_harris`, `l2_gradient`, `inverted`)
+//!   stay `bool`.
 
 #![allow(non_camel_case_types)]
 #![allow(clippy::missing_safety_doc)]
@@ -29,7 +41,7 @@ pub mod tessellation;
 
 use crate::error::{Error, ErrorKind};
 use std::cell::RefCell;
-use std::ffi::{c_char, CString};
+use std::ffi::{c_char, c_int, CStr, CString};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
 /// Status code returned by every fallible `vq_*` function.
@@ -245,10 +257,27 @@ pub extern "C" fn vq_version() -> *const c_char {
     concat!(env!("CARGO_PKG_VERSION"), "\0").as_ptr() as *const c_char
 }
 
-/// The short name of a status code, e.g. `"VQ_STATUS_NULL_POINTER"` (static, never NULL).
-#[no_mangle]
-pub extern "C" fn vq_status_name(status: vq_status) -> *const c_char {
-    let s: &'static std::ffi::CStr = match status {
+/// Every status, in the order of their values (`STATUSES[s as usize] == s`).
+const STATUSES: [vq_status; 12] = [
+    vq_status::VQ_STATUS_OK,
+    vq_status::VQ_STATUS_NULL_POINTER,
+    vq_status::VQ_STATUS_INVALID_ARGUMENT,
+    vq_status::VQ_STATUS_NON_FINITE,
+    vq_status::VQ_STATUS_OUTSIDE_DOMAIN,
+    vq_status::VQ_STATUS_OVERFLOW,
+    vq_status::VQ_STATUS_INDEX_OUT_OF_RANGE,
+    vq_status::VQ_STATUS_BUFFER_TOO_SMALL,
+    vq_status::VQ_STATUS_IO,
+    vq_status::VQ_STATUS_DECODE,
+    vq_status::VQ_STATUS_OUT_OF_MEMORY,
+    vq_status::VQ_STATUS_INTERNAL,
+];
+
+const _: () = assert!(STATUSES.len() == vq_status::VQ_STATUS_INTERNAL as usize + 1);
+
+/// The name of a status (exhaustive: a new status fails to compile here).
+fn status_name(status: vq_status) -> &'static CStr {
+    match status {
         vq_status::VQ_STATUS_OK => c"VQ_STATUS_OK",
         vq_status::VQ_STATUS_NULL_POINTER => c"VQ_STATUS_NULL_POINTER",
         vq_status::VQ_STATUS_INVALID_ARGUMENT => c"VQ_STATUS_INVALID_ARGUMENT",
@@ -261,14 +290,27 @@ pub extern "C" fn vq_status_name(status: vq_status) -> *const c_char {
         vq_status::VQ_STATUS_DECODE => c"VQ_STATUS_DECODE",
         vq_status::VQ_STATUS_OUT_OF_MEMORY => c"VQ_STATUS_OUT_OF_MEMORY",
         vq_status::VQ_STATUS_INTERNAL => c"VQ_STATUS_INTERNAL",
-    };
-    s.as_ptr()
+    }
+}
+
+/// The short name of a status code, e.g. `"VQ_STATUS_NULL_POINTER"`, or `"VQ_STATUS_UNKNOWN"`
+/// when `status` is not a `vq_status` value (static, never NULL, never to be freed). The
+/// parameter is an `int`, not a `vq_status`, so that any value is accepted; a `vq_status`
+/// converts to it implicitly.
+#[no_mangle]
+pub extern "C" fn vq_status_name(status: c_int) -> *const c_char {
+    guard_value(c"VQ_STATUS_UNKNOWN".as_ptr(), || {
+        usize::try_from(status)
+            .ok()
+            .and_then(|i| STATUSES.get(i))
+            .map_or(c"VQ_STATUS_UNKNOWN", |&s| status_name(s))
+            .as_ptr()
+    })
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use std::ffi::CStr;
 
     #[test]
     fn panics_become_internal_errors() {
@@ -290,6 +332,33 @@ mod tests {
         .unwrap();
         let msg = unsafe { CStr::from_ptr(vq_last_error_message()) };
         assert_eq!(msg.to_str().unwrap(), "bad width");
+    }
+
+    #[test]
+    fn status_names_accept_any_int() {
+        let name = |s: c_int| {
+            unsafe { CStr::from_ptr(vq_status_name(s)) }
+                .to_str()
+                .unwrap()
+        };
+        for (i, &s) in STATUSES.iter().enumerate() {
+            assert_eq!(s as usize, i, "STATUSES is in the order of the values");
+            assert_eq!(name(s as c_int), status_name(s).to_str().unwrap());
+            assert!(name(s as c_int).starts_with("VQ_STATUS_"));
+        }
+        assert_eq!(name(vq_status::VQ_STATUS_OK as c_int), "VQ_STATUS_OK");
+        assert_eq!(
+            name(vq_status::VQ_STATUS_INTERNAL as c_int),
+            "VQ_STATUS_INTERNAL"
+        );
+        for bad in [12, 99, 12345, -1, c_int::MIN, c_int::MAX] {
+            assert_eq!(name(bad), "VQ_STATUS_UNKNOWN", "{bad}");
+        }
+        // The status of every error kind has its own name.
+        let mut names: Vec<&str> = STATUSES.iter().map(|&s| name(s as c_int)).collect();
+        names.sort_unstable();
+        names.dedup();
+        assert_eq!(names.len(), STATUSES.len());
     }
 
     #[test]

@@ -66,16 +66,31 @@ pub extern "C" fn vq_gftt_params_default() -> vq_gftt_params {
     }
 }
 
-/// How edge sites are thinned.
-#[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum vq_thinning {
-    /// All edge pixels.
-    VQ_THINNING_NONE = 0,
-    /// Every `thinning_value`-th edge pixel in raster order (value >= 1).
-    VQ_THINNING_EVERY_KTH = 1,
-    /// At most `thinning_value` edge pixels, spread evenly over the raster order.
-    VQ_THINNING_AT_MOST = 2,
+/// How edge sites are thinned: one of the `VQ_THINNING_*` values. A plain integer rather than a
+/// C enum, so that every value a caller stores can be checked: `vq_canny_sites` rejects any other
+/// value with `VQ_STATUS_INVALID_ARGUMENT`.
+pub type vq_thinning = u32;
+
+/// All edge pixels.
+pub const VQ_THINNING_NONE: vq_thinning = 0;
+/// Every `thinning_value`-th edge pixel in raster order (value >= 1).
+pub const VQ_THINNING_EVERY_KTH: vq_thinning = 1;
+/// At most `thinning_value` edge pixels, spread evenly over the raster order.
+pub const VQ_THINNING_AT_MOST: vq_thinning = 2;
+
+/// The Rust thinning of a C value and its parameter, or an error naming `what`.
+fn thinning_of(thinning: vq_thinning, value: usize, what: &str) -> Result<Thinning> {
+    Ok(match thinning {
+        VQ_THINNING_NONE => Thinning::None,
+        VQ_THINNING_EVERY_KTH => Thinning::EveryKth(value),
+        VQ_THINNING_AT_MOST => Thinning::AtMost(value),
+        _ => {
+            return Err(Error::invalid(format!(
+                "`{what}` is {thinning}, not a vq_thinning (expected VQ_THINNING_NONE (0), \
+                 VQ_THINNING_EVERY_KTH (1) or VQ_THINNING_AT_MOST (2))"
+            )))
+        }
+    })
 }
 
 /// Parameters of the Canny functions (those of `cv::Canny`, plus the site thinning).
@@ -90,7 +105,8 @@ pub struct vq_canny_params {
     pub aperture_size: usize,
     /// L2 gradient magnitude instead of L1. Default false.
     pub l2_gradient: bool,
-    /// Thinning of the edge sites (`vq_canny_sites` only). Default none.
+    /// Thinning of the edge sites, a `VQ_THINNING_*` value (`vq_canny_sites` only; `vq_canny`
+    /// ignores it). Default `VQ_THINNING_NONE`.
     pub thinning: vq_thinning,
     /// The thinning's k or maximum count. Default 0.
     pub thinning_value: usize,
@@ -104,7 +120,7 @@ pub extern "C" fn vq_canny_params_default() -> vq_canny_params {
         high_threshold: 150.0,
         aperture_size: 3,
         l2_gradient: false,
-        thinning: vq_thinning::VQ_THINNING_NONE,
+        thinning: VQ_THINNING_NONE,
         thinning_value: 0,
     }
 }
@@ -235,6 +251,8 @@ pub unsafe extern "C" fn vq_canny(
 }
 
 /// The Canny edge pixels in raster order, thinned as `params` says, as a new point array.
+/// A `params->thinning` that is not a `VQ_THINNING_*` value is rejected with
+/// `VQ_STATUS_INVALID_ARGUMENT`.
 #[no_mangle]
 pub unsafe extern "C" fn vq_canny_sites(
     image: *const vq_gray_view,
@@ -244,11 +262,7 @@ pub unsafe extern "C" fn vq_canny_sites(
     guard_points(out, || {
         let view = gray_view(image, "image")?;
         let p = borrow(params, "params")?;
-        let thinning = match p.thinning {
-            vq_thinning::VQ_THINNING_NONE => Thinning::None,
-            vq_thinning::VQ_THINNING_EVERY_KTH => Thinning::EveryKth(p.thinning_value),
-            vq_thinning::VQ_THINNING_AT_MOST => Thinning::AtMost(p.thinning_value),
-        };
+        let thinning = thinning_of(p.thinning, p.thinning_value, "params->thinning")?;
         sites::canny_sites(&view, &canny_params(p), thinning)
     })
 }
@@ -299,7 +313,7 @@ mod tests {
             let n = edges.iter().filter(|&&e| e == 255).count();
             let mut pts = std::ptr::null_mut();
             let mut cp2 = cp;
-            cp2.thinning = vq_thinning::VQ_THINNING_AT_MOST;
+            cp2.thinning = VQ_THINNING_AT_MOST;
             cp2.thinning_value = 5;
             assert_eq!(vq_canny_sites(&v, &cp2, &mut pts), vq_status::VQ_STATUS_OK);
             assert_eq!(vq_points_count(pts), n.min(5));
@@ -327,6 +341,67 @@ mod tests {
             );
             assert!(pts.is_null());
             assert_eq!(vq_points_count(std::ptr::null()), 0);
+        }
+    }
+
+    #[test]
+    fn thinning_values_are_checked() {
+        let msg = || {
+            unsafe { std::ffi::CStr::from_ptr(crate::ffi::vq_last_error_message()) }
+                .to_string_lossy()
+                .into_owned()
+        };
+        let (w, h) = (24usize, 20usize);
+        let img: Vec<u8> = (0..w * h)
+            .map(|p| if (p % w) >= 12 { 220 } else { 20 })
+            .collect();
+        let v = vq_gray_view {
+            data: img.as_ptr(),
+            width: w,
+            height: h,
+            stride: w,
+        };
+        let count = |thinning: vq_thinning, value: usize| unsafe {
+            let mut cp = vq_canny_params_default();
+            cp.thinning = thinning;
+            cp.thinning_value = value;
+            let mut pts = std::ptr::null_mut();
+            let st = vq_canny_sites(&v, &cp, &mut pts);
+            let n = vq_points_count(pts);
+            vq_points_free(pts);
+            (st, n, pts.is_null())
+        };
+        assert_eq!(vq_canny_params_default().thinning, VQ_THINNING_NONE);
+        let (st, all, _) = count(VQ_THINNING_NONE, 0);
+        assert_eq!(st, vq_status::VQ_STATUS_OK);
+        assert!(all >= 10, "{all} edge pixels");
+        assert_eq!(
+            count(VQ_THINNING_EVERY_KTH, 2),
+            (vq_status::VQ_STATUS_OK, all.div_ceil(2), false)
+        );
+        assert_eq!(
+            count(VQ_THINNING_AT_MOST, 3),
+            (vq_status::VQ_STATUS_OK, 3, false)
+        );
+        for bad in [3u32, 99, u32::MAX] {
+            let (st, n, null) = count(bad, 3);
+            assert_eq!(
+                (st, n, null),
+                (vq_status::VQ_STATUS_INVALID_ARGUMENT, 0, true)
+            );
+            let m = msg();
+            assert!(
+                m.contains(&format!("`params->thinning` is {bad}")) && m.contains("vq_thinning"),
+                "{m}"
+            );
+            // vq_canny ignores the thinning.
+            let mut cp = vq_canny_params_default();
+            cp.thinning = bad;
+            let mut edges = vec![0u8; w * h];
+            assert_eq!(
+                unsafe { vq_canny(&v, &cp, edges.as_mut_ptr(), w, edges.len()) },
+                vq_status::VQ_STATUS_OK
+            );
         }
     }
 }
