@@ -9,6 +9,7 @@
 //! * [`geometry`]: points, rectangles, the pixel coordinate convention, exact predicates;
 //! * [`tessellation`]: the clipped Voronoi tessellation;
 //! * [`quality`]: cell quality measures and summaries;
+//! * [`render`]: pictures of a tessellation over its image, quality histograms;
 //! * [`ffi`]: the C ABI (header `include/voronoi_quality.h`).
 //!
 //! ```
@@ -28,6 +29,7 @@ pub mod filters;
 pub mod geometry;
 pub mod image;
 pub mod quality;
+pub mod render;
 pub mod sites;
 pub mod ssim;
 pub mod study;

@@ -210,13 +210,23 @@ pub struct StudyRow {
     pub tessellation_seconds: f64,
 }
 
+/// A [`StudyRow`] with the tessellation it summarises, for callers that need the cells (per-cell
+/// tables, pictures: [`crate::render`]).
+#[derive(Debug, Clone)]
+pub struct StudyTessellation {
+    /// The summary row.
+    pub row: StudyRow,
+    /// The tessellation of the row's sites; `None` when the generator gave no site.
+    pub tessellation: Option<Tessellation>,
+}
+
 fn row(
     generator: Generator,
     centroidal_steps: usize,
     sites: &[Point],
     domain: Rect,
     sites_seconds: f64,
-) -> Result<StudyRow> {
+) -> Result<StudyTessellation> {
     let t = Instant::now();
     let mut r = StudyRow {
         image: String::new(),
@@ -233,6 +243,7 @@ fn row(
         sites_seconds,
         tessellation_seconds: 0.0,
     };
+    let mut tessellation = None;
     if !sites.is_empty() {
         let tess = Tessellation::new(sites, domain)?;
         let s = tess.summary(BINS);
@@ -247,9 +258,13 @@ fn row(
         r.max = s.max;
         r.std_dev = s.std_dev;
         r.histogram = s.histogram;
+        tessellation = Some(tess);
     }
     r.tessellation_seconds = t.elapsed().as_secs_f64();
-    Ok(r)
+    Ok(StudyTessellation {
+        row: r,
+        tessellation,
+    })
 }
 
 /// Runs each generator on `image`, tessellates its sites and, when `centroidal_steps > 0`, its
@@ -261,6 +276,18 @@ pub fn study(
     generators: &[Generator],
     centroidal_steps: usize,
 ) -> Result<Vec<StudyRow>> {
+    Ok(study_tessellations(image, generators, centroidal_steps)?
+        .into_iter()
+        .map(|t| t.row)
+        .collect())
+}
+
+/// [`study`] keeping each row's tessellation: the same rows in the same order.
+pub fn study_tessellations(
+    image: &GrayView<'_>,
+    generators: &[Generator],
+    centroidal_steps: usize,
+) -> Result<Vec<StudyTessellation>> {
     let (w, h) = (image.width(), image.height());
     let domain = Rect::for_image(w, h);
     let density = if centroidal_steps > 0 {
@@ -269,7 +296,7 @@ pub fn study(
     } else {
         None
     };
-    let per: Vec<Result<Vec<StudyRow>>> = generators
+    let per: Vec<Result<Vec<StudyTessellation>>> = generators
         .par_iter()
         .map(|&g| {
             let t = Instant::now();
@@ -339,5 +366,35 @@ mod tests {
         // The corner sites are goodFeaturesToTrack's with the default parameters.
         let corners = sites::good_features_to_track(&img.view(), &GfttParams::default()).unwrap();
         assert_eq!(rows[0].sites, corners.len());
+    }
+
+    #[test]
+    fn tessellations_match_their_rows() {
+        let img = GrayImage::load(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/tests/data/astronaut_face_181x241.png"
+        ))
+        .unwrap();
+        let gens = [Generator::Corner, Generator::Hex];
+        let rows = study(&img.view(), &gens, 1).unwrap();
+        let full = study_tessellations(&img.view(), &gens, 1).unwrap();
+        assert_eq!(full.len(), rows.len());
+        for (st, r) in full.iter().zip(&rows) {
+            assert_eq!(
+                (st.row.generator, st.row.centroidal_steps),
+                (r.generator, r.centroidal_steps)
+            );
+            let t = st.tessellation.as_ref().unwrap();
+            assert_eq!(t.cell_count(), st.row.cells);
+            assert_eq!(t.input_count(), st.row.sites);
+            assert_eq!(t.summary(10).histogram, st.row.histogram);
+            assert!((t.mean_quality() - st.row.q_all).abs() < 1e-12);
+            assert_eq!(t.domain(), Rect::for_image(181, 241));
+        }
+        // Deterministic: the same summaries as study().
+        let strip = |r: &StudyRow| (r.sites, r.cells, r.q_all, r.histogram.clone());
+        for (st, r) in full.iter().zip(&rows) {
+            assert_eq!(strip(&st.row), strip(r));
+        }
     }
 }

@@ -47,7 +47,11 @@ struct StudyArgs {
     /// Lloyd steps of the centroid sites (density = image intensity, floor 1); 0 skips them.
     #[arg(long, value_name = "K", default_value_t = 1)]
     centroidal: usize,
-    /// Write summary.csv and summary.json (one row per image x generator x centroidal) here.
+    /// Write the results here: summary.csv and summary.json (one row per image x generator x
+    /// centroidal), index.html (every picture, per image a row per generator), and per image a
+    /// folder with, for each generator and its centroid sites (GEN_plain, GEN_lloydK): the cells
+    /// (_cells.csv), the mesh over the image with cells coloured by quality (_overlay.png/.svg),
+    /// the quality histogram (_histogram.png/.svg) and both side by side (_figure.png/.svg).
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
     /// Print the time of each stage (load, sites, tessellation) per image and generator.
@@ -226,31 +230,38 @@ fn tessellate(a: TessellateArgs) -> Result<(), String> {
         let f = std::fs::File::create(path).map_err(|e| format!("{}: {e}", path.display()))?;
         let mut w = BufWriter::new(f);
         let io = |e: std::io::Error| format!("{}: {e}", path.display());
-        writeln!(
-            w,
-            "cell,site_x,site_y,vertices,area,perimeter,quality,on_border"
-        )
-        .map_err(io)?;
-        for (i, c) in t.cells().enumerate() {
-            writeln!(
-                w,
-                "{i},{},{},{},{},{},{},{}",
-                c.site.x,
-                c.site.y,
-                c.vertices.len(),
-                c.area,
-                c.perimeter,
-                c.quality,
-                c.on_border as u8
-            )
-            .map_err(io)?;
-        }
+        write_cells(Some(&t), &mut w).map_err(io)?;
         w.flush().map_err(io)?;
         println!("cells written to {}", path.display());
     }
     Ok(())
 }
 
+/// The per-cell CSV of `vq tessellate --cells` and `vq study --out`: one row per cell (in cell
+/// order); only the header for `None`.
+fn write_cells(t: Option<&Tessellation>, w: &mut impl Write) -> std::io::Result<()> {
+    writeln!(
+        w,
+        "cell,site_x,site_y,vertices,area,perimeter,quality,on_border"
+    )?;
+    for (i, c) in t.into_iter().flat_map(|t| t.cells()).enumerate() {
+        writeln!(
+            w,
+            "{i},{},{},{},{},{},{},{}",
+            c.site.x,
+            c.site.y,
+            c.vertices.len(),
+            c.area,
+            c.perimeter,
+            c.quality,
+            c.on_border as u8
+        )?;
+    }
+    Ok(())
+}
+
+#[path = "vq/output.rs"]
+mod output;
 #[path = "vq/study.rs"]
 mod study;
 

@@ -1,6 +1,7 @@
 //! `vq study` and `vq compare`.
 
-use super::{CompareArgs, StudyArgs};
+use super::{output, CompareArgs, StudyArgs};
+use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use std::fmt::Write as _;
 use std::io::Write as _;
@@ -75,10 +76,13 @@ struct ImageResult {
     rows: Vec<StudyRow>,
     load_seconds: f64,
     study_seconds: f64,
+    /// Writing the cells CSV and the pictures (`--out`).
+    render_seconds: f64,
     size: (usize, usize),
+    files: Option<output::ImageFiles>,
 }
 
-fn fmt_f(v: f64) -> String {
+pub fn fmt_f(v: f64) -> String {
     if v.is_finite() {
         format!("{v:.6}")
     } else {
@@ -86,13 +90,74 @@ fn fmt_f(v: f64) -> String {
     }
 }
 
+/// The per-generator means across images (the paper's Figures 22 and 23), as a table.
+fn across_images(results: &[ImageResult], generators: &[Generator], centroidal: usize) -> String {
+    let mut table = String::new();
+    writeln!(
+        table,
+        "{:9} {:>5} {:>9} {:>9}",
+        "generator", "lloyd", "q_all", "interior"
+    )
+    .unwrap();
+    let steps: Vec<usize> = if centroidal > 0 {
+        vec![0, centroidal]
+    } else {
+        vec![0]
+    };
+    for g in generators {
+        for &k in &steps {
+            let sel: Vec<&StudyRow> = results
+                .iter()
+                .flat_map(|r| &r.rows)
+                .filter(|r| r.generator == *g && r.centroidal_steps == k && r.q_all.is_finite())
+                .collect();
+            let mean = |f: fn(&StudyRow) -> f64| {
+                let v: Vec<f64> = sel.iter().map(|r| f(r)).filter(|v| v.is_finite()).collect();
+                if v.is_empty() {
+                    f64::NAN
+                } else {
+                    v.iter().sum::<f64>() / v.len() as f64
+                }
+            };
+            writeln!(
+                table,
+                "{:9} {:>5} {:>9} {:>9}",
+                g.name(),
+                k,
+                fmt_f(mean(|r| r.q_all)),
+                fmt_f(mean(|r| r.interior_q_all))
+            )
+            .unwrap();
+        }
+    }
+    table
+}
+
+fn progress_bar(images: usize) -> ProgressBar {
+    if images < 2 {
+        return ProgressBar::hidden();
+    }
+    // Drawn on stderr only when it is a terminal.
+    ProgressBar::new(images as u64).with_style(
+        ProgressStyle::with_template("{bar:40} {pos}/{len} images  {elapsed_precise} (eta {eta})")
+            .expect("a valid template"),
+    )
+}
+
 pub fn run(a: StudyArgs) -> Result<(), String> {
     let t_all = Instant::now();
     let generators = parse_generators(&a.generators)?;
     let srcs = sources(&a.images)?;
+    let names: Vec<String> = srcs.iter().map(|(n, _)| n.clone()).collect();
+    let folders = output::folders(&names);
+    if let Some(dir) = &a.out {
+        std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    }
+    let bar = progress_bar(srcs.len());
     let results: Vec<Result<ImageResult, String>> = srcs
         .par_iter()
-        .map(|(name, src)| {
+        .zip(&folders)
+        .map(|((name, src), folder)| {
             let t = Instant::now();
             let img = match src {
                 Source::Bundled => GrayImage::decode(DEFAULT_IMAGE),
@@ -101,20 +166,31 @@ pub fn run(a: StudyArgs) -> Result<(), String> {
             .map_err(|e| e.to_string())?;
             let load_seconds = t.elapsed().as_secs_f64();
             let t = Instant::now();
-            let mut rows = study::study(&img.view(), &generators, a.centroidal)
+            let mut full = study::study_tessellations(&img.view(), &generators, a.centroidal)
                 .map_err(|e| format!("{name}: {e}"))?;
-            for r in &mut rows {
-                r.image = name.clone();
+            for st in &mut full {
+                st.row.image = name.clone();
             }
+            let study_seconds = t.elapsed().as_secs_f64();
+            let rows: Vec<StudyRow> = full.iter().map(|st| st.row.clone()).collect();
+            let t = Instant::now();
+            let files = match &a.out {
+                Some(dir) => Some(output::write_image(dir, folder, name, &img.view(), full)?),
+                None => None,
+            };
+            bar.inc(1);
             Ok(ImageResult {
                 rows,
                 load_seconds,
-                study_seconds: t.elapsed().as_secs_f64(),
+                study_seconds,
+                render_seconds: t.elapsed().as_secs_f64(),
                 size: (img.width(), img.height()),
+                files,
             })
         })
         .collect();
-    let results: Vec<ImageResult> = results.into_iter().collect::<Result<_, _>>()?;
+    bar.finish_and_clear();
+    let mut results: Vec<ImageResult> = results.into_iter().collect::<Result<_, _>>()?;
     let wall = t_all.elapsed().as_secs_f64();
 
     let mut table = String::new();
@@ -148,50 +224,18 @@ pub fn run(a: StudyArgs) -> Result<(), String> {
             .unwrap();
         }
     }
-    if results.len() > 1 {
+    let across = if results.len() > 1 {
+        across_images(&results, &generators, a.centroidal)
+    } else {
+        String::new()
+    };
+    if !across.is_empty() {
         writeln!(
             table,
-            "\nacross {} images: mean q_all per generator",
+            "\nacross {} images: mean q_all per generator\n{across}",
             results.len()
         )
         .unwrap();
-        writeln!(
-            table,
-            "{:9} {:>5} {:>9} {:>9}",
-            "generator", "lloyd", "q_all", "interior"
-        )
-        .unwrap();
-        let steps: Vec<usize> = if a.centroidal > 0 {
-            vec![0, a.centroidal]
-        } else {
-            vec![0]
-        };
-        for g in &generators {
-            for &k in &steps {
-                let sel: Vec<&StudyRow> = results
-                    .iter()
-                    .flat_map(|r| &r.rows)
-                    .filter(|r| r.generator == *g && r.centroidal_steps == k && r.q_all.is_finite())
-                    .collect();
-                let mean = |f: fn(&StudyRow) -> f64| {
-                    let v: Vec<f64> = sel.iter().map(|r| f(r)).filter(|v| v.is_finite()).collect();
-                    if v.is_empty() {
-                        f64::NAN
-                    } else {
-                        v.iter().sum::<f64>() / v.len() as f64
-                    }
-                };
-                writeln!(
-                    table,
-                    "{:9} {:>5} {:>9} {:>9}",
-                    g.name(),
-                    k,
-                    fmt_f(mean(|r| r.q_all)),
-                    fmt_f(mean(|r| r.interior_q_all))
-                )
-                .unwrap();
-            }
-        }
     }
     print!("{table}");
 
@@ -199,13 +243,17 @@ pub fn run(a: StudyArgs) -> Result<(), String> {
         println!("\ntimings (ms):");
         for res in &results {
             let name = res.rows.first().map_or("", |r| r.image.as_str());
-            println!(
+            print!(
                 "  {name} ({}x{}): load {:.1}, study {:.1}",
                 res.size.0,
                 res.size.1,
                 res.load_seconds * 1e3,
                 res.study_seconds * 1e3
             );
+            if a.out.is_some() {
+                print!(", pictures and cells CSV {:.1}", res.render_seconds * 1e3);
+            }
+            println!();
             for r in &res.rows {
                 println!(
                     "    {:9} lloyd {}: sites {:.1}, tessellation {:.1}",
@@ -220,14 +268,18 @@ pub fn run(a: StudyArgs) -> Result<(), String> {
     }
 
     if let Some(dir) = &a.out {
-        std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
         let rows: Vec<&StudyRow> = results.iter().flat_map(|r| &r.rows).collect();
         write_file(&dir.join("summary.csv"), &csv(&rows))?;
         write_file(&dir.join("summary.json"), &json(&rows))?;
+        let files: Vec<output::ImageFiles> =
+            results.iter_mut().filter_map(|r| r.files.take()).collect();
+        let index = dir.join("index.html");
+        write_file(&index, &output::index_html(&files, &generators, &across))?;
         println!(
-            "\nwrote {} and {}",
+            "\nwrote {}, {}, {} and per image the cells CSV and pictures of each tessellation",
             dir.join("summary.csv").display(),
-            dir.join("summary.json").display()
+            dir.join("summary.json").display(),
+            index.display()
         );
     }
     Ok(())

@@ -1,0 +1,340 @@
+//! The per-image files of `vq study --out` (cells CSV, pictures) and its index.html.
+
+use rayon::prelude::*;
+use std::fmt::Write as _;
+use std::path::Path;
+use voronoi_quality::image::GrayView;
+use voronoi_quality::render::{self, Backdrop, HistogramSpec, OverlayStyle};
+use voronoi_quality::study::{Generator, StudyRow, StudyTessellation};
+
+/// Size of the histogram pictures.
+const HISTOGRAM_SIZE: (u32, u32) = (640, 480);
+
+/// What was written for one tessellation (paths relative to the output directory).
+pub struct Written {
+    pub row: StudyRow,
+    /// `DIR/<image>/<generator>_<plain|lloydK>`, without the suffixes, relative to DIR.
+    pub base: String,
+    /// Whether the pictures exist (a generator without sites has only its CSV).
+    pub pictures: bool,
+}
+
+/// The files of one image.
+pub struct ImageFiles {
+    pub name: String,
+    pub folder: String,
+    pub size: (usize, usize),
+    pub scale: u32,
+    pub rows: Vec<Written>,
+}
+
+/// A folder name for each image: its file stem reduced to `[A-Za-z0-9._-]`, made unique.
+pub fn folders(names: &[String]) -> Vec<String> {
+    let mut seen = std::collections::HashSet::new();
+    names
+        .iter()
+        .map(|n| {
+            let stem = Path::new(n)
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default();
+            let mut slug: String = stem
+                .chars()
+                .map(|c| {
+                    if c.is_ascii_alphanumeric() || "._-".contains(c) {
+                        c
+                    } else {
+                        '_'
+                    }
+                })
+                .collect();
+            if slug.is_empty() || slug.starts_with('.') {
+                slug.insert_str(0, "image");
+            }
+            let mut unique = slug.clone();
+            let mut k = 2;
+            while !seen.insert(unique.to_ascii_lowercase()) {
+                unique = format!("{slug}-{k}");
+                k += 1;
+            }
+            unique
+        })
+        .collect()
+}
+
+fn variant(r: &StudyRow) -> String {
+    if r.centroidal_steps == 0 {
+        "plain".into()
+    } else {
+        format!("lloyd{}", r.centroidal_steps)
+    }
+}
+
+fn write(path: &Path, bytes: &[u8]) -> Result<(), String> {
+    std::fs::write(path, bytes).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+fn title(r: &StudyRow) -> String {
+    let what = if r.centroidal_steps == 0 {
+        format!("{} sites", r.generator)
+    } else {
+        let s = if r.centroidal_steps == 1 { "" } else { "s" };
+        format!(
+            "{} centroid sites ({} Lloyd step{s})",
+            r.generator, r.centroidal_steps
+        )
+    };
+    format!("{what}: {} cells", r.cells)
+}
+
+/// Writes the cells CSV and the pictures of every tessellation of one image into `dir/folder`
+/// (the tessellations in parallel).
+pub fn write_image(
+    dir: &Path,
+    folder: &str,
+    name: &str,
+    image: &GrayView<'_>,
+    results: Vec<StudyTessellation>,
+) -> Result<ImageFiles, String> {
+    let sub = dir.join(folder);
+    std::fs::create_dir_all(&sub).map_err(|e| format!("{}: {e}", sub.display()))?;
+    let backdrop = Backdrop::new(image, 0).map_err(|e| format!("{name}: {e}"))?;
+    let rows = results
+        .into_par_iter()
+        .map(|st| -> Result<Written, String> {
+            let r = st.row;
+            let file = format!("{}_{}", r.generator, variant(&r));
+            let path = |suffix: &str| sub.join(format!("{file}_{suffix}"));
+            let err = |e: voronoi_quality::Error| format!("{name}, {file}: {e}");
+            let mut csv = Vec::new();
+            super::write_cells(st.tessellation.as_ref(), &mut csv).map_err(|e| e.to_string())?;
+            write(&path("cells.csv"), &csv)?;
+            let pictures = st.tessellation.is_some();
+            if let Some(t) = &st.tessellation {
+                let style = OverlayStyle::fitted(&backdrop, t.cell_count());
+                let title = title(&r);
+                let spec = HistogramSpec {
+                    counts: &r.histogram,
+                    q_all: r.q_all,
+                    title: &title,
+                    size: HISTOGRAM_SIZE,
+                };
+                let over = render::overlay(&backdrop, t, &style).map_err(err)?;
+                let hist = render::histogram(&spec).map_err(err)?;
+                let fig = render::side_by_side(&over, &hist).map_err(err)?;
+                write(&path("overlay.png"), &over.encode_png().map_err(err)?)?;
+                write(&path("histogram.png"), &hist.encode_png().map_err(err)?)?;
+                write(&path("figure.png"), &fig.encode_png().map_err(err)?)?;
+                let over = render::overlay_svg(&backdrop, t, &style).map_err(err)?;
+                let hist = render::histogram_svg(&spec).map_err(err)?;
+                let fig = render::side_by_side_svg(&over, &hist);
+                write(&path("overlay.svg"), over.text.as_bytes())?;
+                write(&path("histogram.svg"), hist.text.as_bytes())?;
+                write(&path("figure.svg"), fig.text.as_bytes())?;
+            }
+            Ok(Written {
+                row: r,
+                base: format!("{folder}/{file}"),
+                pictures,
+            })
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok(ImageFiles {
+        name: name.to_string(),
+        folder: folder.to_string(),
+        size: (image.width(), image.height()),
+        scale: backdrop.scale(),
+        rows,
+    })
+}
+
+fn esc(s: &str) -> String {
+    let mut o = String::with_capacity(s.len());
+    for c in s.chars() {
+        match c {
+            '&' => o.push_str("&amp;"),
+            '<' => o.push_str("&lt;"),
+            '>' => o.push_str("&gt;"),
+            '"' => o.push_str("&quot;"),
+            '\'' => o.push_str("&#39;"),
+            c => o.push(c),
+        }
+    }
+    o
+}
+
+/// Escapes a relative path for an `href` (folder names are `[A-Za-z0-9._-]` already).
+fn href(s: &str) -> String {
+    esc(s)
+}
+
+fn f(v: f64) -> String {
+    super::study::fmt_f(v)
+}
+
+/// The page that shows every picture: per image a row per generator, its plain and centroid
+/// tessellations side by side, with their figures, q_all and links to the files.
+pub fn index_html(images: &[ImageFiles], generators: &[Generator], across: &str) -> String {
+    let mut h = String::new();
+    h.push_str(
+        "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n\
+         <title>vq study</title>\n<style>\n\
+         body { font-family: sans-serif; margin: 1.5em; color: #222; }\n\
+         table { border-collapse: collapse; margin-bottom: 2em; }\n\
+         th, td { border: 1px solid #ccc; padding: 6px; vertical-align: top; }\n\
+         td.fig { width: 50%; }\n\
+         td.fig img { max-width: 100%; height: auto; display: block; }\n\
+         .nums { font-family: monospace; }\n\
+         pre { background: #f6f6f6; padding: 0.8em; }\n\
+         </style>\n</head>\n<body>\n<h1>Voronoi tessellation quality</h1>\n",
+    );
+    h.push_str(
+        "<p>Each cell's quality is <i>q</i> = 4 tan(&pi;/<i>n</i>) <i>A</i> / (<i>l</i><sub>1</sub>&sup2; \
+         + &hellip; + <i>l<sub>n</sub></i>&sup2;) (1 for a regular <i>n</i>-gon); <i>q</i><sub>all</sub> \
+         is the mean over all cells, <i>interior</i> the mean over the cells off the image border. \
+         Cells are coloured by <i>q</i> (viridis: purple 0, green 0.5, yellow 1), sites are red \
+         dots. Summaries: <a href=\"summary.csv\">summary.csv</a>, \
+         <a href=\"summary.json\">summary.json</a>.</p>\n",
+    );
+    if !across.is_empty() {
+        writeln!(
+            h,
+            "<h2>Across {} images</h2>\n<pre>{}</pre>",
+            images.len(),
+            esc(across)
+        )
+        .unwrap();
+    }
+    if images.len() > 1 {
+        h.push_str("<p>Images: ");
+        for (k, im) in images.iter().enumerate() {
+            if k > 0 {
+                h.push_str(", ");
+            }
+            write!(
+                h,
+                "<a href=\"#{}\">{}</a>",
+                href(&im.folder),
+                esc(&im.folder)
+            )
+            .unwrap();
+        }
+        h.push_str("</p>\n");
+    }
+    for im in images {
+        writeln!(
+            h,
+            "<h2 id=\"{}\">{}</h2>\n<p>{} x {} pixels, drawn at scale {}: a point (x, y) of the \
+             pixel convention is at ({s} (x + 0.5), {s} (y + 0.5)) in the pictures.</p>",
+            href(&im.folder),
+            esc(&im.name),
+            im.size.0,
+            im.size.1,
+            im.scale,
+            s = im.scale
+        )
+        .unwrap();
+        let steps: Vec<usize> = {
+            let mut v: Vec<usize> = im.rows.iter().map(|w| w.row.centroidal_steps).collect();
+            v.sort();
+            v.dedup();
+            v
+        };
+        h.push_str("<table>\n<tr><th>generator</th>");
+        for &k in &steps {
+            if k == 0 {
+                h.push_str("<th>plain sites</th>");
+            } else {
+                write!(
+                    h,
+                    "<th>centroid sites ({k} Lloyd step{})</th>",
+                    if k == 1 { "" } else { "s" }
+                )
+                .unwrap();
+            }
+        }
+        h.push_str("</tr>\n");
+        for g in generators {
+            write!(h, "<tr><th>{g}</th>").unwrap();
+            for &k in &steps {
+                let Some(w) = im
+                    .rows
+                    .iter()
+                    .find(|w| w.row.generator == *g && w.row.centroidal_steps == k)
+                else {
+                    h.push_str("<td></td>");
+                    continue;
+                };
+                let r = &w.row;
+                let b = href(&w.base);
+                h.push_str("<td class=\"fig\">");
+                if w.pictures {
+                    write!(
+                        h,
+                        "<a href=\"{b}_figure.svg\"><img src=\"{b}_figure.png\" loading=\"lazy\" \
+                         alt=\"{g} mesh and quality histogram\"></a>"
+                    )
+                    .unwrap();
+                }
+                write!(
+                    h,
+                    "<div class=\"nums\">{} sites, {} cells: q_all {}, interior {}, min {}, max {}</div>",
+                    r.sites,
+                    r.cells,
+                    f(r.q_all),
+                    f(r.interior_q_all),
+                    f(r.min),
+                    f(r.max)
+                )
+                .unwrap();
+                h.push_str("<div>");
+                if w.pictures {
+                    write!(
+                        h,
+                        "overlay <a href=\"{b}_overlay.png\">png</a> <a href=\"{b}_overlay.svg\">svg</a> \
+                         &middot; histogram <a href=\"{b}_histogram.png\">png</a> \
+                         <a href=\"{b}_histogram.svg\">svg</a> &middot; figure \
+                         <a href=\"{b}_figure.png\">png</a> <a href=\"{b}_figure.svg\">svg</a> &middot; "
+                    )
+                    .unwrap();
+                } else {
+                    h.push_str("no sites, no pictures &middot; ");
+                }
+                write!(h, "<a href=\"{b}_cells.csv\">cells.csv</a></div></td>").unwrap();
+            }
+            h.push_str("</tr>\n");
+        }
+        h.push_str("</table>\n");
+    }
+    h.push_str("</body>\n</html>\n");
+    h
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn folders_are_unique_and_safe() {
+        let names = [
+            "a/face.png",
+            "b/face.png",
+            "b/Face.jpg",
+            "x/we ird&.png",
+            ".png",
+        ]
+        .map(String::from);
+        assert_eq!(
+            folders(&names),
+            ["face", "face-2", "Face-3", "we_ird_", "image.png"]
+        );
+    }
+
+    #[test]
+    fn html_escapes() {
+        assert_eq!(
+            esc("<a href=\"x\">&'"),
+            "&lt;a href=&quot;x&quot;&gt;&amp;&#39;"
+        );
+    }
+}
