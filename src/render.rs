@@ -39,6 +39,8 @@ use tiny_skia::{
 
 /// Smallest width [`auto_scale`] aims at.
 const MIN_WIDTH: usize = 512;
+/// Quality levels of the overlay fills (q is rounded to a multiple of 1/255).
+const COLOUR_LEVELS: usize = 255;
 /// Largest automatic scale factor.
 const MAX_AUTO_SCALE: u32 = 64;
 /// Largest picture side accepted, in output pixels.
@@ -323,9 +325,18 @@ pub fn overlay(backdrop: &Backdrop, tess: &Tessellation, style: &OverlayStyle) -
     let mut pixmap = backdrop.upscaled.clone();
     let s = backdrop.scale as f64;
     let alpha = (style.fill_opacity * 255.0).round() as u8;
+    // One fill per quality level (q quantized to 1/255, below what 8-bit colour shows): far
+    // fewer fills than cells, and no anti-aliasing seam between neighbours of one level.
+    let mut levels: Vec<Option<PathBuilder>> = (0..=COLOUR_LEVELS).map(|_| None).collect();
     let mut edges = PathBuilder::new();
     for cell in tess.cells() {
-        let mut pb = PathBuilder::new();
+        let q = if cell.quality.is_nan() {
+            0.0
+        } else {
+            cell.quality.clamp(0.0, 1.0)
+        };
+        let pb = levels[(q * COLOUR_LEVELS as f64).round() as usize]
+            .get_or_insert_with(PathBuilder::new);
         for (k, &v) in cell.vertices.iter().enumerate() {
             let (x, y) = map_point(v, s);
             if k == 0 {
@@ -338,16 +349,14 @@ pub fn overlay(backdrop: &Backdrop, tess: &Tessellation, style: &OverlayStyle) -
         }
         pb.close();
         edges.close();
-        if alpha > 0 {
-            if let Some(path) = pb.finish() {
-                let [r, g, b] = quality_colour(cell.quality);
-                pixmap.fill_path(
-                    &path,
-                    &paint([r, g, b, alpha]),
-                    FillRule::Winding,
-                    Transform::identity(),
-                    None,
-                );
+    }
+    if alpha > 0 {
+        for (level, pb) in levels.into_iter().enumerate() {
+            if let Some(path) = pb.and_then(PathBuilder::finish) {
+                let [r, g, b] = quality_colour(level as f64 / COLOUR_LEVELS as f64);
+                let mut fill = paint([r, g, b, alpha]);
+                fill.anti_alias = style.edge_width == 0.0;
+                pixmap.fill_path(&path, &fill, FillRule::Winding, Transform::identity(), None);
             }
         }
     }
@@ -369,22 +378,39 @@ pub fn overlay(backdrop: &Backdrop, tess: &Tessellation, style: &OverlayStyle) -
         }
     }
     if style.site_radius > 0.0 {
-        let mut dots = PathBuilder::new();
+        let dot = PathBuilder::from_circle(0.0, 0.0, style.site_radius)
+            .ok_or_else(|| Error::internal("site dot path"))?;
+        let dot_paint = paint(style.site_colour);
         for &p in tess.sites() {
             let (x, y) = map_point(p, s);
-            dots.push_circle(x as f32, y as f32, style.site_radius);
-        }
-        if let Some(path) = dots.finish() {
             pixmap.fill_path(
-                &path,
-                &paint(style.site_colour),
+                &dot,
+                &dot_paint,
                 FillRule::Winding,
-                Transform::identity(),
+                Transform::from_translate(x as f32, y as f32),
                 None,
             );
         }
     }
     Ok(Picture { pixmap })
+}
+
+/// Appends `v` with `decimals` (at most 6) digits after the point: integer formatting, much
+/// faster than `{:.2}` for the tens of thousands of SVG coordinates. NaN and infinities (not
+/// produced by a valid tessellation) are written as 0.
+fn fixed(t: &mut String, v: f64, decimals: u32) {
+    let unit = 10i64.pow(decimals.min(6));
+    let n = (v * unit as f64).round();
+    let n = if n.is_finite() { n as i64 } else { 0 };
+    if n < 0 {
+        t.push('-');
+    }
+    let a = n.unsigned_abs();
+    let unit = unit as u64;
+    write!(t, "{}", a / unit).unwrap();
+    if decimals > 0 {
+        write!(t, ".{:0w$}", a % unit, w = decimals.min(6) as usize).unwrap();
+    }
 }
 
 fn hex(rgb: [u8; 3]) -> String {
@@ -419,11 +445,13 @@ pub fn overlay_svg(backdrop: &Backdrop, tess: &Tessellation, style: &OverlayStyl
     .unwrap();
     let pt = |t: &mut String, p: Point| {
         let (x, y) = map_point(p, s);
-        write!(t, "{x:.2},{y:.2}").unwrap();
+        fixed(t, x, 2);
+        t.push(',');
+        fixed(t, y, 2);
     };
-    write!(
+    writeln!(
         t,
-        "<g stroke=\"none\" fill-opacity=\"{:.3}\">\n",
+        "<g stroke=\"none\" fill-opacity=\"{:.3}\">",
         style.fill_opacity
     )
     .unwrap();
@@ -435,13 +463,14 @@ pub fn overlay_svg(backdrop: &Backdrop, tess: &Tessellation, style: &OverlayStyl
             }
             pt(&mut t, v);
         }
-        writeln!(
+        write!(
             t,
-            "\" fill=\"{}\"><title>q = {:.4}</title></polygon>",
-            hex(quality_colour(cell.quality)),
-            cell.quality
+            "\" fill=\"{}\"><title>q = ",
+            hex(quality_colour(cell.quality))
         )
         .unwrap();
+        fixed(&mut t, cell.quality, 4);
+        t.push_str("</title></polygon>\n");
     }
     t.push_str("</g>\n");
     if style.edge_width > 0.0 {
@@ -473,14 +502,14 @@ pub fn overlay_svg(backdrop: &Backdrop, tess: &Tessellation, style: &OverlayStyl
             opacity(c[3])
         )
         .unwrap();
+        let r = format!("{}", style.site_radius);
         for &p in tess.sites() {
             let (x, y) = map_point(p, s);
-            writeln!(
-                t,
-                "<circle cx=\"{x:.2}\" cy=\"{y:.2}\" r=\"{}\"/>",
-                style.site_radius
-            )
-            .unwrap();
+            t.push_str("<circle cx=\"");
+            fixed(&mut t, x, 2);
+            t.push_str("\" cy=\"");
+            fixed(&mut t, y, 2);
+            writeln!(t, "\" r=\"{r}\"/>").unwrap();
         }
         t.push_str("</g>\n");
     }
@@ -1041,6 +1070,28 @@ mod tests {
     }
 
     #[test]
+    fn fixed_point_formatting() {
+        let f = |v: f64, d: u32| {
+            let mut t = String::new();
+            fixed(&mut t, v, d);
+            t
+        };
+        assert_eq!(f(10.0, 2), "10.00");
+        assert_eq!(f(1.23456, 2), "1.23");
+        assert_eq!(f(0.005, 2), "0.01");
+        assert_eq!(f(-0.25, 2), "-0.25");
+        assert_eq!(f(-0.001, 2), "0.00");
+        assert_eq!(f(0.61234, 4), "0.6123");
+        assert_eq!(f(1.0, 4), "1.0000");
+        assert_eq!(f(2.5, 0), "3");
+        assert_eq!(f(f64::NAN, 2), "0.00");
+        for k in 0..1000 {
+            let v = k as f64 * 0.731 - 300.0;
+            assert_eq!(f(v, 2).parse::<f64>().unwrap(), (v * 100.0).round() / 100.0);
+        }
+    }
+
+    #[test]
     fn colour_map_ends_and_interpolates() {
         assert_eq!(quality_colour(0.0), VIRIDIS[0]);
         assert_eq!(quality_colour(1.0), VIRIDIS[10]);
@@ -1196,6 +1247,16 @@ mod tests {
         let want = quality_colour(0.55);
         let rgb = p.to_rgb();
         assert!(rgb.chunks_exact(3).any(|c| c == want));
+        // The title (black text) is drawn in the top rows, the rotated "cells" along the left.
+        let dark = |x0: u32, x1: u32, y0: u32, y1: u32| {
+            (y0..y1)
+                .flat_map(|y| (x0..x1).map(move |x| (x, y)))
+                .filter(|&(x, y)| p.pixel(x, y).unwrap().iter().all(|&v| v < 90))
+                .count()
+        };
+        assert!(dark(0, 640, 0, 30) > 30, "title");
+        assert!(dark(0, 30, 100, 380) > 20, "y axis label");
+        assert_eq!(dark(80, 180, 60, 300), 0, "empty chart area");
         let svg = histogram_svg(&spec).unwrap();
         assert!(svg.text.contains("<svg") && svg.text.contains("q_all = 0.550"));
         assert!(histogram(&HistogramSpec {

@@ -54,6 +54,10 @@ struct StudyArgs {
     /// the quality histogram (_histogram.png/.svg) and both side by side (_figure.png/.svg).
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
+    /// With --out: write the summaries, index.html and the cells CSVs but no pictures (for large
+    /// batches: the pictures of a 512x512 image take about 25 MB).
+    #[arg(long, requires = "out")]
+    no_pictures: bool,
     /// Print the time of each stage (load, sites, tessellation) per image and generator.
     #[arg(long)]
     timings: bool,

@@ -15,7 +15,8 @@ pub struct Written {
     pub row: StudyRow,
     /// `DIR/<image>/<generator>_<plain|lloydK>`, without the suffixes, relative to DIR.
     pub base: String,
-    /// Whether the pictures exist (a generator without sites has only its CSV).
+    /// Whether the pictures exist (a generator without sites, or `--no-pictures`, has only its
+    /// CSV).
     pub pictures: bool,
 }
 
@@ -95,6 +96,7 @@ pub fn write_image(
     name: &str,
     image: &GrayView<'_>,
     results: Vec<StudyTessellation>,
+    pictures: bool,
 ) -> Result<ImageFiles, String> {
     let sub = dir.join(folder);
     std::fs::create_dir_all(&sub).map_err(|e| format!("{}: {e}", sub.display()))?;
@@ -109,8 +111,8 @@ pub fn write_image(
             let mut csv = Vec::new();
             super::write_cells(st.tessellation.as_ref(), &mut csv).map_err(|e| e.to_string())?;
             write(&path("cells.csv"), &csv)?;
-            let pictures = st.tessellation.is_some();
-            if let Some(t) = &st.tessellation {
+            let pictures = pictures && st.tessellation.is_some();
+            if let (Some(t), true) = (&st.tessellation, pictures) {
                 let style = OverlayStyle::fitted(&backdrop, t.cell_count());
                 let title = title(&r);
                 let spec = HistogramSpec {
@@ -297,8 +299,8 @@ pub fn index_html(images: &[ImageFiles], generators: &[Generator], across: &str)
                          <a href=\"{b}_figure.png\">png</a> <a href=\"{b}_figure.svg\">svg</a> &middot; "
                     )
                     .unwrap();
-                } else {
-                    h.push_str("no sites, no pictures &middot; ");
+                } else if r.cells == 0 {
+                    h.push_str("no sites &middot; ");
                 }
                 write!(h, "<a href=\"{b}_cells.csv\">cells.csv</a></div></td>").unwrap();
             }

@@ -175,7 +175,14 @@ pub fn run(a: StudyArgs) -> Result<(), String> {
             let rows: Vec<StudyRow> = full.iter().map(|st| st.row.clone()).collect();
             let t = Instant::now();
             let files = match &a.out {
-                Some(dir) => Some(output::write_image(dir, folder, name, &img.view(), full)?),
+                Some(dir) => Some(output::write_image(
+                    dir,
+                    folder,
+                    name,
+                    &img.view(),
+                    full,
+                    !a.no_pictures,
+                )?),
                 None => None,
             };
             bar.inc(1);
