@@ -5,7 +5,7 @@
 //! # Coordinates
 //!
 //! A picture of a `W x H` image is drawn at an integer scale factor `s >= 1` ([`auto_scale`]
-//! makes small images at least [`auto_scale`]'s 512 pixels wide): image pixel `(i, j)` covers
+//! enlarges small images to at least 512 pixels wide): image pixel `(i, j)` covers
 //! the output pixels `[s i, s (i + 1)) x [s j, s (j + 1))` (nearest-neighbour upscaling), so a
 //! point `(x, y)` of the library's pixel convention (pixel `(i, j)` is the unit square centred on
 //! `(i, j)`) lands at `(s (x + 1/2), s (y + 1/2))` ([`map_point`]), inside output pixel
@@ -319,7 +319,9 @@ fn paint(rgba: [u8; 4]) -> Paint<'static> {
 }
 
 /// The mesh of `tess` over the image of `backdrop`: every cell filled with its quality colour,
-/// its edges stroked, its site a dot, in the coordinates of the [module docs](self).
+/// its edges stroked, its site a dot, in the coordinates of the [module docs](self). Edges and
+/// dots are anti-aliased; the fills are too when no edge is drawn (`edge_width == 0`), else
+/// their boundaries lie under the anti-aliased edges and are filled without (much faster).
 pub fn overlay(backdrop: &Backdrop, tess: &Tessellation, style: &OverlayStyle) -> Result<Picture> {
     style.validate()?;
     let mut pixmap = backdrop.upscaled.clone();
@@ -657,7 +659,7 @@ fn check_spec(spec: &HistogramSpec<'_>) -> Result<()> {
     register_font()
 }
 
-/// The histogram as a picture (anti-aliased: plotters draws through [`SkiaBackend`]).
+/// The histogram as a picture (anti-aliased: plotters draws through a tiny-skia backend).
 pub fn histogram(spec: &HistogramSpec<'_>) -> Result<Picture> {
     check_spec(spec)?;
     let (w, h) = spec.size;
