@@ -9,6 +9,9 @@
  *  - vq_last_error_message() describes the most recent failure on the calling thread.
  *  - Handles come from vq_*_new and are released with the matching vq_*_free (NULL is allowed).
  *  - Pointers returned by accessors borrow from the handle and live until it is freed.
+ *  - Enumerations passed to the library (vq_channel_order, vq_thinning, vq_generator) are
+ *    uint32_t typedefs with #defined VQ_* values; any other value is rejected with
+ *    VQ_STATUS_INVALID_ARGUMENT. vq_status stays an enum: it is only returned.
  *  - Pixel convention: pixel (i, j) (column i, row j) is the unit square centred on the point
  *    (i, j); a W x H image covers [-0.5, W - 0.5] x [-0.5, H - 0.5].
  */
@@ -25,6 +28,12 @@
 #define VQ_VERSION_MINOR 1
 #define VQ_VERSION_PATCH 0
 #define VQ_VERSION_STRING "0.1.0"
+
+/**
+ * Number of histogram bins of a study row (over [0, 1], bin `k` is `[k/10, (k+1)/10)`, the last
+ * one closed).
+ */
+#define VQ_STUDY_BINS 10
 
 /**
  * Label of a cell edge lying on the domain side `y = y_min`.
@@ -107,51 +116,6 @@ typedef enum vq_status {
 } vq_status;
 
 /**
- * Channel layout of interleaved 8-bit colour data.
- */
-typedef enum vq_channel_order {
-  /**
-   * Red, green, blue.
-   */
-  VQ_CHANNELS_RGB = 0,
-  /**
-   * Blue, green, red (OpenCV's default).
-   */
-  VQ_CHANNELS_BGR = 1,
-  /**
-   * Red, green, blue, alpha.
-   */
-  VQ_CHANNELS_RGBA = 2,
-  /**
-   * Blue, green, red, alpha.
-   */
-  VQ_CHANNELS_BGRA = 3,
-} vq_channel_order;
-
-/**
- * How edge sites are thinned.
- */
-typedef enum vq_thinning {
-  /**
-   * All edge pixels.
-   */
-  VQ_THINNING_NONE = 0,
-  /**
-   * Every `thinning_value`-th edge pixel in raster order (value >= 1).
-   */
-  VQ_THINNING_EVERY_KTH = 1,
-  /**
-   * At most `thinning_value` edge pixels, spread evenly over the raster order.
-   */
-  VQ_THINNING_AT_MOST = 2,
-} vq_thinning;
-
-/**
- * A site generator of the study.
- */
-typedef struct Generator Generator;
-
-/**
  * A density constant on each pixel of an image, with its prefix tables (opaque). Create with
  * `vq_density_new_*`, release with `vq_density_free`.
  */
@@ -173,6 +137,12 @@ typedef struct vq_keypoints vq_keypoints;
  * `vq_points_count` and `vq_points_data`, release it with `vq_points_free`.
  */
 typedef struct vq_points vq_points;
+
+/**
+ * The rows of a study (opaque), from `vq_study_new`: read them with `vq_study_row_count` and
+ * `vq_study_row_at` (or `vq_study_rows`), release them with `vq_study_free`.
+ */
+typedef struct vq_study vq_study;
 
 /**
  * A clipped Voronoi tessellation (opaque). Create with `vq_tessellation_new`, release with
@@ -248,6 +218,13 @@ typedef struct vq_lloyd_step {
    */
   double max_move;
 } vq_lloyd_step;
+
+/**
+ * Channel layout of interleaved 8-bit colour data: one of the `VQ_CHANNELS_*` values. A plain
+ * integer rather than a C enum, so that every value a caller passes can be checked: any other
+ * value is rejected with `VQ_STATUS_INVALID_ARGUMENT`.
+ */
+typedef uint32_t vq_channel_order;
 
 /**
  * Decoding limits for `vq_image_load`.
@@ -448,6 +425,13 @@ typedef struct vq_gftt_params {
 } vq_gftt_params;
 
 /**
+ * How edge sites are thinned: one of the `VQ_THINNING_*` values. A plain integer rather than a
+ * C enum, so that every value a caller stores can be checked: `vq_canny_sites` rejects any other
+ * value with `VQ_STATUS_INVALID_ARGUMENT`.
+ */
+typedef uint32_t vq_thinning;
+
+/**
  * Parameters of the Canny functions (those of `cv::Canny`, plus the site thinning).
  */
 typedef struct vq_canny_params {
@@ -468,14 +452,79 @@ typedef struct vq_canny_params {
    */
   bool l2_gradient;
   /**
-   * Thinning of the edge sites (`vq_canny_sites` only). Default none.
+   * Thinning of the edge sites, a `VQ_THINNING_*` value (`vq_canny_sites` only; `vq_canny`
+   * ignores it). Default `VQ_THINNING_NONE`.
    */
-  enum vq_thinning thinning;
+  vq_thinning thinning;
   /**
    * The thinning's k or maximum count. Default 0.
    */
   size_t thinning_value;
 } vq_canny_params;
+
+/**
+ * A site generator of the study: one of the `VQ_GENERATOR_*` values (0 to
+ * `VQ_GENERATOR_COUNT - 1`). A plain integer rather than a C enum, so that every value a caller
+ * passes can be checked: any other value is rejected with `VQ_STATUS_INVALID_ARGUMENT`.
+ */
+typedef uint32_t vq_generator;
+
+/**
+ * One tessellation of a study: the sites of one generator (`centroidal_steps == 0`) or its
+ * centroid sites after `centroidal_steps` Lloyd iterations, and the quality of its cells.
+ * When the generator gave no site, `sites` and `cells` are 0, the histogram is all zeros and
+ * the quality figures are NaN.
+ */
+typedef struct vq_study_row {
+  /**
+   * The generator (a `VQ_GENERATOR_*` value).
+   */
+  vq_generator generator;
+  /**
+   * 0 for the generator's own sites, else the number of Lloyd steps of its centroid sites.
+   */
+  size_t centroidal_steps;
+  /**
+   * Number of sites (duplicates merged for the centroid sites).
+   */
+  size_t sites;
+  /**
+   * Number of cells of the tessellation (distinct sites); the histogram counts them.
+   */
+  size_t cells;
+  /**
+   * The paper's `q_all`: the mean cell quality, in (0, 1] (NaN without sites).
+   */
+  double q_all;
+  /**
+   * Mean quality of the cells not touching the image border (NaN when every cell does).
+   */
+  double interior_q_all;
+  /**
+   * Smallest cell quality.
+   */
+  double min;
+  /**
+   * Largest cell quality.
+   */
+  double max;
+  /**
+   * Standard deviation of the cell qualities (population).
+   */
+  double std_dev;
+  /**
+   * Cell qualities counted in `VQ_STUDY_BINS` equal bins over [0, 1].
+   */
+  uint64_t histogram[VQ_STUDY_BINS];
+  /**
+   * Seconds spent computing the sites (the generator, or the Lloyd steps).
+   */
+  double sites_seconds;
+  /**
+   * Seconds spent on the tessellation and its summary.
+   */
+  double tessellation_seconds;
+} vq_study_row;
 
 /**
  * Options for `vq_tessellation_new`. Initialise with `vq_tessellation_options_default()`.
@@ -566,6 +615,103 @@ typedef struct vq_quality_summary {
   double std_dev;
 } vq_quality_summary;
 
+/**
+ * Red, green, blue.
+ */
+#define VQ_CHANNELS_RGB 0
+
+/**
+ * Blue, green, red (OpenCV's default).
+ */
+#define VQ_CHANNELS_BGR 1
+
+/**
+ * Red, green, blue, alpha (alpha ignored).
+ */
+#define VQ_CHANNELS_RGBA 2
+
+/**
+ * Blue, green, red, alpha (alpha ignored).
+ */
+#define VQ_CHANNELS_BGRA 3
+
+/**
+ * All edge pixels.
+ */
+#define VQ_THINNING_NONE 0
+
+/**
+ * Every `thinning_value`-th edge pixel in raster order (value >= 1).
+ */
+#define VQ_THINNING_EVERY_KTH 1
+
+/**
+ * At most `thinning_value` edge pixels, spread evenly over the raster order.
+ */
+#define VQ_THINNING_AT_MOST 2
+
+/**
+ * `goodFeaturesToTrack` corners with OpenCV's defaults and no corner limit (quality level
+ * 0.01, minimum distance 1, block 3, gradient 3, minimum eigenvalue).
+ */
+#define VQ_GENERATOR_CORNER 0
+
+/**
+ * 3x3 maxima of the Harris response (block 2, aperture 3, k 0.04) above 0.01 of its maximum.
+ */
+#define VQ_GENERATOR_HARRIS 1
+
+/**
+ * Canny (50, 150) edge pixels, thinned to at most 4000 spread evenly over the raster order.
+ */
+#define VQ_GENERATOR_EDGE 2
+
+/**
+ * DoG keypoints as OpenCV's SIFT detector with its defaults (duplicate locations merged).
+ */
+#define VQ_GENERATOR_KEYPOINT 3
+
+/**
+ * Pixels at the displaced modal intensity `M - a` (`a = 10` when `M >= 10`, else 0), at most
+ * 2000.
+ */
+#define VQ_GENERATOR_DOMINANT 4
+
+/**
+ * Pixels at the modal intensity `M`, at most 2000.
+ */
+#define VQ_GENERATOR_MODAL 5
+
+/**
+ * Pixels at the minimum and at the maximum intensity, at most 2000 of each.
+ */
+#define VQ_GENERATOR_EXTREMA 6
+
+/**
+ * 500 uniform random sites (seed 1).
+ */
+#define VQ_GENERATOR_RANDOM 7
+
+/**
+ * A square grid with the spacing that gives about 500 sites.
+ */
+#define VQ_GENERATOR_GRID 8
+
+/**
+ * A hexagonal lattice with the spacing that gives about 500 sites.
+ */
+#define VQ_GENERATOR_HEX 9
+
+/**
+ * Poisson-disk sites (30 attempts, seed 1) with a radius that gives roughly 500.
+ */
+#define VQ_GENERATOR_POISSON 10
+
+/**
+ * Number of generators: the valid `vq_generator` values are 0 to `VQ_GENERATOR_COUNT - 1`.
+ */
+#define VQ_GENERATOR_COUNT 11
+
 
 
 
@@ -587,9 +733,12 @@ const char *vq_last_error_message(void);
 const char *vq_version(void);
 
 /**
- * The short name of a status code, e.g. `"VQ_STATUS_NULL_POINTER"` (static, never NULL).
+ * The short name of a status code, e.g. `"VQ_STATUS_NULL_POINTER"`, or `"VQ_STATUS_UNKNOWN"`
+ * when `status` is not a `vq_status` value (static, never NULL, never to be freed). The
+ * parameter is an `int`, not a `vq_status`, so that any value is accepted; a `vq_status`
+ * converts to it implicitly.
  */
-const char *vq_status_name(enum vq_status status);
+const char *vq_status_name(int status);
 
 /**
  * Creates the uniform density `rho = 1` on a `width x height` image domain.
@@ -682,13 +831,14 @@ enum vq_status vq_centroid_sites(const struct vq_density *density,
  * Converts interleaved 8-bit colour (`width` pixels per row, rows `stride` bytes apart) into
  * gray exactly as OpenCV 4's `cvtColor(COLOR_BGR2GRAY)` (or RGB2GRAY, ...): weights 0.299,
  * 0.587, 0.114 in 15-bit fixed point, rounded. The result goes to `out` (rows `out_stride`
- * bytes apart, `out_len` bytes available).
+ * bytes apart, `out_len` bytes available). `order` is a `VQ_CHANNELS_*` value; any other is
+ * rejected with `VQ_STATUS_INVALID_ARGUMENT`, before the pixels are read.
  */
 enum vq_status vq_gray_from_interleaved(const uint8_t *data,
                                         size_t width,
                                         size_t height,
                                         size_t stride,
-                                        enum vq_channel_order order,
+                                        vq_channel_order order,
                                         uint8_t *out,
                                         size_t out_stride,
                                         size_t out_len);
@@ -957,6 +1107,8 @@ enum vq_status vq_canny(const struct vq_gray_view *image,
 
 /**
  * The Canny edge pixels in raster order, thinned as `params` says, as a new point array.
+ * A `params->thinning` that is not a `VQ_THINNING_*` value is rejected with
+ * `VQ_STATUS_INVALID_ARGUMENT`.
  */
 enum vq_status vq_canny_sites(const struct vq_gray_view *image,
                               const struct vq_canny_params *params,
@@ -983,6 +1135,75 @@ enum vq_status vq_ssim(const struct vq_gray_view *a,
                        float *map,
                        size_t map_stride,
                        size_t map_len);
+
+/**
+ * The lower-case name of a generator (`"corner"`, `"harris"`, `"edge"`, `"keypoint"`,
+ * `"dominant"`, `"modal"`, `"extrema"`, `"random"`, `"grid"`, `"hex"`, `"poisson"`; static,
+ * never to be freed), or NULL when `generator` is not a `VQ_GENERATOR_*` value.
+ */
+const char *vq_generator_name(vq_generator generator);
+
+/**
+ * Parses a generator name (as `vq_generator_name` gives; case and surrounding white space
+ * ignored) into `*out`. Errors: NULL `name` or `out`, a name that is not UTF-8 or not a
+ * generator (`VQ_STATUS_INVALID_ARGUMENT`, the message lists the names).
+ */
+enum vq_status vq_generator_from_name(const char *name, vq_generator *out);
+
+/**
+ * Writes the paper's four generators, `VQ_GENERATOR_CORNER`, `VQ_GENERATOR_EDGE`,
+ * `VQ_GENERATOR_DOMINANT`, `VQ_GENERATOR_KEYPOINT`, to `buffer` and 4 to `*count`. With
+ * `capacity < 4` only `*count` is written and `VQ_STATUS_BUFFER_TOO_SMALL` returned (so
+ * `buffer = NULL, capacity = 0` queries the count).
+ */
+enum vq_status vq_paper_generators(vq_generator *buffer, size_t capacity, size_t *count);
+
+/**
+ * Runs the study on `image`: each of the `n_generators` generators (`VQ_GENERATOR_*` values;
+ * repeats allowed) computes its sites with the parameters documented on its value, the sites
+ * are tessellated in the image rectangle and, when `centroidal_steps > 0`, so are their centroid
+ * sites after `centroidal_steps` Lloyd iterations under the density `max(I, 1)`. The generators
+ * run in parallel; the image is only read during the call. On success `*out` receives the rows:
+ * for each generator in order, the row of its sites, then (when `centroidal_steps > 0`) the row
+ * of its centroid sites, so `n_generators` or `2 * n_generators` rows. On failure `*out` is set
+ * to NULL.
+ *
+ * Errors: NULL `image`, `image->data`, `generators` or `out` (`VQ_STATUS_NULL_POINTER`); an
+ * empty image, a stride below the width, `n_generators == 0` or a value that is not a
+ * generator (`VQ_STATUS_INVALID_ARGUMENT`, the message names the index); an image too small
+ * for a generator (the keypoints need 14 x 14) or any error of a generator.
+ */
+enum vq_status vq_study_new(const struct vq_gray_view *image,
+                            const vq_generator *generators,
+                            size_t n_generators,
+                            size_t centroidal_steps,
+                            struct vq_study **out);
+
+/**
+ * Releases a study (NULL is allowed).
+ */
+void vq_study_free(struct vq_study *study);
+
+/**
+ * Writes the number of rows of the study to `*out`.
+ */
+enum vq_status vq_study_row_count(const struct vq_study *study, size_t *out);
+
+/**
+ * Copies row `index` of the study to `*out` (`VQ_STATUS_INDEX_OUT_OF_RANGE` when
+ * `index >= vq_study_row_count`).
+ */
+enum vq_status vq_study_row_at(const struct vq_study *study,
+                               size_t index,
+                               struct vq_study_row *out);
+
+/**
+ * Borrows all rows: `*rows` receives a pointer to `*count` consecutive rows (in the order of
+ * `vq_study_row_at`), valid until the study is freed.
+ */
+enum vq_status vq_study_rows(const struct vq_study *study,
+                             const struct vq_study_row **rows,
+                             size_t *count);
 
 /**
  * The default options (`threads = 0`: all cores).
