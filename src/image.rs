@@ -90,8 +90,8 @@ impl<'a> GrayView<'a> {
 
     /// A sub-rectangle (an ROI) of this view, without copying.
     pub fn roi(&self, x: usize, y: usize, width: usize, height: usize) -> Result<GrayView<'a>> {
-        if x.checked_add(width).map_or(true, |e| e > self.width)
-            || y.checked_add(height).map_or(true, |e| e > self.height)
+        if x.checked_add(width).is_none_or(|e| e > self.width)
+            || y.checked_add(height).is_none_or(|e| e > self.height)
         {
             return Err(Error::invalid(format!(
                 "ROI {width} x {height} at ({x}, {y}) exceeds the {} x {} image",

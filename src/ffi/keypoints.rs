@@ -236,7 +236,7 @@ mod tests {
             vq_keypoints_free(k);
             let mut p = vq_sift_params_default();
             p.n_octave_layers = 0;
-            let mut k = 1 as *mut vq_keypoints;
+            let mut k = std::ptr::dangling_mut::<vq_keypoints>();
             assert_eq!(
                 vq_keypoints_detect(&v, &p, &mut k),
                 vq_status::VQ_STATUS_INVALID_ARGUMENT

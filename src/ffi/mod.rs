@@ -180,7 +180,7 @@ pub(crate) unsafe fn borrow_slice<'a, T>(
             Error::overflow(format!("`{name}`: {n} elements overflow the address space"))
         })?;
     let _ = bytes;
-    if (p as usize) % std::mem::align_of::<T>() != 0 {
+    if !(p as usize).is_multiple_of(std::mem::align_of::<T>()) {
         return Err(Error::invalid(format!(
             "`{name}` is not aligned for its element type"
         )));

@@ -456,7 +456,7 @@ mod tests {
             vq_study_free(s);
 
             // Bad values are rejected before any work, with the index; out is reset to NULL.
-            let mut s = 1usize as *mut vq_study;
+            let mut s = std::ptr::dangling_mut::<vq_study>();
             let bad = [VQ_GENERATOR_EDGE, VQ_GENERATOR_COUNT];
             assert_eq!(
                 vq_study_new(&view, bad.as_ptr(), 2, 0, &mut s),

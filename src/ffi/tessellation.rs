@@ -517,7 +517,7 @@ mod tests {
                 x: f64::NAN,
                 y: 0.0,
             }];
-            let mut t2 = 1usize as *mut vq_tessellation;
+            let mut t2 = std::ptr::dangling_mut::<vq_tessellation>();
             assert_eq!(
                 vq_tessellation_new(bad.as_ptr(), 1, d, std::ptr::null(), &mut t2),
                 vq_status::VQ_STATUS_NON_FINITE

@@ -630,7 +630,7 @@ mod tests {
         let mut v = Vec::with_capacity(w * h);
         for y in 0..h {
             for x in 0..w {
-                v.push(if (x / cell + y / cell) % 2 == 0 {
+                v.push(if (x / cell + y / cell).is_multiple_of(2) {
                     30
                 } else {
                     220

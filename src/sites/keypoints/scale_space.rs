@@ -63,7 +63,7 @@ impl Source<'_> {
                 let ih = h / 2;
                 let (sy, f) = if y == 0 {
                     (0, 0.0)
-                } else if y % 2 == 0 {
+                } else if y.is_multiple_of(2) {
                     (y / 2 - 1, 0.75f32)
                 } else if y / 2 + 1 < ih {
                     (y / 2, 0.25)
