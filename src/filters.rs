@@ -93,21 +93,63 @@ pub(crate) fn correlate_row(padded: &[i32], ker: &[i32], out: &mut [i32]) {
     }
 }
 
+/// Bytes of a cache line: rows of the ring buffers start on one, so that full-width vector
+/// loads of whole rows never straddle two lines.
+const LINE: usize = 64;
+
+/// A zeroed buffer of `len` values whose first value starts a cache line (the vector is
+/// over-allocated and the start found in it; no unsafe code).
+pub(crate) struct LineAligned<T> {
+    data: Vec<T>,
+    off: usize,
+    len: usize,
+}
+
+impl<T: Copy + Default> LineAligned<T> {
+    pub(crate) fn new(len: usize) -> Self {
+        let size = std::mem::size_of::<T>().max(1);
+        let spare = LINE / size;
+        let data = vec![T::default(); len + spare];
+        let misalign = data.as_ptr() as usize % LINE;
+        let off = if misalign == 0 || LINE % size != 0 {
+            0
+        } else {
+            ((LINE - misalign) / size).min(spare)
+        };
+        LineAligned { data, off, len }
+    }
+
+    #[inline(always)]
+    pub(crate) fn as_slice(&self) -> &[T] {
+        &self.data[self.off..self.off + self.len]
+    }
+
+    #[inline(always)]
+    pub(crate) fn as_mut_slice(&mut self) -> &mut [T] {
+        &mut self.data[self.off..self.off + self.len]
+    }
+}
+
 /// A ring of row buffers keyed by row index: row `r` lives in slot `r % slots`. The streaming
-/// filters keep the rows of their vertical window here, so each row is computed once.
+/// filters keep the rows of their vertical window here, so each row is computed once. Every row
+/// starts a cache line.
 pub(crate) struct RowRing<T> {
     len: usize,
+    stride: usize,
     keys: Vec<usize>,
-    data: Vec<T>,
+    data: LineAligned<T>,
 }
 
 impl<T: Copy + Default> RowRing<T> {
     /// `slots` rows of `len` values each.
     pub(crate) fn new(slots: usize, len: usize) -> Self {
+        let per_line = (LINE / std::mem::size_of::<T>().max(1)).max(1);
+        let stride = len.next_multiple_of(per_line);
         RowRing {
             len,
+            stride,
             keys: vec![usize::MAX; slots],
-            data: vec![T::default(); slots * len],
+            data: LineAligned::new(slots * stride),
         }
     }
 
@@ -120,7 +162,7 @@ impl<T: Copy + Default> RowRing<T> {
     pub(crate) fn row(&self, r: usize) -> &[T] {
         let s = r % self.keys.len();
         debug_assert_eq!(self.keys[s], r);
-        &self.data[s * self.len..(s + 1) * self.len]
+        &self.data.as_slice()[s * self.stride..s * self.stride + self.len]
     }
 
     /// The buffer of row `r`, claimed for it (its previous content is stale).
@@ -128,7 +170,37 @@ impl<T: Copy + Default> RowRing<T> {
     pub(crate) fn claim(&mut self, r: usize) -> &mut [T] {
         let s = r % self.keys.len();
         self.keys[s] = r;
-        &mut self.data[s * self.len..(s + 1) * self.len]
+        &mut self.data.as_mut_slice()[s * self.stride..s * self.stride + self.len]
+    }
+}
+
+/// `out = a - b`, elementwise (vectorized for the widest instruction set).
+pub(crate) fn sub(isa: Isa, a: &[f32], b: &[f32], out: &mut [f32]) {
+    #[inline(always)]
+    fn imp(a: &[f32], b: &[f32], out: &mut [f32]) {
+        let n = out.len();
+        let (a, b) = (&a[..n], &b[..n]);
+        for i in 0..n {
+            out[i] = a[i] - b[i];
+        }
+    }
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn imp512(a: &[f32], b: &[f32], out: &mut [f32]) {
+        imp(a, b, out)
+    }
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn imp256(a: &[f32], b: &[f32], out: &mut [f32]) {
+        imp(a, b, out)
+    }
+    match isa {
+        // SAFETY: the CPU has the instruction set.
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx512 => unsafe { imp512(a, b, out) },
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx2 => unsafe { imp256(a, b, out) },
+        Isa::Generic { .. } => imp(a, b, out),
     }
 }
 
@@ -304,21 +376,29 @@ pub(crate) const VROWS: usize = 4;
 
 /// [`vblur`] for [`VROWS`] consecutive output rows at once: `rows` holds the `2 r + VROWS`
 /// input rows from `r` above the first output row to `r` below the last, and output row `k`
-/// goes to `out[k * n..(k + 1) * n]`. Each input row is loaded once for all the output rows
+/// goes to `out[k * stride..k * stride + n]`. Each input row is loaded once for all the output rows
 /// (a sliding window of registers), which quarters the memory traffic of the vertical pass;
 /// the arithmetic of each output is that of [`vblur`], bit for bit.
-pub(crate) fn vblur_rows(isa: Isa, rows: &[&[f32]], half: &[f32], out: &mut [f32], n: usize) {
+pub(crate) fn vblur_rows(
+    isa: Isa,
+    rows: &[&[f32]],
+    half: &[f32],
+    out: &mut [f32],
+    n: usize,
+    stride: usize,
+) {
     let r = half.len() - 1;
     assert!(rows.len() == 2 * r + VROWS && rows.iter().all(|row| row.len() >= n));
-    assert!(out.len() >= VROWS * n);
+    assert!(stride >= n && out.len() >= (VROWS - 1) * stride + n);
     match isa {
         #[cfg(target_arch = "x86_64")]
         // SAFETY: the CPU has the instruction set, and the lengths were checked above.
-        Isa::Avx512 => unsafe { simd_avx512::vblur_rows(rows, half, out, n) },
+        Isa::Avx512 => unsafe { simd_avx512::vblur_rows(rows, half, out, n, stride) },
         #[cfg(target_arch = "x86_64")]
-        Isa::Avx2 => unsafe { simd_avx2::vblur_rows(rows, half, out, n) },
+        Isa::Avx2 => unsafe { simd_avx2::vblur_rows(rows, half, out, n, stride) },
         Isa::Generic { .. } => {
-            for (k, o) in out[..VROWS * n].chunks_exact_mut(n).enumerate() {
+            for k in 0..VROWS {
+                let o = &mut out[k * stride..k * stride + n];
                 vblur(isa, &rows[k..k + 2 * r + 1], half, o);
             }
         }
@@ -490,6 +570,7 @@ macro_rules! simd_row_kernels {
                 half: &[f32],
                 out: &mut [f32],
                 n: usize,
+                stride: usize,
             ) {
                 const K: usize = super::VROWS;
                 const VB: usize = $vb;
@@ -534,7 +615,7 @@ macro_rules! simd_row_kernels {
                     }
                     for v in 0..VB {
                         for k in 0..K {
-                            $storeu(o.add(k * n + x + v * $w), acc[v][k]);
+                            $storeu(o.add(k * stride + x + v * $w), acc[v][k]);
                         }
                     }
                     x += VB * $w;
@@ -547,7 +628,7 @@ macro_rules! simd_row_kernels {
                                 + *p.get_unchecked(r + k + j).add(xx);
                             s = half.get_unchecked(j).mul_add(a, s);
                         }
-                        *o.add(k * n + xx) = s;
+                        *o.add(k * stride + xx) = s;
                     }
                 }
             }

@@ -16,7 +16,7 @@
 //! depend on the row bands the work is split into.
 
 use crate::filters::{
-    border_index, fill_pad, hblur, vblur, vblur_rows, Border, Isa, RowRing, VROWS,
+    border_index, fill_pad, hblur, sub, vblur, vblur_rows, Border, Isa, LineAligned, RowRing, VROWS,
 };
 use crate::image::GrayView;
 
@@ -33,26 +33,56 @@ pub(super) enum Source<'a> {
     Base(&'a [f32]),
 }
 
-impl Source<'_> {
-    /// Row `y` of the source (`w` samples), computed into `scratch` when needed.
+/// The rows of a [`Source`], with the horizontally upsampled input rows cached (each input
+/// row serves up to four output rows).
+struct SourceRows {
+    out: Vec<f32>,
+    cache: [(usize, Vec<f32>); 2],
+}
+
+impl SourceRows {
+    fn new(w: usize) -> Self {
+        SourceRows {
+            out: vec![0f32; w],
+            cache: [(usize::MAX, vec![0f32; w]), (usize::MAX, vec![0f32; w])],
+        }
+    }
+
+    /// Input row `y` upsampled horizontally, from the cache.
+    fn upsampled(&mut self, isa: Isa, img: &GrayView<'_>, y: usize) -> usize {
+        if let Some(i) = self.cache.iter().position(|(k, _)| *k == y) {
+            return i;
+        }
+        // Rows come in increasing order: replace the empty or older entry.
+        let i = match (self.cache[0].0, self.cache[1].0) {
+            (usize::MAX, _) => 0,
+            (_, usize::MAX) => 1,
+            (a, b) => usize::from(a > b),
+        };
+        upsample_row(isa, img.row(y), &mut self.cache[i].1);
+        self.cache[i].0 = y;
+        i
+    }
+
+    /// Row `y` of the source (`w` samples).
     fn row<'s>(
-        &'s self,
+        &'s mut self,
+        src: &'s Source<'_>,
+        isa: Isa,
         y: usize,
         w: usize,
         h: usize,
-        scratch: &'s mut [Vec<f32>; 3],
     ) -> &'s [f32] {
-        match self {
+        match src {
             Source::Base(data) => &data[y * w..(y + 1) * w],
             Source::Image {
                 img,
                 upsample: false,
             } => {
-                let out = &mut scratch[0];
-                for (d, &s) in out.iter_mut().zip(img.row(y)) {
+                for (d, &s) in self.out.iter_mut().zip(img.row(y)) {
                     *d = s as f32;
                 }
-                &scratch[0][..w]
+                &self.out[..w]
             }
             Source::Image {
                 img,
@@ -70,30 +100,89 @@ impl Source<'_> {
                 } else {
                     (ih - 1, 0.0)
                 };
-                let [out, r1, _] = scratch;
-                upsample_row(img.row(sy), out);
-                if f != 0.0 {
-                    upsample_row(img.row(sy + 1), r1);
-                    for (d, &b) in out.iter_mut().zip(r1.iter()) {
-                        *d = *d * (1.0 - f) + b * f;
-                    }
+                let i = self.upsampled(isa, img, sy);
+                if f == 0.0 {
+                    self.out.copy_from_slice(&self.cache[i].1);
+                } else {
+                    let j = self.upsampled(isa, img, sy + 1);
+                    let [c0, c1] = &self.cache;
+                    let (a, b) = if i == 0 {
+                        (&c0.1, &c1.1)
+                    } else {
+                        (&c1.1, &c0.1)
+                    };
+                    debug_assert_ne!(i, j);
+                    blend(isa, a, b, f, &mut self.out);
                 }
-                &scratch[0][..w]
+                &self.out[..w]
             }
         }
     }
 }
 
+/// `out = a (1 - f) + b f`.
+fn blend(isa: Isa, a: &[f32], b: &[f32], f: f32, out: &mut [f32]) {
+    #[inline(always)]
+    fn imp(a: &[f32], b: &[f32], f: f32, out: &mut [f32]) {
+        let n = out.len();
+        let (a, b) = (&a[..n], &b[..n]);
+        let g = 1.0 - f;
+        for i in 0..n {
+            out[i] = a[i] * g + b[i] * f;
+        }
+    }
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn imp512(a: &[f32], b: &[f32], f: f32, out: &mut [f32]) {
+        imp(a, b, f, out)
+    }
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn imp256(a: &[f32], b: &[f32], f: f32, out: &mut [f32]) {
+        imp(a, b, f, out)
+    }
+    match isa {
+        // SAFETY: the CPU has the instruction set.
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx512 => unsafe { imp512(a, b, f, out) },
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx2 => unsafe { imp256(a, b, f, out) },
+        Isa::Generic { .. } => imp(a, b, f, out),
+    }
+}
+
 /// Horizontal 2x bilinear upsampling: `out[2k + 1] = 3/4 s[k] + 1/4 s[k + 1]`, `out[2k + 2] =
 /// 1/4 s[k] + 3/4 s[k + 1]`, the end samples replicated.
-fn upsample_row(src: &[u8], out: &mut [f32]) {
-    let w = src.len();
-    out[0] = src[0] as f32;
-    out[2 * w - 1] = src[w - 1] as f32;
-    for (k, pair) in src.windows(2).enumerate() {
-        let (a, b) = (pair[0] as f32, pair[1] as f32);
-        out[2 * k + 1] = a * 0.75 + b * 0.25;
-        out[2 * k + 2] = a * 0.25 + b * 0.75;
+fn upsample_row(isa: Isa, src: &[u8], out: &mut [f32]) {
+    #[inline(always)]
+    fn imp(src: &[u8], out: &mut [f32]) {
+        let w = src.len();
+        out[0] = src[0] as f32;
+        out[2 * w - 1] = src[w - 1] as f32;
+        let inner = &mut out[1..2 * w - 1];
+        for (k, pair) in inner.chunks_exact_mut(2).enumerate() {
+            let (a, b) = (src[k] as f32, src[k + 1] as f32);
+            pair[0] = a * 0.75 + b * 0.25;
+            pair[1] = a * 0.25 + b * 0.75;
+        }
+    }
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx512bw")]
+    unsafe fn imp512(src: &[u8], out: &mut [f32]) {
+        imp(src, out)
+    }
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn imp256(src: &[u8], out: &mut [f32]) {
+        imp(src, out)
+    }
+    match isa {
+        // SAFETY: the CPU has the instruction set.
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx512 => unsafe { imp512(src, out) },
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx2 => unsafe { imp256(src, out) },
+        Isa::Generic { .. } => imp(src, out),
     }
 }
 
@@ -211,7 +300,7 @@ struct Stage<'k> {
     raw: Option<RowRing<f32>>,
     /// Output rows computed ahead (the vertical pass makes [`VROWS`] at once): rows
     /// `pending_lo..pending_lo + pending_n`, `cout` wide.
-    pending: Vec<f32>,
+    pending: LineAligned<f32>,
     pending_lo: usize,
     pending_n: usize,
 }
@@ -255,10 +344,12 @@ impl Stage<'_> {
                     self.hor.row(y)
                 })
                 .collect();
+            let stride = n.next_multiple_of(16);
+            let pending = self.pending.as_mut_slice();
             if count == VROWS {
-                vblur_rows(isa, &taps, self.half, &mut self.pending, n);
+                vblur_rows(isa, &taps, self.half, pending, n, stride);
             } else {
-                vblur(isa, &taps, self.half, &mut self.pending[..n]);
+                vblur(isa, &taps, self.half, &mut pending[..n]);
             }
             self.pending_lo = t;
             self.pending_n = count;
@@ -268,8 +359,9 @@ impl Stage<'_> {
     /// The next output row, once computed.
     fn next_row(&self) -> &[f32] {
         let n = self.width_out();
+        let stride = n.next_multiple_of(16);
         let k = self.next_out - self.pending_lo;
-        &self.pending[k * n..(k + 1) * n]
+        &self.pending.as_slice()[k * stride..k * stride + n]
     }
 }
 
@@ -364,7 +456,7 @@ pub(super) fn run_band(
                 received: 0,
                 hor: RowRing::new(2 * r + VROWS, nout),
                 raw: dog.map(|_| RowRing::new(r + VROWS + 1, cin.1 - cin.0)),
-                pending: vec![0f32; VROWS * nout],
+                pending: LineAligned::new(VROWS * nout.next_multiple_of(16)),
                 pending_lo: 0,
                 pending_n: 0,
             }
@@ -392,7 +484,7 @@ pub(super) fn run_band(
     let mut cols_found = Vec::new();
     let rmax = plan.kernels.iter().map(|k| k.len() - 1).max().unwrap_or(0);
     let mut pad = vec![0f32; w + 2 * rmax];
-    let mut scratch = [vec![0f32; w], vec![0f32; w], vec![0f32; w]];
+    let mut source_rows = SourceRows::new(w);
     let push = |st: &mut Stage<'_>, y: usize, row: &[f32], pad: &mut [f32]| {
         if let Some(raw) = st.raw.as_mut() {
             raw.claim(y).copy_from_slice(row);
@@ -419,7 +511,7 @@ pub(super) fn run_band(
     };
     for y in src_lo..src_hi {
         {
-            let row = src.row(y, w, h, &mut scratch);
+            let row = source_rows.row(src, isa, y, w, h);
             let (c0, c1) = stages[0].cin;
             push(&mut stages[0], y, &row[c0..c1], &mut pad);
         }
@@ -448,9 +540,7 @@ pub(super) fn run_band(
                     BandMode::Store { .. } => None,
                 };
                 if let Some(d) = d {
-                    for ((d, &g), &p) in d.iter_mut().zip(emitted).zip(prev) {
-                        *d = g - p;
-                    }
+                    sub(isa, emitted, prev, d);
                 }
             }
             if own && Some(st.level) == plan.seed_level && t % 2 == 0 {
