@@ -111,7 +111,7 @@ impl<T: Copy + Default> LineAligned<T> {
         let spare = LINE / size;
         let data = vec![T::default(); len + spare];
         let misalign = data.as_ptr() as usize % LINE;
-        let off = if misalign == 0 || LINE % size != 0 {
+        let off = if misalign == 0 || !LINE.is_multiple_of(size) {
             0
         } else {
             ((LINE - misalign) / size).min(spare)
