@@ -378,6 +378,10 @@ unsafe fn row_extrema_avx512(
         let v = _mm512_loadu_ps(p[4].add(c));
         let mut hi = _mm512_cmp_ps_mask::<_CMP_GT_OQ>(v, tp);
         let mut lo = _mm512_cmp_ps_mask::<_CMP_LT_OQ>(v, tn);
+        if hi | lo == 0 {
+            c += 16;
+            continue;
+        }
         for q in [
             p[4].add(c - 1),
             p[4].add(c + 1),
@@ -437,6 +441,10 @@ unsafe fn row_extrema_avx2(
         let v = _mm256_loadu_ps(p[4].add(c));
         let mut hi = _mm256_cmp_ps::<_CMP_GT_OQ>(v, tp);
         let mut lo = _mm256_cmp_ps::<_CMP_LT_OQ>(v, tn);
+        if _mm256_movemask_ps(_mm256_or_ps(hi, lo)) == 0 {
+            c += 8;
+            continue;
+        }
         for q in [
             p[4].add(c - 1),
             p[4].add(c + 1),
