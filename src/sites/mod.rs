@@ -2,7 +2,7 @@
 //!
 //! * [`corners`]: Harris and minimum-eigenvalue corner responses and `goodFeaturesToTrack`
 //!   corner sites, as OpenCV computes them;
-//! * [`canny`]: Canny edge maps and edge-pixel sites, as OpenCV computes them;
+//! * [`canny`](mod@canny): Canny edge maps and edge-pixel sites, as OpenCV computes them;
 //! * [`keypoints`]: DoG scale-space keypoints (Lowe's detector) and their sites, as OpenCV's
 //!   SIFT detects them;
 //! * [`histogram`]: modal, extrema and displaced-modal ("dominant") sites;

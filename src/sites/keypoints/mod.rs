@@ -31,9 +31,12 @@
 //! coordinates when upsampling, unchanged otherwise. A blob centred on `(x, y)` is found at
 //! `(x, y)`, not at `(x + 1/4, y + 1/4)`.
 //!
-//! Memory: one octave at a time; the DoG layer `i` replaces Gaussian level `i` as soon as level
-//! `i + 1` exists, and the last level of an octave is never stored, so an octave holds
-//! `nOctaveLayers + 2` float images plus the next octave's base (a quarter image).
+//! Memory: no Gaussian level and no DoG layer is stored whole. Each octave is one streamed pass
+//! (`scale_space`): the levels flow row by row through rings, the extrema of a row are found
+//! as soon as its 3x3x3 neighbourhoods exist and refined once 24 more rows exist; the rare
+//! refinement that wanders farther is redone on patches of the scale space computed around it
+//! (bit for bit the same values). An octave holds the rings, its base and the next octave's
+//! base (a quarter image): at 3840x2160 about 50 MB, against OpenCV's 1.9 GB.
 
 use super::num_threads;
 use crate::error::{checked_mul, Error, Result};

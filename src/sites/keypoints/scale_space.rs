@@ -1,15 +1,18 @@
 //! The DoG scale space of one octave, streamed: every Gaussian level is computed one row at a
-//! time from a ring of the previous level's rows, so only the DoG layers are stored whole.
+//! time from a ring of the previous level's rows, and no level or DoG layer is stored whole.
 //!
 //! An octave is a chain of stages. Stage `s` receives the rows of level `s - 1` in order,
-//! keeps them (for the difference) and their horizontal blur (for the vertical pass) in rings of
-//! `2 r_s + 1` rows, and emits level `s` row `y` as soon as rows up to `y + r_s` have arrived;
-//! the emitted row goes straight to stage `s + 1`. Level `s` minus level `s - 1` is DoG layer
-//! `s - 1`, written to its full-size buffer; level `nOctaveLayers` also seeds the next octave
-//! (every second pixel of every second row). The first octave starts with the base blur of the
-//! (upsampled) image, whose rows are generated on the fly, so that neither the upsampled image
-//! nor any Gaussian level is ever stored whole: an octave holds its `nOctaveLayers + 2` DoG
-//! layers and the next octave's base, and the rings.
+//! keeps them (for the difference) and their horizontal blur (for the vertical pass) in rings,
+//! and emits level `s` rows `y .. y + 4` (one vertical pass makes four) once rows up to `y + 3 +
+//! r_s` have arrived; each emitted row goes straight to stage `s + 1`. Level `s` minus level
+//! `s - 1` is DoG layer `s - 1`, kept in a ring of recent rows; level `nOctaveLayers` also
+//! seeds the next octave (every second pixel of every second row). The first octave starts
+//! with the base blur of the (upsampled) image, whose rows are generated on the fly.
+//!
+//! When the last DoG layer reaches row `y + 1`, row `y` is searched for extrema (the 26
+//! neighbours exist); an extremum is refined once [`REFINE_MARGIN`] more rows exist, from the
+//! rings. A refinement that moves beyond the rings is redone afterwards on patches: the same
+//! chain run over a small block of rows and columns around each cube it visits.
 //!
 //! The arithmetic per pixel is the same as filtering each level as a whole image (OpenCV's
 //! `GaussianBlur`: horizontal pass, then vertical, `BORDER_REFLECT_101`), so the result does not
