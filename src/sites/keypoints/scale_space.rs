@@ -299,7 +299,8 @@ struct Stage<'k> {
     received: usize,
     /// Horizontal blurs of the input rows (`cout` wide).
     hor: RowRing<f32>,
-    /// The input rows themselves (`cin` wide, for the difference).
+    /// The input rows themselves, padded for the horizontal pass: global columns `cout.0 - r
+    /// .. cout.1 + r` (for the difference and the horizontal pass).
     raw: Option<RowRing<f32>>,
     /// Output rows computed ahead (the vertical pass makes [`VROWS`] at once): rows
     /// `pending_lo..pending_lo + pending_n`, `cout` wide.
@@ -458,7 +459,7 @@ pub(super) fn run_band(
                 next_out: rows[s].0,
                 received: 0,
                 hor: RowRing::new(2 * r + VROWS, nout),
-                raw: dog.map(|_| RowRing::new(r + VROWS + 1, cin.1 - cin.0)),
+                raw: dog.map(|_| RowRing::new(r + VROWS + 1, nout + 2 * r)),
                 pending: LineAligned::new(VROWS * nout.next_multiple_of(16)),
                 pending_lo: 0,
                 pending_n: 0,
@@ -488,14 +489,23 @@ pub(super) fn run_band(
     let rmax = plan.kernels.iter().map(|k| k.len() - 1).max().unwrap_or(0);
     let mut pad = vec![0f32; w + 2 * rmax];
     let mut source_rows = SourceRows::new(w);
+    // A DoG stage keeps its input rows padded for the horizontal pass (the padded row covers
+    // every input column the stage uses); the others pad into a scratch row.
     let push = |st: &mut Stage<'_>, y: usize, row: &[f32], pad: &mut [f32]| {
-        if let Some(raw) = st.raw.as_mut() {
-            raw.claim(y).copy_from_slice(row);
-        }
         let n = st.width_out();
-        let pad = &mut pad[..n + 2 * st.r];
-        fill_pad(row, st.cin.0, w, st.cout.0, n, st.r, pad);
-        hblur(isa, pad, st.half, st.hor.claim(y));
+        let padded: &[f32] = match st.raw.as_mut() {
+            Some(raw) => {
+                let slot = raw.claim(y);
+                fill_pad(row, st.cin.0, w, st.cout.0, n, st.r, slot);
+                slot
+            }
+            None => {
+                let pad = &mut pad[..n + 2 * st.r];
+                fill_pad(row, st.cin.0, w, st.cout.0, n, st.r, pad);
+                pad
+            }
+        };
+        hblur(isa, padded, st.half, st.hor.claim(y));
         st.received = y + 1;
     };
     let params: Option<(&Refine, usize)> = match &out.mode {
@@ -531,7 +541,7 @@ pub(super) fn run_band(
                 // The DoG columns x0..x1 (all of the row when searching; a stage's output
                 // is wider than the last stage's).
                 let raw = st.raw.as_ref().expect("a DoG stage keeps its input").row(t);
-                let prev = &raw[x0 - st.cin.0..];
+                let prev = &raw[x0 + st.r - st.cout.0..];
                 let emitted = &emitted[x0 - st.cout.0..];
                 let d: Option<&mut [f32]> = match &mut out.mode {
                     BandMode::Search { .. } => Some(rings[layer].claim(t)),
