@@ -169,10 +169,39 @@ fn upsample_row(isa: Isa, src: &[u8], out: &mut [f32]) {
             pair[1] = a * 0.25 + b * 0.75;
         }
     }
+    /// 16 input pairs at a time: both taps of each output pair, interleaved by a permute (the
+    /// same products and sums as `imp`).
     #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f,avx512bw")]
+    #[target_feature(enable = "avx512f")]
     unsafe fn imp512(src: &[u8], out: &mut [f32]) {
-        imp(src, out)
+        use std::arch::x86_64::*;
+        let w = src.len();
+        out[0] = src[0] as f32;
+        out[2 * w - 1] = src[w - 1] as f32;
+        let (c75, c25) = (_mm512_set1_ps(0.75), _mm512_set1_ps(0.25));
+        let lo_idx = _mm512_setr_epi32(0, 16, 1, 17, 2, 18, 3, 19, 4, 20, 5, 21, 6, 22, 7, 23);
+        let hi_idx =
+            _mm512_setr_epi32(8, 24, 9, 25, 10, 26, 11, 27, 12, 28, 13, 29, 14, 30, 15, 31);
+        let load = |k: usize| {
+            let v = _mm_loadu_si128(src.as_ptr().add(k) as *const __m128i);
+            _mm512_cvtepi32_ps(_mm512_cvtepu8_epi32(v))
+        };
+        let mut k = 0;
+        // Pairs (k, k + 1) for k + 1 < w; a block reads src[k .. k + 17].
+        while k + 17 <= w {
+            let (a, b) = (load(k), load(k + 1));
+            let p = _mm512_add_ps(_mm512_mul_ps(a, c75), _mm512_mul_ps(b, c25));
+            let q = _mm512_add_ps(_mm512_mul_ps(a, c25), _mm512_mul_ps(b, c75));
+            let o = out.as_mut_ptr().add(2 * k + 1);
+            _mm512_storeu_ps(o, _mm512_permutex2var_ps(p, lo_idx, q));
+            _mm512_storeu_ps(o.add(16), _mm512_permutex2var_ps(p, hi_idx, q));
+            k += 16;
+        }
+        for k in k..w - 1 {
+            let (a, b) = (src[k] as f32, src[k + 1] as f32);
+            out[2 * k + 1] = a * 0.75 + b * 0.25;
+            out[2 * k + 2] = a * 0.25 + b * 0.75;
+        }
     }
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
@@ -707,4 +736,28 @@ pub(super) fn refine_on_patches(
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn upsampled_rows_are_the_same_on_every_instruction_set() {
+        for w in [1usize, 2, 15, 16, 17, 18, 33, 100] {
+            let src: Vec<u8> = (0..w).map(|i| (i * 37 % 256) as u8).collect();
+            let mut want = vec![0f32; 2 * w];
+            upsample_row(Isa::Generic { fma: false }, &src, &mut want);
+            for (k, pair) in src.windows(2).enumerate() {
+                let (a, b) = (pair[0] as f32, pair[1] as f32);
+                assert_eq!(want[2 * k + 1], a * 0.75 + b * 0.25);
+                assert_eq!(want[2 * k + 2], a * 0.25 + b * 0.75);
+            }
+            for isa in Isa::available() {
+                let mut got = vec![0f32; 2 * w];
+                upsample_row(isa, &src, &mut got);
+                assert_eq!(got, want, "{isa:?} width {w}");
+            }
+        }
+    }
 }
