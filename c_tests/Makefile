@@ -46,7 +46,7 @@ header-check: | $(BUILD)
 	$(CXX) -std=c++11 $(WARN) $(INCLUDE) -x c++ -fsyntax-only $(BUILD)/header_check.c
 	$(CXX) -std=c++17 $(WARN) $(INCLUDE) -x c++ -fsyntax-only $(BUILD)/header_check.c
 
-$(BUILD)/%: %.c $(HEADER) $(LIB) $(SOLINK) | $(BUILD)
+$(BUILD)/%: %.c $(HEADER) $(LIB) $(SOLINK) $(wildcard *.h) | $(BUILD)
 	$(CC) $(CFLAGS) $< -o $@ $(LDLIBS)
 
 # VLFeat (libvlfeat-dev) for the second opinion on the keypoints.

@@ -11,6 +11,7 @@
 // outside a view), so OpenCV is run on a header over the ROI's memory without its parent.
 
 #include "voronoi_quality.h"
+#include "vq_opencv_common.hpp"
 
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -24,22 +25,6 @@
 
 static int failures = 0;
 static int checks = 0;
-
-static void check_status(vq_status st, const char *what) {
-    if (st != VQ_STATUS_OK) {
-        std::printf("FAIL %s: %s: %s\n", what, vq_status_name(st), vq_last_error_message());
-        std::exit(2);
-    }
-}
-
-static vq_gray_view view_of(const cv::Mat &m) {
-    vq_gray_view v;
-    v.data = m.data;
-    v.width = (size_t)m.cols;
-    v.height = (size_t)m.rows;
-    v.stride = m.step[0];
-    return v;
-}
 
 // The same pixels as `m`, as an ROI of a larger Mat filled with other values (step > width).
 static cv::Mat as_roi(const cv::Mat &m) {

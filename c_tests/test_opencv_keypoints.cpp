@@ -16,6 +16,7 @@
 // OpenCV's. Exits non-zero when a bar is missed.
 
 #include "voronoi_quality.h"
+#include "vq_opencv_common.hpp"
 
 #include <opencv2/core.hpp>
 #include <opencv2/features2d.hpp>
@@ -32,13 +33,6 @@
 #include <vector>
 
 static int failures = 0;
-
-static void check_status(vq_status st, const char *what) {
-    if (st != VQ_STATUS_OK) {
-        std::printf("FAIL %s: %s: %s\n", what, vq_status_name(st), vq_last_error_message());
-        std::exit(2);
-    }
-}
 
 struct Kp {
     double x, y, size;

@@ -49,6 +49,7 @@
 // and the largest map difference (in the band within 5 pixels of the border). Exits non-zero when any bound is missed.
 
 #include "voronoi_quality.h"
+#include "vq_opencv_common.hpp"
 
 #include <opencv2/core.hpp>
 #include <opencv2/core/ocl.hpp>
@@ -80,22 +81,6 @@ static void check(bool ok, const std::string &what) {
         ++failures;
         std::printf("FAIL %s\n", what.c_str());
     }
-}
-
-static void check_status(vq_status st, const char *what) {
-    if (st != VQ_STATUS_OK) {
-        std::printf("FAIL %s: %s: %s\n", what, vq_status_name(st), vq_last_error_message());
-        std::exit(2);
-    }
-}
-
-static vq_gray_view view_of(const cv::Mat &m) {
-    vq_gray_view v;
-    v.data = m.data;
-    v.width = (size_t)m.cols;
-    v.height = (size_t)m.rows;
-    v.stride = m.step[0];
-    return v;
 }
 
 struct VqSsim {

@@ -1,33 +1,13 @@
 /* C99 smoke test of the whole voronoi_quality C API, error paths included.
  * Built with -std=c99 -Wall -Wextra -Wpedantic -Werror and run under valgrind (see Makefile). */
 #include "voronoi_quality.h"
+#include "vq_check.h"
 
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
-static int failures = 0;
-
-#define CHECK(cond)                                                                    \
-    do {                                                                               \
-        if (!(cond)) {                                                                 \
-            fprintf(stderr, "%s:%d: check failed: %s (last error: %s)\n", __FILE__,    \
-                    __LINE__, #cond, vq_last_error_message());                         \
-            failures++;                                                                \
-        }                                                                              \
-    } while (0)
-
-#define CHECK_STATUS(call, expected)                                                   \
-    do {                                                                               \
-        vq_status st_ = (call);                                                        \
-        if (st_ != (expected)) {                                                       \
-            fprintf(stderr, "%s:%d: %s returned %s, expected %s (last error: %s)\n",   \
-                    __FILE__, __LINE__, #call, vq_status_name(st_),                    \
-                    vq_status_name(expected), vq_last_error_message());                \
-            failures++;                                                                \
-        }                                                                              \
-    } while (0)
 
 static void test_version(void) {
     const char *v = vq_version();

@@ -9,33 +9,13 @@
  *    mean 5 pixels in from the border, and its errors (NULL, sizes, too small, short map buffer).
  * Built with -std=c99 -Wall -Wextra -Wpedantic -Werror and run under valgrind (see Makefile). */
 #include "voronoi_quality.h"
+#include "vq_check.h"
 
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
-static int failures = 0;
-
-#define CHECK(cond)                                                                    \
-    do {                                                                               \
-        if (!(cond)) {                                                                 \
-            fprintf(stderr, "%s:%d: check failed: %s (last error: %s)\n", __FILE__,    \
-                    __LINE__, #cond, vq_last_error_message());                         \
-            failures++;                                                                \
-        }                                                                              \
-    } while (0)
-
-#define CHECK_STATUS(call, expected)                                                   \
-    do {                                                                               \
-        vq_status st_ = (call);                                                        \
-        if (st_ != (expected)) {                                                       \
-            fprintf(stderr, "%s:%d: %s returned %s, expected %s (last error: %s)\n",   \
-                    __FILE__, __LINE__, #call, vq_status_name(st_),                    \
-                    vq_status_name(expected), vq_last_error_message());                \
-            failures++;                                                                \
-        }                                                                              \
-    } while (0)
 
 #define FACE "tests/data/astronaut_face_181x241.png"
 

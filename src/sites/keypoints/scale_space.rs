@@ -250,12 +250,12 @@ pub(super) const REFINE_MARGIN: usize = 24;
 
 /// The extrema of DoG layer `l` in row `r`, the rows of layers `l - 1 ..= l + 1` given by
 /// `row(layer, r)`.
-pub(super) fn extrema_in_row<'d>(
+fn extrema_in_row<'d>(
     plan: &OctavePlan<'_>,
     row: impl Fn(usize, usize) -> &'d [f32],
     l: usize,
     r: usize,
-    found: &mut Vec<Extremum>,
+    found: &mut impl Extend<Extremum>,
     cols: &mut Vec<usize>,
 ) {
     cols.clear();
@@ -280,7 +280,7 @@ pub(super) fn extrema_in_row<'d>(
 }
 
 /// Whether row `r` of an octave is searched for extrema.
-pub(super) fn searched_row(plan: &OctavePlan<'_>, r: usize) -> bool {
+fn searched_row(plan: &OctavePlan<'_>, r: usize) -> bool {
     plan.w > 2 * plan.border && r >= plan.border && r + plan.border < plan.h
 }
 
@@ -614,11 +614,7 @@ pub(super) fn run_band(
                         rings[layer].row(r)
                     };
                     for l in 1..=plan.layers {
-                        let before = queue.len();
-                        let mut e = Vec::new();
-                        extrema_in_row(plan, get, l, t - 1, &mut e, &mut cols_found);
-                        queue.extend(e);
-                        debug_assert!(queue.len() >= before);
+                        extrema_in_row(plan, get, l, t - 1, &mut queue, &mut cols_found);
                     }
                 }
                 while queue.front().is_some_and(|e| e.1 + plan.margin <= t) {
