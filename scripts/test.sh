@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Runs every test of the project on a fresh Debian 12 machine (as root, or with the packages
 # already installed): installs the Debian packages the C/C++ tests need when missing, checks
-# formatting and lints, builds the library, runs the Rust tests and the C/C++ tests against
+# formatting, lints and the rustdoc, builds the library, runs the Rust tests and the C/C++ tests against
 # CGAL and OpenCV. Exits non-zero when anything fails; a missing CGAL or OpenCV is a failure.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -30,6 +30,8 @@ else
   cargo test --release --no-fail-fast
 fi
 cargo test --release --doc
+echo "== rustdoc (warnings are errors)"
+RUSTDOCFLAGS="-D warnings" cargo doc --no-deps --quiet
 echo "== C/C++ tests"
 make -C c_tests run
 echo "== install test (scripts/install.sh, pkg-config, CMake, examples)" && c_tests/test_install.sh
