@@ -902,11 +902,10 @@ pub fn lloyd(sites: &[Point], density: &Density, options: &LloydOptions) -> Resu
     let topts = TessellationOptions {
         threads: options.threads,
     };
-    // Merge equal sites (first appearance kept) and iterate in Hilbert order, so that
-    // consecutive cells are neighbours and share the cache lines of the density table.
-    let distinct = dedup_sites(sites, &domain, &topts)?;
-    let perm = hilbert_order(&distinct, &domain);
-    let mut cur: Vec<Point> = perm.iter().map(|&k| distinct[k as usize]).collect();
+    // Merge equal sites (first appearance kept). The tessellation numbers its cells along a
+    // Hilbert curve, so the moments visit neighbouring cells (and rows of the density table)
+    // one after the other whatever the order of the sites.
+    let mut cur = dedup_sites(sites, &domain, &topts)?;
     let mut steps = Vec::new();
     let mut converged = false;
     for _ in 0..options.max_iterations {
@@ -915,7 +914,7 @@ pub fn lloyd(sites: &[Point], density: &Density, options: &LloydOptions) -> Resu
         let e: f64 = moments.iter().map(|m| m.energy).sum();
         let mut max_move = 0.0f64;
         // `cur[k]` moves to the centroid of its cell (cells are numbered by the tessellation,
-        // not in the order of `cur`), so `cur` stays aligned with `perm`.
+        // not in the order of `cur`).
         let mut next = Vec::with_capacity(cur.len());
         for (&z, &cell) in cur.iter().zip(t.input_cells()) {
             let m = &moments[cell as usize];
@@ -938,12 +937,8 @@ pub fn lloyd(sites: &[Point], density: &Density, options: &LloydOptions) -> Resu
             break;
         }
     }
-    let mut out = vec![Point::default(); cur.len()];
-    for (&k, p) in perm.iter().zip(cur) {
-        out[k as usize] = p;
-    }
     Ok(LloydResult {
-        sites: out,
+        sites: cur,
         steps,
         converged,
     })
@@ -967,48 +962,13 @@ fn dedup_sites(sites: &[Point], domain: &Rect, topts: &TessellationOptions) -> R
         .collect())
 }
 
-/// `sites` reordered along a Hilbert curve over `domain`. Cells of nearby sites touch the
-/// same rows of the density table, so [`cell_moments`] on a tessellation of sorted sites runs
-/// faster ([`lloyd`] sorts internally and restores the input order).
+/// `sites` reordered along a Hilbert curve over `domain` (the order in which a tessellation
+/// numbers its cells), for callers that keep per-site data next to the cells.
 pub fn hilbert_sorted(sites: &[Point], domain: &Rect) -> Vec<Point> {
-    hilbert_order(sites, domain)
+    crate::tessellation::hilbert_order(sites, domain, false)
         .into_iter()
         .map(|k| sites[k as usize])
         .collect()
-}
-
-/// Indices of `pts` sorted along a Hilbert curve over `domain` (ties by index).
-fn hilbert_order(pts: &[Point], domain: &Rect) -> Vec<u32> {
-    const ORDER: u32 = 16;
-    let n = 1u32 << ORDER;
-    let sx = (n - 1) as f64 / domain.width();
-    let sy = (n - 1) as f64 / domain.height();
-    let mut keys: Vec<(u64, u32)> = pts
-        .iter()
-        .enumerate()
-        .map(|(k, p)| {
-            let mut x = (((p.x - domain.x_min) * sx) as u32).min(n - 1);
-            let mut y = (((p.y - domain.y_min) * sy) as u32).min(n - 1);
-            let mut d = 0u64;
-            let mut s = n >> 1;
-            while s > 0 {
-                let rx = (x & s != 0) as u32;
-                let ry = (y & s != 0) as u32;
-                d += (s as u64) * (s as u64) * ((3 * rx) ^ ry) as u64;
-                if ry == 0 {
-                    if rx == 1 {
-                        x = n - 1 - x;
-                        y = n - 1 - y;
-                    }
-                    std::mem::swap(&mut x, &mut y);
-                }
-                s >>= 1;
-            }
-            (d, k as u32)
-        })
-        .collect();
-    keys.sort_unstable();
-    keys.into_iter().map(|k| k.1).collect()
 }
 
 /// The paper's centroid sites of a generator (section 4.4): `steps` Lloyd iterations (at least

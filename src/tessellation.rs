@@ -416,7 +416,7 @@ fn hilbert_index(order: u32, x: u32, y: u32) -> u64 {
 }
 
 /// Input indices sorted by (Hilbert index, x, y, index).
-fn hilbert_order(pts: &[Point], domain: &Rect, parallel: bool) -> Vec<u32> {
+pub(crate) fn hilbert_order(pts: &[Point], domain: &Rect, parallel: bool) -> Vec<u32> {
     const ORDER: u32 = 16;
     let cells = ((1u32 << ORDER) - 1) as f64;
     let sx = cells / domain.width();
