@@ -569,7 +569,9 @@ pub(super) fn run_band(
             if let Some(layer) = st.dog {
                 // The DoG columns x0..x1 (all of the row when searching; a stage's output
                 // is wider than the last stage's).
-                let raw = st.raw.as_ref().expect("a DoG stage keeps its input").row(t);
+                let ring = st.raw.as_ref().expect("a DoG stage keeps its input");
+                assert!(ring.has(t), "input row {t} left the ring");
+                let raw = ring.row(t);
                 let prev = &raw[x0 + st.r - st.cout.0..];
                 let emitted = &emitted[x0 - st.cout.0..];
                 let d: Option<&mut [f32]> = match &mut out.mode {
