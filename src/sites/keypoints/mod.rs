@@ -845,6 +845,99 @@ mod tests {
         assert_eq!(one.len(), 662);
     }
 
+    /// Smooth blobs over noise, from a fixed seed.
+    fn blobs(w: usize, h: usize, seed: u64) -> GrayImage {
+        let mut s = seed;
+        let mut rnd = move || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 33) as u32
+        };
+        let spots: Vec<(f64, f64, f64, f64)> = (0..12)
+            .map(|_| {
+                let cx = (rnd() % w as u32) as f64;
+                let cy = (rnd() % h as u32) as f64;
+                (
+                    cx,
+                    cy,
+                    1.0 + (rnd() % 80) as f64 / 10.0,
+                    (rnd() % 200) as f64,
+                )
+            })
+            .collect();
+        let mut data = vec![0u8; w * h];
+        for y in 0..h {
+            for x in 0..w {
+                let mut v = 30.0 + (rnd() % 20) as f64;
+                for &(cx, cy, sd, a) in &spots {
+                    let d2 = (x as f64 - cx).powi(2) + (y as f64 - cy).powi(2);
+                    v += a * (-d2 / (2.0 * sd * sd)).exp();
+                }
+                data[y * w + x] = v.min(255.0) as u8;
+            }
+        }
+        GrayImage::from_vec(data, w, h).unwrap()
+    }
+
+    #[test]
+    fn odd_shapes_and_parameters_do_not_depend_on_bands_or_margin() {
+        let params = [
+            SiftParams::default(),
+            SiftParams {
+                upsample: false,
+                n_octave_layers: 1,
+                ..SiftParams::default()
+            },
+            SiftParams {
+                n_octave_layers: 5,
+                contrast_threshold: 0.01,
+                ..SiftParams::default()
+            },
+            SiftParams {
+                sigma: 0.8,
+                edge_threshold: 3.0,
+                ..SiftParams::default()
+            },
+        ];
+        let mut total = 0;
+        for (k, &(w, h)) in [
+            (14, 14),
+            (15, 40),
+            (100, 7),
+            (257, 129),
+            (500, 31),
+            (31, 500),
+        ]
+        .iter()
+        .enumerate()
+        {
+            let img = blobs(w, h, k as u64 + 1);
+            for p in &params {
+                crate::sites::set_num_threads(1);
+                let want = detect_with_margin(&img.view(), p, REFINE_MARGIN);
+                for (threads, margin) in [(1, 1), (3, REFINE_MARGIN), (3, 2)] {
+                    crate::sites::set_num_threads(threads);
+                    let got = detect_with_margin(&img.view(), p, margin);
+                    crate::sites::set_num_threads(0);
+                    match (&want, &got) {
+                        (Ok(a), Ok(b)) => assert!(
+                            a == b,
+                            "{w}x{h} {p:?}: {threads} threads, margin {margin}: {} vs {}",
+                            b.len(),
+                            a.len()
+                        ),
+                        (Err(a), Err(b)) => assert_eq!(a.kind(), b.kind()),
+                        _ => panic!("{w}x{h} {p:?}: {want:?} vs {got:?}"),
+                    }
+                }
+                total += want.map(|k| k.len()).unwrap_or(0);
+            }
+        }
+        crate::sites::set_num_threads(0);
+        assert!(total > 100, "{total} keypoints in all");
+    }
+
     #[test]
     fn n_features_keeps_the_strongest_and_threads_agree() {
         let root = env!("CARGO_MANIFEST_DIR");
