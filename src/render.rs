@@ -439,7 +439,7 @@ pub fn overlay_svg(backdrop: &Backdrop, tess: &Tessellation, style: &OverlayStyl
          <title>Voronoi mesh of {} sites over a {iw} x {ih} image (scale {}), cells coloured by quality</title>\n\
          <image x=\"0\" y=\"0\" width=\"{w}\" height=\"{h}\" preserveAspectRatio=\"none\" \
          style=\"image-rendering:pixelated;image-rendering:crisp-edges\" \
-         href=\"data:image/png;base64,{b}\" xlink:href=\"data:image/png;base64,{b}\"/>\n",
+         xlink:href=\"data:image/png;base64,{b}\"/>\n",
         tess.cell_count(),
         backdrop.scale,
         b = backdrop.png_base64
@@ -1028,24 +1028,8 @@ pub fn side_by_side_svg(left: &Svg, right: &Svg) -> Svg {
 
 /// Standard base64 (RFC 4648, with padding).
 fn base64(data: &[u8]) -> String {
-    const A: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
-    let mut out = String::with_capacity(data.len().div_ceil(3) * 4);
-    for chunk in data.chunks(3) {
-        let b = [
-            chunk[0],
-            chunk.get(1).copied().unwrap_or(0),
-            chunk.get(2).copied().unwrap_or(0),
-        ];
-        let n = (b[0] as u32) << 16 | (b[1] as u32) << 8 | b[2] as u32;
-        for k in 0..4 {
-            if k <= chunk.len() {
-                out.push(A[(n >> (18 - 6 * k) & 63) as usize] as char);
-            } else {
-                out.push('=');
-            }
-        }
-    }
-    out
+    use base64::Engine;
+    base64::engine::general_purpose::STANDARD.encode(data)
 }
 
 #[cfg(test)]
