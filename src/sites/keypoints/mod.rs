@@ -334,11 +334,11 @@ fn adjust(
 /// its 26 neighbours, OpenCV's test. As the 3x3x3 block contains `v` itself, that is `v` being
 /// the block's maximum (or minimum): 27 vector maxima and minima per block of columns, exact on
 /// every instruction set.
-fn row_extrema(rows: [&[f32]; 9], c0: usize, c1: usize, t: f32, found: &mut Vec<usize>) {
+fn row_extrema(isa: Isa, rows: [&[f32]; 9], c0: usize, c1: usize, t: f32, found: &mut Vec<usize>) {
     assert!(c0 >= 1 && c1 < rows[0].len() && rows.iter().all(|r| r.len() == rows[0].len()));
     let mut c = c0;
     #[cfg(target_arch = "x86_64")]
-    match Isa::best() {
+    match isa {
         // SAFETY: the CPU supports the instruction set; columns c - 1 ..= c1 exist.
         Isa::Avx512 => c = unsafe { row_extrema_avx512(&rows, c0, c1, t, found) },
         Isa::Avx2 => c = unsafe { row_extrema_avx2(&rows, c0, c1, t, found) },
@@ -843,6 +843,46 @@ mod tests {
         }
         crate::sites::set_num_threads(0);
         assert_eq!(one.len(), 662);
+    }
+
+    #[test]
+    fn extremum_rows_agree_with_the_26_comparisons_on_every_instruction_set() {
+        // Values on a coarse grid, so that ties with neighbours are frequent.
+        let w = 70;
+        let mut s = 7u64;
+        let mut rnd = move || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 33) as u32
+        };
+        let data: Vec<Vec<f32>> = (0..9)
+            .map(|_| (0..w).map(|_| (rnd() % 9) as f32 - 4.0).collect())
+            .collect();
+        let rows: [&[f32]; 9] = std::array::from_fn(|k| data[k].as_slice());
+        for t in [0.0f32, 1.0, 2.5] {
+            // OpenCV's test, written out: |v| > t and v >= (or <=) each of the 26 neighbours.
+            let want: Vec<usize> = (1..w - 1)
+                .filter(|&c| {
+                    let v = rows[4][c];
+                    let others = (0..9).flat_map(|k| (c - 1..=c + 1).map(move |x| (k, x)));
+                    let mut n = others.filter(|&(k, x)| !(k == 4 && x == c));
+                    if v > t {
+                        n.all(|(k, x)| v >= rows[k][x])
+                    } else if v < -t {
+                        n.all(|(k, x)| v <= rows[k][x])
+                    } else {
+                        false
+                    }
+                })
+                .collect();
+            assert!(!want.is_empty(), "threshold {t}: some extrema");
+            for isa in Isa::available() {
+                let mut got = Vec::new();
+                row_extrema(isa, rows, 1, w - 1, t, &mut got);
+                assert_eq!(got, want, "{isa:?}, threshold {t}");
+            }
+        }
     }
 
     /// Smooth blobs over noise, from a fixed seed.

@@ -251,6 +251,7 @@ pub(super) const REFINE_MARGIN: usize = 24;
 /// The extrema of DoG layer `l` in row `r`, the rows of layers `l - 1 ..= l + 1` given by
 /// `row(layer, r)`.
 fn extrema_in_row<'d>(
+    isa: Isa,
     plan: &OctavePlan<'_>,
     row: impl Fn(usize, usize) -> &'d [f32],
     l: usize,
@@ -260,6 +261,7 @@ fn extrema_in_row<'d>(
 ) {
     cols.clear();
     super::row_extrema(
+        isa,
         [
             row(l - 1, r - 1),
             row(l - 1, r),
@@ -616,7 +618,7 @@ pub(super) fn run_band(
                         rings[layer].row(r)
                     };
                     for l in 1..=plan.layers {
-                        extrema_in_row(plan, get, l, t - 1, &mut queue, &mut cols_found);
+                        extrema_in_row(isa, plan, get, l, t - 1, &mut queue, &mut cols_found);
                     }
                 }
                 while queue.front().is_some_and(|e| e.1 + plan.margin <= t) {
