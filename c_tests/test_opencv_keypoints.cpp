@@ -16,7 +16,7 @@
 // OpenCV's. Exits non-zero when a bar is missed.
 
 #include "voronoi_quality.h"
-#include "vq_opencv_common.hpp"
+#include "vq_keypoint_match.hpp"
 
 #include <opencv2/core.hpp>
 #include <opencv2/features2d.hpp>
@@ -34,21 +34,6 @@
 
 static int failures = 0;
 
-struct Kp {
-    double x, y, size;
-};
-
-static std::vector<Kp> ours_of(const cv::Mat &gray) {
-    vq_gray_view v = {gray.data, (size_t)gray.cols, (size_t)gray.rows, gray.step[0]};
-    vq_keypoints *k = nullptr;
-    check_status(vq_keypoints_detect(&v, nullptr, &k), "vq_keypoints_detect");
-    std::vector<Kp> out;
-    const vq_keypoint *d = vq_keypoints_data(k);
-    for (size_t i = 0; i < vq_keypoints_count(k); i++) out.push_back({d[i].x, d[i].y, d[i].size});
-    vq_keypoints_free(k);
-    return out;
-}
-
 // OpenCV's keypoints, one per distinct (pt, size), shifted by `shift` into our convention.
 static std::vector<Kp> opencv_of(const cv::Mat &gray, double shift, size_t *raw_count) {
     std::vector<cv::KeyPoint> kps;
@@ -60,26 +45,6 @@ static std::vector<Kp> opencv_of(const cv::Mat &gray, double shift, size_t *raw_
         if (seen.insert({{k.pt.x, k.pt.y}, k.size}).second)
             out.push_back({k.pt.x + shift, k.pt.y + shift, k.size});
     return out;
-}
-
-// Fraction of `a` having a match in `b` (within 1 px, size within 20% of a's), and the mean
-// distance to the nearest matching keypoint.
-static double matched(const std::vector<Kp> &a, const std::vector<Kp> &b, double *mean_err) {
-    size_t m = 0;
-    double err = 0;
-    for (const Kp &p : a) {
-        double best = 1e30;
-        for (const Kp &q : b) {
-            double d = std::hypot(p.x - q.x, p.y - q.y);
-            if (d <= 1.0 && std::fabs(q.size - p.size) <= 0.2 * p.size) best = std::min(best, d);
-        }
-        if (best < 1e30) {
-            m++;
-            err += best;
-        }
-    }
-    if (mean_err) *mean_err = m ? err / (double)m : 0.0;
-    return a.empty() ? 1.0 : (double)m / (double)a.size();
 }
 
 static double q_all(const std::vector<vq_point> &sites, int w, int h) {

@@ -11,6 +11,7 @@
 // library fail to run, or when nothing at all matches (a broken comparison).
 
 #include "voronoi_quality.h"
+#include "vq_keypoint_match.hpp"
 
 extern "C" {
 #include <vl/sift.h>
@@ -26,24 +27,6 @@ extern "C" {
 #include <cstdlib>
 #include <string>
 #include <vector>
-
-struct Kp {
-    double x, y, size;
-};
-
-static std::vector<Kp> ours_of(const cv::Mat &gray) {
-    vq_gray_view v = {gray.data, (size_t)gray.cols, (size_t)gray.rows, gray.step[0]};
-    vq_keypoints *k = nullptr;
-    if (vq_keypoints_detect(&v, nullptr, &k) != VQ_STATUS_OK) {
-        std::printf("FAIL vq_keypoints_detect: %s\n", vq_last_error_message());
-        std::exit(2);
-    }
-    std::vector<Kp> out;
-    const vq_keypoint *d = vq_keypoints_data(k);
-    for (size_t i = 0; i < vq_keypoints_count(k); i++) out.push_back({d[i].x, d[i].y, d[i].size});
-    vq_keypoints_free(k);
-    return out;
-}
 
 static std::vector<Kp> vlfeat_of(const cv::Mat &gray) {
     cv::Mat f;
@@ -61,24 +44,6 @@ static std::vector<Kp> vlfeat_of(const cv::Mat &gray) {
     }
     vl_sift_delete(filt);
     return out;
-}
-
-static double matched(const std::vector<Kp> &a, const std::vector<Kp> &b, double *mean_err) {
-    size_t m = 0;
-    double err = 0;
-    for (const Kp &p : a) {
-        double best = 1e30;
-        for (const Kp &q : b) {
-            double d = std::hypot(p.x - q.x, p.y - q.y);
-            if (d <= 1.0 && std::fabs(q.size - p.size) <= 0.2 * p.size) best = std::min(best, d);
-        }
-        if (best < 1e30) {
-            m++;
-            err += best;
-        }
-    }
-    if (mean_err) *mean_err = m ? err / (double)m : 0.0;
-    return a.empty() ? 1.0 : (double)m / (double)a.size();
 }
 
 int main() {
