@@ -79,15 +79,7 @@ int main() {
     std::vector<std::pair<std::string, cv::Mat>> imgs;
     for (const char *f : {"astronaut_face_181x241.png", "astronaut.png", "brick.png", "camera.png",
                           "coins.png", "rocket.png", "text.png"}) {
-        std::string path = std::string("tests/data/") + f;
-        cv::Mat colour = cv::imread(path, cv::IMREAD_COLOR);
-        if (colour.empty()) {
-            std::printf("FAIL cannot read %s\n", path.c_str());
-            return 2;
-        }
-        cv::Mat gray;
-        cv::cvtColor(colour, gray, cv::COLOR_BGR2GRAY);
-        imgs.push_back({f, gray});
+        imgs.push_back({f, test_image_gray(f)});
     }
     imgs.push_back({"synthetic blobs 400x300", blobs()});
 

@@ -51,14 +51,7 @@ int main() {
     double total_matched = 0;
     for (const char *f : {"astronaut_face_181x241.png", "astronaut.png", "brick.png", "camera.png", "coins.png",
                           "rocket.png", "text.png"}) {
-        std::string path = std::string("tests/data/") + f;
-        cv::Mat colour = cv::imread(path, cv::IMREAD_COLOR);
-        if (colour.empty()) {
-            std::printf("FAIL cannot read %s\n", path.c_str());
-            return 2;
-        }
-        cv::Mat gray;
-        cv::cvtColor(colour, gray, cv::COLOR_BGR2GRAY);
+        cv::Mat gray = test_image_gray(f);
         std::vector<Kp> vl = vlfeat_of(gray), ours = ours_of(gray);
         double err = 0;
         double recall = matched(vl, ours, &err);

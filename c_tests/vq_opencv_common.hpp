@@ -5,9 +5,12 @@
 #include "voronoi_quality.h"
 
 #include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include <cstdio>
 #include <cstdlib>
+#include <string>
 
 // Exits with status 2 (a failed test) when `st` is not VQ_STATUS_OK.
 static inline void check_status(vq_status st, const char *what) {
@@ -25,4 +28,18 @@ static inline vq_gray_view view_of(const cv::Mat &m) {
     v.height = (size_t)m.rows;
     v.stride = m.step[0];
     return v;
+}
+
+// Test image `tests/data/<name>` as gray (BGR2GRAY, as the library converts colour); exits with
+// status 2 when it cannot be read.
+static inline cv::Mat test_image_gray(const std::string &name) {
+    std::string path = "tests/data/" + name;
+    cv::Mat colour = cv::imread(path, cv::IMREAD_COLOR);
+    if (colour.empty()) {
+        std::printf("FAIL cannot read %s\n", path.c_str());
+        std::exit(2);
+    }
+    cv::Mat gray;
+    cv::cvtColor(colour, gray, cv::COLOR_BGR2GRAY);
+    return gray;
 }

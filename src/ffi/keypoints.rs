@@ -60,6 +60,20 @@ pub struct vq_keypoint {
     pub response: f64,
 }
 
+impl From<&vq_keypoint> for Keypoint {
+    fn from(k: &vq_keypoint) -> Self {
+        Keypoint {
+            x: k.x,
+            y: k.y,
+            sigma: k.sigma,
+            size: k.size,
+            octave: k.octave,
+            layer: k.layer,
+            response: k.response,
+        }
+    }
+}
+
 impl From<&Keypoint> for vq_keypoint {
     fn from(k: &Keypoint) -> Self {
         vq_keypoint {
@@ -158,19 +172,7 @@ pub unsafe extern "C" fn vq_keypoints_sites(
 ) -> vq_status {
     guard_points(out, || {
         let k = borrow(keypoints, "keypoints")?;
-        let kps: Vec<Keypoint> = k
-            .inner
-            .iter()
-            .map(|k| Keypoint {
-                x: k.x,
-                y: k.y,
-                sigma: k.sigma,
-                size: k.size,
-                octave: k.octave,
-                layer: k.layer,
-                response: k.response,
-            })
-            .collect();
+        let kps: Vec<Keypoint> = k.inner.iter().map(Keypoint::from).collect();
         Ok(sites::sites_of_keypoints(&kps))
     })
 }
