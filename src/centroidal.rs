@@ -883,6 +883,18 @@ pub struct LloydResult {
 /// Errors: the tessellation errors ([`Tessellation::new`]), `max_iterations == 0`, a negative or
 /// non-finite tolerance.
 pub fn lloyd(sites: &[Point], density: &Density, options: &LloydOptions) -> Result<LloydResult> {
+    lloyd_observed(sites, density, options, &mut |_, _| {})
+}
+
+/// [`lloyd`], calling `on_step(k, sites)` after iteration `k` (1-based) with the sites it
+/// produced (aligned with [`LloydResult::sites`]): the centroid sites of every step count up
+/// to the last, from one run.
+pub fn lloyd_observed(
+    sites: &[Point],
+    density: &Density,
+    options: &LloydOptions,
+    on_step: &mut dyn FnMut(usize, &[Point]),
+) -> Result<LloydResult> {
     if options.max_iterations == 0 {
         return Err(Error::invalid("Lloyd: max_iterations must be at least 1"));
     }
@@ -932,6 +944,7 @@ pub fn lloyd(sites: &[Point], density: &Density, options: &LloydOptions) -> Resu
             max_move,
         });
         cur = next;
+        on_step(steps.len(), &cur);
         if max_move < options.tolerance {
             converged = true;
             break;

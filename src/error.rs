@@ -33,6 +33,25 @@ pub enum ErrorKind {
     Internal,
 }
 
+impl ErrorKind {
+    /// A stable lower-case name (`invalid_argument`, `decode`, ...), for tables and JSON.
+    pub fn name(self) -> &'static str {
+        match self {
+            ErrorKind::NullPointer => "null_pointer",
+            ErrorKind::InvalidArgument => "invalid_argument",
+            ErrorKind::NonFinite => "non_finite",
+            ErrorKind::OutsideDomain => "outside_domain",
+            ErrorKind::Overflow => "overflow",
+            ErrorKind::IndexOutOfRange => "index_out_of_range",
+            ErrorKind::BufferTooSmall => "buffer_too_small",
+            ErrorKind::Io => "io",
+            ErrorKind::Decode => "decode",
+            ErrorKind::OutOfMemory => "out_of_memory",
+            ErrorKind::Internal => "internal",
+        }
+    }
+}
+
 /// An error with its category and a human-readable message.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Error {

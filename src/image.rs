@@ -6,8 +6,19 @@
 //! * [`gray_from_interleaved`] converts 8-bit RGB/BGR/RGBA/BGRA to gray exactly as OpenCV's
 //!   `cvtColor(..., COLOR_BGR2GRAY)` does (OpenCV 4): fixed point with 15 fractional bits,
 //!   weights R 9798, G 19235, B 3735 (summing to 2^15), rounded half up.
-//! * [`GrayImage::load`] decodes PNG, JPEG and PNM files with decoding limits ([`LoadLimits`]), so
-//!   that a tiny file declaring a huge size fails quickly with an [`ErrorKind::Decode`] error.
+//! * [`GrayImage::load`] and [`GrayImage::decode`] read PNG, JPEG, PNM (PBM, PGM, PPM, PAM),
+//!   TIFF, BMP and WebP (lossy and lossless) files with decoding limits ([`LoadLimits`]), so that
+//!   a tiny file declaring a huge size fails quickly with an [`ErrorKind::Decode`] error. The
+//!   format is recognised from the file's first bytes (the extension is only a fallback), and:
+//!   - gray files are taken as they are; 16-bit samples (PNG, PNM, TIFF) are rounded to 8 bits,
+//!     `round(v * 255 / 65535)`;
+//!   - colour files (RGB, RGBA, paletted, 16-bit, CMYK TIFF as the decoder converts it to RGB)
+//!     are converted with [`gray_from_interleaved`]'s OpenCV weights, alpha ignored; gray stored
+//!     as colour (a paletted BMP, WebP, which is always colour) comes back unchanged, since the
+//!     weights sum to 2^15;
+//!   - lossy files (JPEG, lossy WebP) give the pixels of the pure-Rust decoders (zune-jpeg,
+//!     image-webp), which need not match libjpeg's or libwebp's to the last bit;
+//!   - a multi-page TIFF or an animated WebP gives its first image.
 
 use crate::error::{checked_mul, Error, ErrorKind, Result};
 use std::path::Path;
@@ -190,15 +201,19 @@ impl GrayImage {
         }
     }
 
-    /// Loads a PNG, JPEG or PNM file as 8-bit gray with the default [`LoadLimits`].
+    /// Loads a PNG, JPEG, PNM, TIFF, BMP or WebP file as 8-bit gray with the default
+    /// [`LoadLimits`] (see the [module documentation](self) for the conversions).
     pub fn load(path: impl AsRef<Path>) -> Result<Self> {
         Self::load_with_limits(path, &LoadLimits::default())
     }
 
-    /// Loads a PNG, JPEG or PNM file as 8-bit gray. Gray files are taken as they are (16-bit
-    /// samples are reduced to 8 bits by the decoder's conversion); colour files are converted
-    /// with [`gray_from_interleaved`] (OpenCV's weights). Files exceeding `limits` fail with
-    /// [`ErrorKind::Decode`] before their pixels are allocated.
+    /// Loads a PNG, JPEG, PNM, TIFF, BMP or WebP file as 8-bit gray, its format recognised from
+    /// its first bytes. Gray files are taken as they are (16-bit samples rounded to 8 bits,
+    /// `round(v * 255 / 65535)`); colour files are converted with [`gray_from_interleaved`]
+    /// (OpenCV's weights, alpha ignored). Files exceeding `limits` fail with
+    /// [`ErrorKind::Decode`] before their pixels are allocated; a file that cannot be opened or
+    /// read fails with [`ErrorKind::Io`], one that is not a valid image with
+    /// [`ErrorKind::Decode`].
     pub fn load_with_limits(path: impl AsRef<Path>, limits: &LoadLimits) -> Result<Self> {
         let path = path.as_ref();
         let mut reader = image::ImageReader::open(path)
@@ -224,8 +239,9 @@ impl GrayImage {
         from_dynamic(img, &path.display().to_string())
     }
 
-    /// Decodes an in-memory PNG, JPEG or PNM file as 8-bit gray, as [`GrayImage::load`] does a
-    /// file (the format is guessed from the bytes; default [`LoadLimits`]).
+    /// Decodes an in-memory PNG, JPEG, PNM, TIFF, BMP or WebP file as 8-bit gray, as
+    /// [`GrayImage::load`] does a file (the format is recognised from the bytes; default
+    /// [`LoadLimits`]; every failure is [`ErrorKind::Decode`]).
     pub fn decode(bytes: &[u8]) -> Result<Self> {
         let limits = LoadLimits::default();
         let mut reader = image::ImageReader::new(std::io::Cursor::new(bytes))

@@ -36,6 +36,12 @@ pub mod study;
 pub mod tessellation;
 
 pub use error::{Error, ErrorKind, Result};
+
+/// The library version, e.g. `"0.1.0"`.
+pub fn version() -> &'static str {
+    env!("CARGO_PKG_VERSION")
+}
+
 pub use geometry::{Point, Rect};
 pub use quality::{polygon_quality, tetrahedron_quality, QualitySummary};
 pub use tessellation::{Tessellation, TessellationOptions};

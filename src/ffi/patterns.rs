@@ -9,11 +9,13 @@ use super::points::{guard_points, vq_points};
 use super::{borrow, vq_status};
 use crate::error::Result;
 use crate::geometry::Point;
+use crate::image::GrayView;
 use crate::sites::histogram::{self, SiteCap};
 use crate::sites::patterns;
 
-/// A deterministic cap on histogram sites, applied in raster order: first the minimum spacing
-/// (greedy), then at most `max_count` sites spread evenly over the remaining candidates.
+/// A deterministic cap on histogram sites: first the minimum spacing (greedy, in raster order),
+/// then at most `max_count` sites spread evenly over the image (evenly spaced along a Hilbert
+/// curve, so every region keeps its share; the kept sites stay in raster order).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct vq_site_cap {
@@ -54,7 +56,7 @@ pub unsafe extern "C" fn vq_sites_modal(
 ) -> vq_status {
     emit(out, || {
         let d = borrow_raster(data, width, height, stride, "data")?;
-        histogram::modal_sites(d, width, height, stride, cap_of(cap))
+        histogram::modal_sites(&GrayView::new(d, width, height, stride)?, cap_of(cap))
     })
 }
 
@@ -71,12 +73,14 @@ pub unsafe extern "C" fn vq_sites_extrema(
 ) -> vq_status {
     emit(out, || {
         let d = borrow_raster(data, width, height, stride, "data")?;
-        histogram::extrema_sites(d, width, height, stride, cap_of(cap))
+        histogram::extrema_sites(&GrayView::new(d, width, height, stride)?, cap_of(cap))
     })
 }
 
-/// Displaced-modal ("dominant") sites: the pixel centres at intensity M - a (an error when
-/// a > M; an empty set when no pixel has that intensity), capped by `cap` (NULL: no cap).
+/// Displaced-modal ("dominant") sites: the pixel centres at intensity `M_d = M - a`, or
+/// `M + a` when `a > M` (the displacement goes up, so dominant sites are never the modal ones;
+/// an empty set when `M + a > 255` too, or when no pixel has intensity `M_d`), capped by `cap`
+/// (NULL: no cap).
 #[no_mangle]
 pub unsafe extern "C" fn vq_sites_dominant(
     data: *const u8,
@@ -89,7 +93,7 @@ pub unsafe extern "C" fn vq_sites_dominant(
 ) -> vq_status {
     emit(out, || {
         let d = borrow_raster(data, width, height, stride, "data")?;
-        histogram::dominant_sites(d, width, height, stride, a, cap_of(cap))
+        histogram::dominant_sites(&GrayView::new(d, width, height, stride)?, a, cap_of(cap))
     })
 }
 
@@ -236,8 +240,20 @@ mod tests {
             );
             let d = take(s);
             assert_eq!((d.len(), d[0].x, d[0].y), (1, 2.0, 0.0));
+            // a = 6 > M = 3: M + a = 9, the two pixels at 9 (never the modal pixels).
             assert_eq!(
-                vq_sites_dominant(img.as_ptr(), 3, 2, 3, 4, std::ptr::null(), &mut s),
+                vq_sites_dominant(img.as_ptr(), 3, 2, 3, 6, std::ptr::null(), &mut s),
+                vq_status::VQ_STATUS_OK
+            );
+            let d = take(s);
+            assert_eq!(d.len(), 2);
+            assert_eq!((d[0].x, d[0].y, d[1].x, d[1].y), (0.0, 1.0, 2.0, 1.0));
+            let bad = vq_site_cap {
+                max_count: 0,
+                min_spacing: -1.0,
+            };
+            assert_eq!(
+                vq_sites_dominant(img.as_ptr(), 3, 2, 3, 4, &bad, &mut s),
                 vq_status::VQ_STATUS_INVALID_ARGUMENT
             );
             assert_eq!(

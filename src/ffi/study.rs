@@ -43,6 +43,9 @@ pub const VQ_GENERATOR_GRID: vq_generator = 8;
 pub const VQ_GENERATOR_HEX: vq_generator = 9;
 /// Poisson-disk sites (30 attempts, seed 1) with a radius that gives roughly 500.
 pub const VQ_GENERATOR_POISSON: vq_generator = 10;
+/// Rows of sites the caller gave (the `vq study --sites` rows): not a generator, so never
+/// accepted where a generator is expected.
+pub const VQ_GENERATOR_SITES: vq_generator = 11;
 /// Number of generators: the valid `vq_generator` values are 0 to `VQ_GENERATOR_COUNT - 1`.
 pub const VQ_GENERATOR_COUNT: vq_generator = 11;
 
@@ -89,6 +92,7 @@ fn c_generator(g: Generator) -> vq_generator {
         Generator::Grid => VQ_GENERATOR_GRID,
         Generator::Hex => VQ_GENERATOR_HEX,
         Generator::Poisson => VQ_GENERATOR_POISSON,
+        Generator::Given => VQ_GENERATOR_SITES,
     }
 }
 

@@ -1,25 +1,32 @@
 //! Histogram sites (section 4.5 of the paper): the pixels at the modal intensity `M`, at the
 //! extreme intensities `M_1 = min I` and `M_2 = max I`, and at the displaced modal intensity
-//! `M_d = M - a` (the paper's "dominant" sites).
+//! `M_d` (the paper's "dominant" sites).
 //!
-//! Images are borrowed 8-bit rasters `(data, width, height, stride)`: `height` rows of `stride`
-//! bytes, the first `width` of each used. A site is a pixel centre `(column, row)` (the library's
-//! pixel convention, see [`crate::geometry`]).
+//! Images are [`GrayView`]s, like every other generator's input. A site is a pixel centre
+//! `(column, row)` (the library's pixel convention, see [`crate::geometry`]).
 //!
-//! Such pixel sets can be huge (a flat background), so every generator takes a [`SiteCap`]
-//! applied deterministically in raster order (row by row, left to right).
+//! **The displacement rule.** The paper defines `M_d = M - a`. When `M - a < 0` (a dark modal
+//! intensity, `a > M`), the displacement goes up instead: `M_d = M + a`. So the dominant sites
+//! are never silently the modal ones (as they would be with `a` clamped to `M`). When `M + a`
+//! is above 255 too, there is no displaced intensity and the generator gives no site
+//! ([`displaced_modal_intensity`] returns `None`). `a = 0` gives the modal sites.
+//!
+//! **Caps.** Such pixel sets can be huge (a flat background), so every generator takes a
+//! [`SiteCap`]. The cap keeps sites spread over the whole image, never the first pixels in
+//! raster order: see [`SiteCap`] and [`spread_evenly`].
 
-use crate::centroidal::check_view;
 use crate::error::{Error, Result};
-use crate::geometry::Point;
+use crate::geometry::{Point, Rect};
+use crate::image::GrayView;
 
 /// A deterministic limit on the number of sites taken from a pixel set.
 ///
-/// The candidates are the matching pixels in raster order. First, when `min_spacing > 0`, a
-/// candidate is kept only if no kept site lies closer than `min_spacing` pixels (greedy, in
-/// raster order). Then, when `max_count > 0` and more than `max_count` remain, `max_count`
-/// of them are taken spread evenly over that order: the `k`-th kept site is the candidate of
-/// index `floor(k * n / max_count)` of the `n` remaining.
+/// First, when `min_spacing > 0`, a candidate (in raster order) is kept only if no kept site
+/// lies closer than `min_spacing` pixels (greedy). Then, when `max_count > 0` and more than
+/// `max_count` remain, `max_count` of them are chosen by [`spread_evenly`]: evenly spaced along
+/// a Hilbert curve over the image, so every region keeps its share of the sites at every scale
+/// (a blob of candidates is thinned to a roughly uniform sub-lattice, not to a few rows). The
+/// kept sites are returned in raster order.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct SiteCap {
     /// At most this many sites (0: no limit).
@@ -53,7 +60,8 @@ impl SiteCap {
         }
     }
 
-    fn validate(&self) -> Result<()> {
+    /// Checks the spacing: finite and `>= 0`.
+    pub fn validate(&self) -> Result<()> {
         if !self.min_spacing.is_finite() || self.min_spacing < 0.0 {
             return Err(Error::invalid(format!(
                 "site cap: min_spacing must be finite and >= 0, got {}",
@@ -63,22 +71,35 @@ impl SiteCap {
         Ok(())
     }
 
-    /// Applies the cap to candidates given in raster order.
-    fn apply(&self, candidates: Vec<Point>) -> Vec<Point> {
+    /// Applies the cap to candidates given in raster order, inside `domain`.
+    fn apply(&self, candidates: Vec<Point>, domain: &Rect) -> Vec<Point> {
         let spaced = if self.min_spacing > 0.0 {
             min_spacing(candidates, self.min_spacing)
         } else {
             candidates
         };
-        let n = spaced.len();
-        let m = self.max_count;
-        if m == 0 || n <= m {
-            return spaced;
-        }
-        (0..m)
-            .map(|k| spaced[((k as u128 * n as u128) / m as u128) as usize])
-            .collect()
+        spread_evenly(spaced, self.max_count, domain)
     }
+}
+
+/// At most `max_count` of `points` (all of them when `max_count` is 0 or not below their
+/// number), spread evenly over the plane: the points are ordered along a Hilbert curve over
+/// `domain` (the order the tessellation numbers its cells in), and of `n` points those of rank
+/// `floor(k * n / max_count)`, `k = 0..max_count`, are kept. A Hilbert curve visits every
+/// quadrant, and every quadrant of a quadrant, in one piece, so each region of the image keeps
+/// about its share of the points. The kept points keep their input order. Deterministic.
+pub fn spread_evenly(points: Vec<Point>, max_count: usize, domain: &Rect) -> Vec<Point> {
+    let n = points.len();
+    let m = max_count;
+    if m == 0 || n <= m {
+        return points;
+    }
+    let order = crate::tessellation::hilbert_order(&points, domain, false);
+    let mut keep: Vec<u32> = (0..m)
+        .map(|k| order[((k as u128 * n as u128) / m as u128) as usize])
+        .collect();
+    keep.sort_unstable();
+    keep.into_iter().map(|i| points[i as usize]).collect()
 }
 
 /// Greedy raster-order thinning with a background grid of cell size `d`.
@@ -105,23 +126,19 @@ fn min_spacing(candidates: Vec<Point>, d: f64) -> Vec<Point> {
 }
 
 /// The intensity histogram: `h[k]` = number of pixels of intensity `k`.
-///
-/// Errors: an empty image, a stride below the width, a buffer too small.
-pub fn histogram(data: &[u8], width: usize, height: usize, stride: usize) -> Result<[u64; 256]> {
-    check_view(data, width, height, stride)?;
+pub fn histogram(image: &GrayView<'_>) -> [u64; 256] {
     let mut h = [0u64; 256];
-    for j in 0..height {
-        for &v in &data[j * stride..j * stride + width] {
+    for j in 0..image.height() {
+        for &v in image.row(j) {
             h[v as usize] += 1;
         }
     }
-    Ok(h)
+    h
 }
 
 /// The modal intensity `M` (the most frequent one; ties go to the smallest intensity).
-pub fn modal_intensity(data: &[u8], width: usize, height: usize, stride: usize) -> Result<u8> {
-    let h = histogram(data, width, height, stride)?;
-    Ok(mode_of(&h))
+pub fn modal_intensity(image: &GrayView<'_>) -> u8 {
+    mode_of(&histogram(image))
 }
 
 fn mode_of(h: &[u64; 256]) -> u8 {
@@ -134,17 +151,22 @@ fn mode_of(h: &[u64; 256]) -> u8 {
     best as u8
 }
 
+/// The displaced modal intensity of the [module's rule](self): `M - a` when `a <= M`, else
+/// `M + a` when that is at most 255, else `None`.
+pub fn displaced_modal_intensity(m: u8, a: u32) -> Option<u8> {
+    let m = m as u32;
+    if a <= m {
+        Some((m - a) as u8)
+    } else {
+        u8::try_from(m + a.min(256)).ok()
+    }
+}
+
 /// Pixel centres whose intensity satisfies `pred`, in raster order.
-fn pixels_where(
-    data: &[u8],
-    width: usize,
-    height: usize,
-    stride: usize,
-    pred: impl Fn(u8) -> bool,
-) -> Vec<Point> {
+fn pixels_where(image: &GrayView<'_>, pred: impl Fn(u8) -> bool) -> Vec<Point> {
     let mut out = Vec::new();
-    for j in 0..height {
-        for (i, &v) in data[j * stride..j * stride + width].iter().enumerate() {
+    for j in 0..image.height() {
+        for (i, &v) in image.row(j).iter().enumerate() {
             if pred(v) {
                 out.push(Point::new(i as f64, j as f64));
             }
@@ -153,61 +175,45 @@ fn pixels_where(
     out
 }
 
-/// Modal sites: the pixels at the modal intensity `M` ([`modal_intensity`]), capped.
-///
-/// Errors: an empty image or bad view, a negative or non-finite spacing.
-pub fn modal_sites(
-    data: &[u8],
-    width: usize,
-    height: usize,
-    stride: usize,
-    cap: SiteCap,
-) -> Result<Vec<Point>> {
-    dominant_sites(data, width, height, stride, 0, cap)
+fn domain_of(image: &GrayView<'_>) -> Rect {
+    Rect::for_image(image.width(), image.height())
 }
 
-/// Displaced-modal ("dominant") sites: the pixels at intensity `M_d = M - a`, capped. `a = 0`
-/// gives the modal sites. The result is empty when no pixel has intensity `M - a`.
+/// Modal sites: the pixels at the modal intensity `M` ([`modal_intensity`]), capped.
 ///
-/// Errors: `a > M` (the message gives `M`), an empty image or bad view, a bad cap.
-pub fn dominant_sites(
-    data: &[u8],
-    width: usize,
-    height: usize,
-    stride: usize,
-    a: u32,
-    cap: SiteCap,
-) -> Result<Vec<Point>> {
+/// Errors: a negative or non-finite spacing.
+pub fn modal_sites(image: &GrayView<'_>, cap: SiteCap) -> Result<Vec<Point>> {
+    dominant_sites(image, 0, cap)
+}
+
+/// Displaced-modal ("dominant") sites: the pixels at intensity `M_d` (`M - a`, or `M + a` when
+/// `a > M`: the [module's rule](self)), capped. Empty when no pixel has intensity `M_d`, or when
+/// `M + a > 255` too. `a = 0` gives the modal sites.
+///
+/// Errors: a bad cap.
+pub fn dominant_sites(image: &GrayView<'_>, a: u32, cap: SiteCap) -> Result<Vec<Point>> {
     cap.validate()?;
-    let m = modal_intensity(data, width, height, stride)? as u32;
-    if a > m {
-        return Err(Error::invalid(format!(
-            "displaced modal sites: a = {a} exceeds the modal intensity M = {m} (M - a must be >= 0)"
-        )));
-    }
-    let target = (m - a) as u8;
-    Ok(cap.apply(pixels_where(data, width, height, stride, |v| v == target)))
+    let m = modal_intensity(image);
+    let Some(target) = displaced_modal_intensity(m, a) else {
+        return Ok(Vec::new());
+    };
+    Ok(cap.apply(pixels_where(image, |v| v == target), &domain_of(image)))
 }
 
 /// Extrema sites: the pixels at the minimum intensity `M_1`, then those at the maximum `M_2`,
 /// each group capped separately (so a unique extremum is never dropped by the cap of the other
 /// group). A constant image has `M_1 = M_2` and gives one group.
 ///
-/// Errors: an empty image or bad view, a bad cap.
-pub fn extrema_sites(
-    data: &[u8],
-    width: usize,
-    height: usize,
-    stride: usize,
-    cap: SiteCap,
-) -> Result<Vec<Point>> {
+/// Errors: a bad cap.
+pub fn extrema_sites(image: &GrayView<'_>, cap: SiteCap) -> Result<Vec<Point>> {
     cap.validate()?;
-    let h = histogram(data, width, height, stride)?;
-    let lo = (0..256).find(|&k| h[k] > 0).expect("non-empty image") as u8;
-    let hi = (0..256).rev().find(|&k| h[k] > 0).expect("non-empty image") as u8;
-    let mut out = cap.apply(pixels_where(data, width, height, stride, |v| v == lo));
+    let h = histogram(image);
+    let lo = (0..256).find(|&k| h[k] > 0).unwrap_or(0) as u8;
+    let hi = (0..256).rev().find(|&k| h[k] > 0).unwrap_or(0) as u8;
+    let domain = domain_of(image);
+    let mut out = cap.apply(pixels_where(image, |v| v == lo), &domain);
     if hi != lo {
-        out.extend(cap.apply(pixels_where(data, width, height, stride, |v| v == hi)));
+        out.extend(cap.apply(pixels_where(image, |v| v == hi), &domain));
     }
     Ok(out)
 }
@@ -215,8 +221,6 @@ pub fn extrema_sites(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::error::ErrorKind;
-    use crate::geometry::Rect;
 
     /// 6 x 4 image with stride 8 (padding bytes 99 must be ignored).
     fn img() -> (Vec<u8>, usize, usize, usize) {
@@ -234,19 +238,24 @@ mod tests {
         (d, 6, 4, stride)
     }
 
+    fn view(d: &[u8], w: usize, h: usize, s: usize) -> GrayView<'_> {
+        GrayView::new(d, w, h, s).unwrap()
+    }
+
     #[test]
     fn modal_extrema_and_dominant() {
         let (d, w, h, s) = img();
-        let hist = histogram(&d, w, h, s).unwrap();
+        let v = view(&d, w, h, s);
+        let hist = histogram(&v);
         assert_eq!(hist.iter().sum::<u64>(), 24);
         assert_eq!(hist[99], 0);
-        assert_eq!(modal_intensity(&d, w, h, s).unwrap(), 5);
-        let m = modal_sites(&d, w, h, s, SiteCap::none()).unwrap();
+        assert_eq!(modal_intensity(&v), 5);
+        let m = modal_sites(&v, SiteCap::none()).unwrap();
         assert_eq!(m.len(), 9);
         assert_eq!(m[0], Point::new(0.0, 0.0));
         assert_eq!(m[3], Point::new(0.0, 1.0));
         assert_eq!(m[4], Point::new(3.0, 1.0));
-        let e = extrema_sites(&d, w, h, s, SiteCap::none()).unwrap();
+        let e = extrema_sites(&v, SiteCap::none()).unwrap();
         assert_eq!(
             e,
             vec![
@@ -257,24 +266,43 @@ mod tests {
             ]
         );
         // M - 2 = 3: five pixels.
-        let dm = dominant_sites(&d, w, h, s, 2, SiteCap::none()).unwrap();
+        let dm = dominant_sites(&v, 2, SiteCap::none()).unwrap();
         assert_eq!(dm.len(), 5);
         assert!(dm.iter().all(|p| d[p.y as usize * s + p.x as usize] == 3));
         // M - 1 = 4: no pixel.
-        assert!(dominant_sites(&d, w, h, s, 1, SiteCap::none())
-            .unwrap()
-            .is_empty());
+        assert!(dominant_sites(&v, 1, SiteCap::none()).unwrap().is_empty());
         let dom = Rect::for_image(w, h);
         assert!(m.iter().chain(&e).chain(&dm).all(|&p| dom.contains(p)));
     }
 
     #[test]
+    fn the_displacement_goes_up_when_m_minus_a_is_negative() {
+        assert_eq!(displaced_modal_intensity(20, 10), Some(10));
+        assert_eq!(displaced_modal_intensity(10, 10), Some(0));
+        assert_eq!(displaced_modal_intensity(3, 10), Some(13));
+        assert_eq!(displaced_modal_intensity(0, 255), Some(255));
+        assert_eq!(displaced_modal_intensity(100, 200), None);
+        assert_eq!(displaced_modal_intensity(1, u32::MAX), None);
+        assert_eq!(displaced_modal_intensity(7, 0), Some(7));
+        // M = 5; a = 6 > M gives M + a = 11: the pixels at 11, never the modal ones.
+        let (mut d, w, h, s) = img();
+        d[s + 1] = 11;
+        d[3 * s + 4] = 11;
+        let v = view(&d, w, h, s);
+        assert_eq!(modal_intensity(&v), 5);
+        let up = dominant_sites(&v, 6, SiteCap::none()).unwrap();
+        assert_eq!(up, vec![Point::new(1.0, 1.0), Point::new(4.0, 3.0)]);
+        assert!(dominant_sites(&v, 251, SiteCap::none()).unwrap().is_empty());
+    }
+
+    #[test]
     fn ties_go_to_the_smallest_intensity() {
         let d = [4u8, 4, 2, 2, 9];
-        assert_eq!(modal_intensity(&d, 5, 1, 5).unwrap(), 2);
+        assert_eq!(modal_intensity(&view(&d, 5, 1, 5)), 2);
         // Constant image: one extrema group.
+        let c = [7u8; 6];
         assert_eq!(
-            extrema_sites(&[7u8; 6], 3, 2, 3, SiteCap::none())
+            extrema_sites(&view(&c, 3, 2, 3), SiteCap::none())
                 .unwrap()
                 .len(),
             6
@@ -282,20 +310,45 @@ mod tests {
     }
 
     #[test]
-    fn caps_are_deterministic() {
+    fn caps_are_deterministic_and_spread_over_the_image() {
         // 100 x 50 image, all pixels at the mode.
         let d = vec![0u8; 100 * 50];
-        let all = modal_sites(&d, 100, 50, 100, SiteCap::none()).unwrap();
+        let v = view(&d, 100, 50, 100);
+        let all = modal_sites(&v, SiteCap::none()).unwrap();
         assert_eq!(all.len(), 5000);
-        let c = modal_sites(&d, 100, 50, 100, SiteCap::count(7)).unwrap();
-        assert_eq!(c.len(), 7);
-        assert_eq!(c, modal_sites(&d, 100, 50, 100, SiteCap::count(7)).unwrap());
+        let c = modal_sites(&v, SiteCap::count(500)).unwrap();
+        assert_eq!(c.len(), 500);
+        assert_eq!(c, modal_sites(&v, SiteCap::count(500)).unwrap());
+        // Raster order is kept, and the sites are distinct.
         let idx: Vec<usize> = c
             .iter()
             .map(|p| p.y as usize * 100 + p.x as usize)
             .collect();
-        assert_eq!(idx, (0..7).map(|k| k * 5000 / 7).collect::<Vec<_>>());
-        let sp = modal_sites(&d, 100, 50, 100, SiteCap::spacing(10.0)).unwrap();
+        assert!(idx.windows(2).all(|w| w[0] < w[1]));
+        // Every 10 x 10 block keeps about its share (10 of 100 pixels): the cap covers the whole
+        // image, not its top rows.
+        for by in 0..5 {
+            for bx in 0..10 {
+                let n = c
+                    .iter()
+                    .filter(|p| (p.x as usize) / 10 == bx && (p.y as usize) / 10 == by)
+                    .count();
+                assert!((6..=14).contains(&n), "block ({bx}, {by}): {n}");
+            }
+        }
+        // A blob is thinned to a roughly uniform set: nearest-neighbour distances are all close
+        // to sqrt(10) (no rows of sites one pixel apart).
+        let nn_min = c
+            .iter()
+            .map(|a| {
+                c.iter()
+                    .filter(|b| *b != a)
+                    .map(|b| (*a - *b).norm2())
+                    .fold(f64::INFINITY, f64::min)
+            })
+            .fold(f64::INFINITY, f64::min);
+        assert!(nn_min >= 2.0, "closest pair {}", nn_min.sqrt());
+        let sp = modal_sites(&v, SiteCap::spacing(10.0)).unwrap();
         for (k, a) in sp.iter().enumerate() {
             for b in &sp[k + 1..] {
                 assert!((*a - *b).norm2() >= 100.0);
@@ -306,15 +359,9 @@ mod tests {
             .iter()
             .all(|p| sp.iter().any(|q| (*q - *p).norm2() < 100.0)));
         assert_eq!(sp[1], Point::new(10.0, 0.0));
-        assert_eq!(
-            sp,
-            modal_sites(&d, 100, 50, 100, SiteCap::spacing(10.0)).unwrap()
-        );
+        assert_eq!(sp, modal_sites(&v, SiteCap::spacing(10.0)).unwrap());
         let both = modal_sites(
-            &d,
-            100,
-            50,
-            100,
+            &v,
             SiteCap {
                 max_count: 5,
                 min_spacing: 10.0,
@@ -323,33 +370,33 @@ mod tests {
         .unwrap();
         assert_eq!(
             both,
-            (0..5).map(|k| sp[k * sp.len() / 5]).collect::<Vec<_>>()
+            spread_evenly(sp.clone(), 5, &Rect::for_image(100, 50))
         );
+        assert_eq!(both.len(), 5);
         // Each extrema group is capped separately: the unique maximum survives.
         let mut e = vec![0u8; 1000];
         e[999] = 255;
-        let x = extrema_sites(&e, 1000, 1, 1000, SiteCap::count(3)).unwrap();
+        let x = extrema_sites(&view(&e, 1000, 1, 1000), SiteCap::count(3)).unwrap();
         assert_eq!(x.len(), 4);
         assert_eq!(x[3], Point::new(999.0, 0.0));
     }
 
     #[test]
-    fn bad_input_gives_clear_errors() {
-        let e = modal_sites(&[], 0, 0, 0, SiteCap::none()).unwrap_err();
-        assert_eq!(e.kind(), ErrorKind::InvalidArgument);
-        assert!(e.message().contains("empty image"), "{e}");
+    fn spread_evenly_keeps_everything_under_the_cap() {
+        let pts: Vec<Point> = (0..10).map(|k| Point::new(k as f64, 0.0)).collect();
+        let dom = Rect::for_image(10, 1);
+        assert_eq!(spread_evenly(pts.clone(), 0, &dom), pts);
+        assert_eq!(spread_evenly(pts.clone(), 10, &dom), pts);
+        assert_eq!(spread_evenly(pts.clone(), 5, &dom).len(), 5);
+        assert!(spread_evenly(Vec::new(), 5, &dom).is_empty());
+    }
+
+    #[test]
+    fn bad_caps_give_clear_errors() {
         let (d, w, h, s) = img();
-        let e = dominant_sites(&d, w, h, s, 6, SiteCap::none()).unwrap_err();
-        assert!(e.message().contains("M = 5"), "{e}");
-        assert_eq!(
-            histogram(&d, w, h, 5).unwrap_err().kind(),
-            ErrorKind::InvalidArgument
-        );
-        assert_eq!(
-            histogram(&d[..20], w, h, s).unwrap_err().kind(),
-            ErrorKind::BufferTooSmall
-        );
-        assert!(modal_sites(&d, w, h, s, SiteCap::spacing(-1.0)).is_err());
-        assert!(extrema_sites(&d, w, h, s, SiteCap::spacing(f64::NAN)).is_err());
+        let v = view(&d, w, h, s);
+        assert!(modal_sites(&v, SiteCap::spacing(-1.0)).is_err());
+        assert!(extrema_sites(&v, SiteCap::spacing(f64::NAN)).is_err());
+        assert!(dominant_sites(&v, 1, SiteCap::spacing(f64::INFINITY)).is_err());
     }
 }

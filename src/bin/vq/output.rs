@@ -5,7 +5,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 use voronoi_quality::image::GrayView;
 use voronoi_quality::render::{self, Backdrop, HistogramSpec, OverlayStyle};
-use voronoi_quality::study::{Generator, StudyRow, StudyTessellation};
+use voronoi_quality::study::{Generator, StudyRow, StudyTessellation, Sweep};
 
 /// Size of the histogram pictures.
 const HISTOGRAM_SIZE: (u32, u32) = (640, 480);
@@ -13,10 +13,10 @@ const HISTOGRAM_SIZE: (u32, u32) = (640, 480);
 /// What was written for one tessellation (paths relative to the output directory).
 pub struct Written {
     pub row: StudyRow,
-    /// `DIR/<image>/<generator>_<plain|lloydK>`, without the suffixes, relative to DIR.
+    /// `<folder>/<generator>[_p<point>]_<plain|lloydK>`, without the suffixes, relative to DIR.
     pub base: String,
-    /// Whether the pictures exist (a generator without sites, or `--no-pictures`, has only its
-    /// CSV).
+    /// Whether the pictures exist (a row without sites, without an image, or `--no-pictures`
+    /// has only its CSV).
     pub pictures: bool,
 }
 
@@ -27,35 +27,72 @@ pub struct ImageFiles {
     pub size: (usize, usize),
     pub scale: u32,
     pub rows: Vec<Written>,
+    /// Every file written, relative to DIR.
+    pub written: Vec<String>,
 }
 
-/// A folder name for each image: its file stem reduced to `[A-Za-z0-9._-]`, made unique.
+/// `[A-Za-z0-9._-]` only, never empty or starting with a dot.
+fn slug(s: &str) -> String {
+    let mut slug: String = s
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || "._-".contains(c) {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    if slug.is_empty() || slug.starts_with('.') {
+        slug.insert_str(0, "image");
+    }
+    slug
+}
+
+/// A folder for each image: its path relative to the deepest folder holding all the images,
+/// without the extension, each component reduced to `[A-Za-z0-9._-]`, made unique (ignoring
+/// case). Images with the same name in different folders keep their folders apart.
 pub fn folders(names: &[String]) -> Vec<String> {
+    let dirs: Vec<Vec<String>> = names
+        .iter()
+        .map(|n| {
+            let p = Path::new(n);
+            let abs = std::fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf());
+            abs.parent()
+                .map(|d| {
+                    d.components()
+                        .filter_map(|c| match c {
+                            std::path::Component::Normal(s) => {
+                                Some(s.to_string_lossy().into_owned())
+                            }
+                            _ => None,
+                        })
+                        .collect()
+                })
+                .unwrap_or_default()
+        })
+        .collect();
+    let common = dirs.first().map_or(0, |first| {
+        (0..first.len())
+            .take_while(|&k| dirs.iter().all(|d| d.get(k) == first.get(k)))
+            .count()
+    });
     let mut seen = std::collections::HashSet::new();
     names
         .iter()
-        .map(|n| {
+        .zip(&dirs)
+        .map(|(n, d)| {
             let stem = Path::new(n)
                 .file_stem()
                 .map(|s| s.to_string_lossy().into_owned())
                 .unwrap_or_default();
-            let mut slug: String = stem
-                .chars()
-                .map(|c| {
-                    if c.is_ascii_alphanumeric() || "._-".contains(c) {
-                        c
-                    } else {
-                        '_'
-                    }
-                })
-                .collect();
-            if slug.is_empty() || slug.starts_with('.') {
-                slug.insert_str(0, "image");
-            }
-            let mut unique = slug.clone();
+            let mut parts: Vec<String> = d[common.min(d.len())..].iter().map(|c| slug(c)).collect();
+            parts.push(slug(&stem));
+            let base = parts.join("/");
+            let mut unique = base.clone();
             let mut k = 2;
             while !seen.insert(unique.to_ascii_lowercase()) {
-                unique = format!("{slug}-{k}");
+                unique = format!("{base}-{k}");
                 k += 1;
             }
             unique
@@ -88,32 +125,80 @@ fn title(r: &StudyRow) -> String {
     format!("{what}: {} cells", r.cells)
 }
 
+/// The key of the computation behind a row: rows of sweep points that share it (the sweep
+/// touches neither the generator's section nor, for centroid rows, `lloyd`) share files.
+fn computation(r: &StudyRow, sweep: &Sweep) -> (bool, String) {
+    let mut axes = sweep.axes_of(r.generator.name());
+    if r.centroidal_steps > 0 {
+        axes.extend(sweep.axes_of("lloyd"));
+    }
+    let key: Vec<String> = axes.iter().map(|&k| r.swept[k].to_string()).collect();
+    (
+        !axes.is_empty(),
+        format!("{}|{}|{}", r.generator, r.centroidal_steps, key.join("|")),
+    )
+}
+
 /// Writes the cells CSV and the pictures of every tessellation of one image into `dir/folder`
-/// (the tessellations in parallel).
+/// (the tessellations in parallel), once per distinct computation.
+#[allow(clippy::too_many_arguments)]
 pub fn write_image(
     dir: &Path,
     folder: &str,
     name: &str,
-    image: &GrayView<'_>,
+    image: Option<&GrayView<'_>>,
+    size: Option<(usize, usize)>,
     results: Vec<StudyTessellation>,
     pictures: bool,
+    sweep: &Sweep,
 ) -> Result<ImageFiles, String> {
     let sub = dir.join(folder);
     std::fs::create_dir_all(&sub).map_err(|e| format!("{}: {e}", sub.display()))?;
-    let backdrop = Backdrop::new(image, 0).map_err(|e| format!("{name}: {e}"))?;
-    let rows = results
+    let backdrop = match image {
+        Some(im) => Some(Backdrop::new(im, 0).map_err(|e| format!("{name}: {e}"))?),
+        None => None,
+    };
+    // The base of each row; the first row of each computation writes the files.
+    let mut bases: std::collections::HashMap<String, String> = std::collections::HashMap::new();
+    let mut jobs = Vec::new();
+    let mut rows = Vec::new();
+    for st in results {
+        let (swept, key) = computation(&st.row, sweep);
+        let is_new = !bases.contains_key(&key);
+        let base = bases
+            .entry(key)
+            .or_insert_with(|| {
+                let p = if swept {
+                    format!("_p{}", st.row.point)
+                } else {
+                    String::new()
+                };
+                format!("{}{p}_{}", st.row.generator, variant(&st.row))
+            })
+            .clone();
+        let has_pictures = pictures && backdrop.is_some() && st.tessellation.is_some();
+        rows.push(Written {
+            row: st.row.clone(),
+            base: format!("{folder}/{base}"),
+            pictures: has_pictures,
+        });
+        if is_new {
+            jobs.push((base, st, has_pictures));
+        }
+    }
+    let written = jobs
         .into_par_iter()
-        .map(|st| -> Result<Written, String> {
+        .map(|(file, st, pictures)| -> Result<Vec<String>, String> {
             let r = st.row;
-            let file = format!("{}_{}", r.generator, variant(&r));
             let path = |suffix: &str| sub.join(format!("{file}_{suffix}"));
             let err = |e: voronoi_quality::Error| format!("{name}, {file}: {e}");
             let mut csv = Vec::new();
-            super::write_cells(st.tessellation.as_ref(), &mut csv).map_err(|e| e.to_string())?;
+            super::tessellate::write_cells(st.tessellation.as_deref(), &mut csv)
+                .map_err(|e| e.to_string())?;
             write(&path("cells.csv"), &csv)?;
-            let pictures = pictures && st.tessellation.is_some();
-            if let (Some(t), true) = (&st.tessellation, pictures) {
-                let style = OverlayStyle::fitted(&backdrop, t.cell_count());
+            let mut out = vec![format!("{folder}/{file}_cells.csv")];
+            if let (Some(t), Some(backdrop), true) = (&st.tessellation, &backdrop, pictures) {
+                let style = OverlayStyle::fitted(backdrop, t.cell_count());
                 let title = title(&r);
                 let spec = HistogramSpec {
                     counts: &r.histogram,
@@ -121,32 +206,42 @@ pub fn write_image(
                     title: &title,
                     size: HISTOGRAM_SIZE,
                 };
-                let over = render::overlay(&backdrop, t, &style).map_err(err)?;
+                let over = render::overlay(backdrop, t, &style).map_err(err)?;
                 let hist = render::histogram(&spec).map_err(err)?;
                 let fig = render::side_by_side(&over, &hist).map_err(err)?;
                 write(&path("overlay.png"), &over.encode_png().map_err(err)?)?;
                 write(&path("histogram.png"), &hist.encode_png().map_err(err)?)?;
                 write(&path("figure.png"), &fig.encode_png().map_err(err)?)?;
-                let over = render::overlay_svg(&backdrop, t, &style).map_err(err)?;
+                let over = render::overlay_svg(backdrop, t, &style).map_err(err)?;
                 let hist = render::histogram_svg(&spec).map_err(err)?;
                 let fig = render::side_by_side_svg(&over, &hist);
                 write(&path("overlay.svg"), over.text.as_bytes())?;
                 write(&path("histogram.svg"), hist.text.as_bytes())?;
                 write(&path("figure.svg"), fig.text.as_bytes())?;
+                for s in [
+                    "overlay.png",
+                    "histogram.png",
+                    "figure.png",
+                    "overlay.svg",
+                    "histogram.svg",
+                    "figure.svg",
+                ] {
+                    out.push(format!("{folder}/{file}_{s}"));
+                }
             }
-            Ok(Written {
-                row: r,
-                base: format!("{folder}/{file}"),
-                pictures,
-            })
+            Ok(out)
         })
-        .collect::<Result<Vec<_>, _>>()?;
+        .collect::<Result<Vec<_>, _>>()?
+        .into_iter()
+        .flatten()
+        .collect();
     Ok(ImageFiles {
         name: name.to_string(),
         folder: folder.to_string(),
-        size: (image.width(), image.height()),
-        scale: backdrop.scale(),
+        size: size.unwrap_or((0, 0)),
+        scale: backdrop.as_ref().map_or(1, |b| b.scale()),
         rows,
+        written,
     })
 }
 
@@ -176,7 +271,12 @@ fn f(v: f64) -> String {
 
 /// The page that shows every picture: per image a row per generator, its plain and centroid
 /// tessellations side by side, with their figures, q_all and links to the files.
-pub fn index_html(images: &[ImageFiles], generators: &[Generator], across: &str) -> String {
+pub fn index_html(
+    images: &[ImageFiles],
+    generators: &[Generator],
+    sweep: &Sweep,
+    across: &str,
+) -> String {
     let mut h = String::new();
     h.push_str(
         "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n\
@@ -188,6 +288,7 @@ pub fn index_html(images: &[ImageFiles], generators: &[Generator], across: &str)
          td.fig img { max-width: 100%; height: auto; display: block; }\n\
          .nums { font-family: monospace; }\n\
          pre { background: #f6f6f6; padding: 0.8em; }\n\
+         .err { color: #a00; }\n\
          </style>\n</head>\n<body>\n<h1>Voronoi tessellation quality</h1>\n",
     );
     h.push_str(
@@ -199,14 +300,14 @@ pub fn index_html(images: &[ImageFiles], generators: &[Generator], across: &str)
          <a href=\"summary.json\">summary.json</a>.</p>\n",
     );
     if !across.is_empty() {
-        writeln!(
-            h,
-            "<h2>Across {} images</h2>\n<pre>{}</pre>",
-            images.len(),
-            esc(across)
-        )
-        .unwrap();
+        writeln!(h, "<h2>Across the images</h2>\n<pre>{}</pre>", esc(across)).unwrap();
     }
+    h.push_str(
+        "<p>The configuration: <a href=\"config.toml\">config.toml</a> (<code>vq study --config \
+         config.toml</code> on the same images reproduces summary.csv); the images, their \
+         hashes and the files: <a href=\"run.json\">run.json</a>; failures: \
+         <a href=\"errors.csv\">errors.csv</a>.</p>\n",
+    );
     if images.len() > 1 {
         h.push_str("<p>Images: ");
         for (k, im) in images.iter().enumerate() {
@@ -256,55 +357,86 @@ pub fn index_html(images: &[ImageFiles], generators: &[Generator], across: &str)
             }
         }
         h.push_str("</tr>\n");
+        // A table row per generator and distinct computation (sweep point).
+        let mut seen = std::collections::HashSet::new();
         for g in generators {
-            write!(h, "<tr><th>{g}</th>").unwrap();
-            for &k in &steps {
-                let Some(w) = im
+            for w0 in im
+                .rows
+                .iter()
+                .filter(|w| w.row.generator == *g && w.row.centroidal_steps == 0)
+            {
+                let point = w0.row.point;
+                let mine: Vec<&Written> = im
                     .rows
                     .iter()
-                    .find(|w| w.row.generator == *g && w.row.centroidal_steps == k)
-                else {
-                    h.push_str("<td></td>");
+                    .filter(|w| w.row.generator == *g && w.row.point == point)
+                    .collect();
+                let key: Vec<&str> = mine.iter().map(|w| w.base.as_str()).collect();
+                if !seen.insert(key.join("|")) {
                     continue;
-                };
-                let r = &w.row;
-                let b = href(&w.base);
-                h.push_str("<td class=\"fig\">");
-                if w.pictures {
+                }
+                let label: Vec<String> = sweep
+                    .axes
+                    .iter()
+                    .zip(&w0.row.swept)
+                    .filter(|(a, _)| a.key.section() == g.name() || a.key.section() == "lloyd")
+                    .map(|(a, v)| format!("{}={v}", a.key.name))
+                    .collect();
+                write!(h, "<tr><th>{g}").unwrap();
+                if !label.is_empty() {
+                    write!(h, "<br><small>{}</small>", esc(&label.join(", "))).unwrap();
+                }
+                h.push_str("</th>");
+                for &k in &steps {
+                    let Some(w) = mine.iter().find(|w| w.row.centroidal_steps == k) else {
+                        h.push_str("<td></td>");
+                        continue;
+                    };
+                    let r = &w.row;
+                    let b = href(&w.base);
+                    h.push_str("<td class=\"fig\">");
+                    if w.pictures {
+                        write!(
+                            h,
+                            "<a href=\"{b}_figure.svg\"><img src=\"{b}_figure.png\" loading=\"lazy\" \
+                             alt=\"{g} mesh and quality histogram\"></a>"
+                        )
+                        .unwrap();
+                    }
                     write!(
                         h,
-                        "<a href=\"{b}_figure.svg\"><img src=\"{b}_figure.png\" loading=\"lazy\" \
-                         alt=\"{g} mesh and quality histogram\"></a>"
+                        "<div class=\"nums\">{} sites, {} cells: q_all {}, interior {}, min {}, max {}</div>",
+                        r.sites,
+                        r.cells,
+                        f(r.q_all),
+                        f(r.interior_q_all),
+                        f(r.min),
+                        f(r.max)
                     )
                     .unwrap();
+                    if let Some(e) = &r.error {
+                        write!(h, "<div class=\"err\">error: {}</div>", esc(&e.to_string()))
+                            .unwrap();
+                    } else if let Some(n) = &r.note {
+                        write!(h, "<div>{}</div>", esc(n)).unwrap();
+                    }
+                    h.push_str("<div>");
+                    if w.pictures {
+                        write!(
+                            h,
+                            "overlay <a href=\"{b}_overlay.png\">png</a> <a href=\"{b}_overlay.svg\">svg</a> \
+                             &middot; histogram <a href=\"{b}_histogram.png\">png</a> \
+                             <a href=\"{b}_histogram.svg\">svg</a> &middot; figure \
+                             <a href=\"{b}_figure.png\">png</a> <a href=\"{b}_figure.svg\">svg</a> &middot; "
+                        )
+                        .unwrap();
+                    } else if r.cells == 0 {
+                        h.push_str("no sites &middot; ");
+                    }
+                    write!(h, "<a href=\"{b}_cells.csv\">cells.csv</a></div></td>").unwrap();
                 }
-                write!(
-                    h,
-                    "<div class=\"nums\">{} sites, {} cells: q_all {}, interior {}, min {}, max {}</div>",
-                    r.sites,
-                    r.cells,
-                    f(r.q_all),
-                    f(r.interior_q_all),
-                    f(r.min),
-                    f(r.max)
-                )
-                .unwrap();
-                h.push_str("<div>");
-                if w.pictures {
-                    write!(
-                        h,
-                        "overlay <a href=\"{b}_overlay.png\">png</a> <a href=\"{b}_overlay.svg\">svg</a> \
-                         &middot; histogram <a href=\"{b}_histogram.png\">png</a> \
-                         <a href=\"{b}_histogram.svg\">svg</a> &middot; figure \
-                         <a href=\"{b}_figure.png\">png</a> <a href=\"{b}_figure.svg\">svg</a> &middot; "
-                    )
-                    .unwrap();
-                } else if r.cells == 0 {
-                    h.push_str("no sites &middot; ");
-                }
-                write!(h, "<a href=\"{b}_cells.csv\">cells.csv</a></div></td>").unwrap();
+                h.push_str("</tr>\n");
             }
-            h.push_str("</tr>\n");
         }
         h.push_str("</table>\n");
     }
@@ -328,8 +460,11 @@ mod tests {
         .map(String::from);
         assert_eq!(
             folders(&names),
-            ["face", "face-2", "Face-3", "we_ird_", "image.png"]
+            ["a/face", "b/face", "b/Face-2", "x/we_ird_", "image.png"]
         );
+        // One folder in common: it is left out.
+        let names = ["d/a/face.png", "d/b/face.png", "d/face.png"].map(String::from);
+        assert_eq!(folders(&names), ["a/face", "b/face", "face"]);
     }
 
     #[test]

@@ -1,84 +1,329 @@
 //! `vq study` and `vq compare`.
+//!
+//! `vq study` runs the study ([`voronoi_quality::study`]) over a batch of images at every point
+//! of a parameter sweep. A batch never aborts: an image that cannot be read, or a generator
+//! that cannot run on it, gives rows with an `error` (and a line of `errors.csv`), the rest
+//! completes, and the exit status is 1 (`--fail-fast` stops at the first error instead).
 
-use super::{output, CompareArgs, StudyArgs};
+use super::output;
+use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
+use sha2::{Digest, Sha256};
 use std::fmt::Write as _;
-use std::io::Write as _;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 use voronoi_quality::image::GrayImage;
 use voronoi_quality::ssim::ssim;
-use voronoi_quality::study::{self, Generator, StudyRow};
+use voronoi_quality::study::{
+    self, parse_generators, Aggregate, Generator, StudyConfig, StudyRow, StudyTessellation,
+};
+use voronoi_quality::Error;
+
+#[derive(Args)]
+#[command(
+    after_help = "Exit status: 0 when every image and generator ran, 1 when some image or \
+generator failed (their rows have an `error`, listed in errors.csv), 2 for a usage error \
+(unknown parameter, bad value, unreadable --config, --out refused)."
+)]
+pub struct StudyArgs {
+    /// Images (PNG, JPEG, PNM, TIFF, BMP, WebP; colour is converted to gray) or directories of
+    /// images, processed in parallel. Without any, the bundled 181x241 astronaut face is used.
+    images: Vec<PathBuf>,
+    /// Search directories recursively.
+    #[arg(long, short = 'r')]
+    recursive: bool,
+    /// Comma-separated generators: corner, harris, edge, keypoint, dominant, modal, extrema,
+    /// random, grid, hex, poisson (or `all`). Default: the study file's, else the paper's
+    /// corner, edge, dominant, keypoint.
+    #[arg(long, value_delimiter = ',')]
+    generators: Option<Vec<String>>,
+    /// Lloyd step counts of the centroid-site rows, e.g. `0,1,3,10` (0 alone: none); the same as
+    /// `--set lloyd.steps=...`. Default 1. All counts come from one run of the largest.
+    #[arg(long, value_name = "K,...", value_delimiter = ',')]
+    centroidal: Option<Vec<usize>>,
+    /// Set a parameter: `--set edge.low=30 --set dominant.a=20` (`--print-config` lists every
+    /// name with its default and documentation).
+    #[arg(long = "set", value_name = "NAME=VALUE")]
+    set: Vec<String>,
+    /// Sweep a parameter over values: `--sweep corner.min_distance=1,5,10`. Several give the
+    /// grid of their combinations; each point gives its own rows, with the swept values as
+    /// columns.
+    #[arg(long = "sweep", value_name = "NAME=V1,V2,...")]
+    sweep: Vec<String>,
+    /// Read the generators, parameters and sweep from a study file (TOML, as --print-config
+    /// writes it; keys left out keep their defaults). --generators, --centroidal, --set and
+    /// --sweep apply on top.
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
+    /// Print the study file of this configuration (every parameter documented, with its
+    /// default) and exit.
+    #[arg(long)]
+    print_config: bool,
+    /// Tessellate these sites (a CSV of `x,y` lines, as `vq tessellate` reads) instead of
+    /// generating any: needs --image (backdrop of the pictures, density of the Lloyd steps) or
+    /// --image-size (uniform density, no pictures).
+    #[arg(long, value_name = "FILE.csv", conflicts_with = "images")]
+    sites: Option<PathBuf>,
+    /// With --sites: the image the sites belong to.
+    #[arg(
+        long,
+        value_name = "IMAGE",
+        requires = "sites",
+        conflicts_with = "image_size"
+    )]
+    image: Option<PathBuf>,
+    /// With --sites: the size of the image the sites belong to.
+    #[arg(long, value_name = "WxH", requires = "sites", value_parser = super::tessellate::parse_size)]
+    image_size: Option<(usize, usize)>,
+    /// Write the results here: summary.csv and summary.json (one row per image x generator x
+    /// sweep point x Lloyd count), errors.csv, config.toml (the exact configuration: `vq study
+    /// --config OUT/config.toml` on the same images reproduces summary.csv), run.json (version,
+    /// threads, every image's path, size and SHA-256, the files written), index.html, and per
+    /// image a folder with, for each tessellation, the cells (_cells.csv), the mesh over the
+    /// image coloured by quality (_overlay.png/.svg), the quality histogram
+    /// (_histogram.png/.svg) and both side by side (_figure.png/.svg). The folder must be empty
+    /// or not exist (see --force).
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// With --out: when the folder holds a previous run (its run.json), delete that run's files
+    /// first. Files the previous run did not write are never deleted.
+    #[arg(long, requires = "out")]
+    force: bool,
+    /// With --out: write the summaries, index.html and the cells CSVs but no pictures (for large
+    /// batches: the pictures of a 512x512 image take about 40 MB).
+    #[arg(long, requires = "out")]
+    no_pictures: bool,
+    /// Stop at the first image or generator that fails (exit status 1) instead of recording
+    /// the error and going on.
+    #[arg(long)]
+    fail_fast: bool,
+    /// Print the time of each stage (load, sites, tessellation) per image and generator.
+    #[arg(long)]
+    timings: bool,
+}
 
 /// The public-domain face of the paper's experiments, compiled in.
 const DEFAULT_IMAGE: &[u8] = include_bytes!("../../../tests/data/astronaut_face_181x241.png");
 const DEFAULT_NAME: &str = "astronaut_face_181x241.png";
-const EXTENSIONS: [&str; 7] = ["png", "jpg", "jpeg", "pgm", "ppm", "pnm", "pbm"];
+/// The file extensions searched in directories (the `image` crate's decoders).
+const EXTENSIONS: [&str; 12] = [
+    "png", "jpg", "jpeg", "pgm", "ppm", "pnm", "pbm", "pam", "tif", "tiff", "bmp", "webp",
+];
+
+/// Exit statuses.
+const EXIT_FAILED: u8 = 1;
+const EXIT_USAGE: u8 = 2;
 
 enum Source {
     Bundled,
     File(PathBuf),
 }
 
-fn sources(args: &[PathBuf]) -> Result<Vec<(String, Source)>, String> {
+struct Input {
+    /// The name in the tables: the path as given or found.
+    name: String,
+    source: Source,
+}
+
+fn is_image(p: &Path) -> bool {
+    p.extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| EXTENSIONS.contains(&e.to_ascii_lowercase().as_str()))
+}
+
+fn walk(dir: &Path, recursive: bool, out: &mut Vec<PathBuf>) -> Result<(), String> {
+    let mut entries: Vec<PathBuf> = std::fs::read_dir(dir)
+        .map_err(|e| format!("{}: {e}", dir.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .collect();
+    entries.sort();
+    for p in entries {
+        if p.is_dir() {
+            if recursive {
+                walk(&p, true, out)?;
+            }
+        } else if p.is_file() && is_image(&p) {
+            out.push(p);
+        }
+    }
+    Ok(())
+}
+
+fn inputs(args: &[PathBuf], recursive: bool) -> Result<Vec<Input>, String> {
     if args.is_empty() {
-        return Ok(vec![(DEFAULT_NAME.to_string(), Source::Bundled)]);
+        return Ok(vec![Input {
+            name: DEFAULT_NAME.to_string(),
+            source: Source::Bundled,
+        }]);
     }
     let mut out = Vec::new();
     for p in args {
         if p.is_dir() {
-            let mut files: Vec<PathBuf> = std::fs::read_dir(p)
-                .map_err(|e| format!("{}: {e}", p.display()))?
-                .filter_map(|e| e.ok().map(|e| e.path()))
-                .filter(|f| {
-                    f.is_file()
-                        && f.extension()
-                            .and_then(|e| e.to_str())
-                            .is_some_and(|e| EXTENSIONS.contains(&e.to_ascii_lowercase().as_str()))
-                })
-                .collect();
-            files.sort();
+            let mut files = Vec::new();
+            walk(p, recursive, &mut files)?;
             if files.is_empty() {
-                return Err(format!("{}: no image files in the directory", p.display()));
+                return Err(format!(
+                    "{}: no image files in the directory{}",
+                    p.display(),
+                    if recursive {
+                        " or below"
+                    } else {
+                        " (--recursive searches below)"
+                    }
+                ));
             }
-            for f in files {
-                out.push((f.display().to_string(), Source::File(f)));
-            }
+            out.extend(files.into_iter().map(|f| Input {
+                name: f.display().to_string(),
+                source: Source::File(f),
+            }));
         } else {
-            out.push((p.display().to_string(), Source::File(p.clone())));
+            // A missing or unreadable file is an error of that image, not of the batch.
+            out.push(Input {
+                name: p.display().to_string(),
+                source: Source::File(p.clone()),
+            });
         }
     }
     Ok(out)
 }
 
-fn parse_generators(names: &[String]) -> Result<Vec<Generator>, String> {
-    let mut out: Vec<Generator> = Vec::new();
-    for n in names {
-        if n.trim().eq_ignore_ascii_case("all") {
-            out.extend(Generator::ALL);
-            continue;
+/// The configuration of the arguments: the study file, then --generators, --centroidal, --set,
+/// --sweep.
+fn configure(a: &StudyArgs) -> Result<StudyConfig, String> {
+    let mut c = match &a.config {
+        Some(p) => StudyConfig::load(p).map_err(|e| e.to_string())?,
+        None => StudyConfig::default(),
+    };
+    if let Some(g) = &a.generators {
+        c.generators = parse_generators(g).map_err(|e| e.to_string())?;
+    }
+    if let Some(k) = &a.centroidal {
+        c.params.lloyd.steps = k.clone();
+    }
+    for s in &a.set {
+        c.params
+            .set_assignment(s)
+            .map_err(|e| format!("--set {s}: {e}"))?;
+    }
+    for s in &a.sweep {
+        c.sweep
+            .add_assignment(s)
+            .map_err(|e| format!("--sweep {s}: {e}"))?;
+    }
+    // Every point must be valid before any work starts.
+    for i in 0..c.sweep.len() {
+        c.sweep.apply(&c.params, i).map_err(|e| e.to_string())?;
+    }
+    Ok(c)
+}
+
+/// What was read of one image.
+struct Loaded {
+    image: Option<GrayImage>,
+    bytes: Option<u64>,
+    sha256: Option<String>,
+    error: Option<Error>,
+}
+
+fn load(src: &Source) -> Loaded {
+    let bytes = match src {
+        Source::Bundled => Ok(DEFAULT_IMAGE.to_vec()),
+        Source::File(p) => std::fs::read(p).map_err(|e| {
+            Error::new(
+                voronoi_quality::ErrorKind::Io,
+                format!("{}: {e}", p.display()),
+            )
+        }),
+    };
+    match bytes {
+        Err(e) => Loaded {
+            image: None,
+            bytes: None,
+            sha256: None,
+            error: Some(e),
+        },
+        Ok(b) => {
+            let sha = format!("{:x}", Sha256::digest(&b));
+            let (image, error) = match GrayImage::decode(&b) {
+                Ok(i) => (Some(i), None),
+                Err(e) => {
+                    let name = match src {
+                        Source::Bundled => DEFAULT_NAME.to_string(),
+                        Source::File(p) => p.display().to_string(),
+                    };
+                    let msg = e.message().replace("<memory>", &name);
+                    (None, Some(Error::new(e.kind(), msg)))
+                }
+            };
+            Loaded {
+                image,
+                bytes: Some(b.len() as u64),
+                sha256: Some(sha),
+                error,
+            }
         }
-        let g: Generator = n
-            .parse()
-            .map_err(|e: voronoi_quality::Error| e.to_string())?;
-        out.push(g);
     }
-    let mut seen = std::collections::HashSet::new();
-    out.retain(|g| seen.insert(*g));
-    if out.is_empty() {
-        return Err("no generator chosen".into());
+}
+
+/// Rows of an image that could not be read: every generator at every point, with the error.
+fn error_rows(config: &StudyConfig, generators: &[Generator], e: &Error) -> Vec<StudyTessellation> {
+    let mut steps = vec![0];
+    steps.extend(config.params.lloyd.counts());
+    let mut out = Vec::new();
+    for &g in generators {
+        for p in 0..config.sweep.len() {
+            for &k in &steps {
+                let mut r = blank_row(g, k);
+                r.point = p;
+                r.swept = config.sweep.point(p);
+                r.error = Some(e.clone());
+                out.push(StudyTessellation {
+                    row: r,
+                    tessellation: None,
+                });
+            }
+        }
     }
-    Ok(out)
+    out
+}
+
+fn blank_row(generator: Generator, centroidal_steps: usize) -> StudyRow {
+    StudyRow {
+        image: String::new(),
+        generator,
+        point: 0,
+        swept: Vec::new(),
+        centroidal_steps,
+        sites: 0,
+        cells: 0,
+        q_all: f64::NAN,
+        interior_q_all: f64::NAN,
+        min: f64::NAN,
+        max: f64::NAN,
+        std_dev: f64::NAN,
+        histogram: vec![0; study::BINS],
+        energy: f64::NAN,
+        energy_steps: Vec::new(),
+        note: None,
+        error: None,
+        sites_seconds: 0.0,
+        tessellation_seconds: 0.0,
+    }
 }
 
 struct ImageResult {
+    name: String,
     rows: Vec<StudyRow>,
     load_seconds: f64,
     study_seconds: f64,
     /// Writing the cells CSV and the pictures (`--out`).
     render_seconds: f64,
-    size: (usize, usize),
+    size: Option<(usize, usize)>,
+    bytes: Option<u64>,
+    sha256: Option<String>,
+    error: Option<Error>,
     files: Option<output::ImageFiles>,
 }
 
@@ -88,49 +333,6 @@ pub fn fmt_f(v: f64) -> String {
     } else {
         "-".into()
     }
-}
-
-/// The per-generator means across images (the paper's Figures 22 and 23), as a table.
-fn across_images(results: &[ImageResult], generators: &[Generator], centroidal: usize) -> String {
-    let mut table = String::new();
-    writeln!(
-        table,
-        "{:9} {:>5} {:>9} {:>9}",
-        "generator", "lloyd", "q_all", "interior"
-    )
-    .unwrap();
-    let steps: Vec<usize> = if centroidal > 0 {
-        vec![0, centroidal]
-    } else {
-        vec![0]
-    };
-    for g in generators {
-        for &k in &steps {
-            let sel: Vec<&StudyRow> = results
-                .iter()
-                .flat_map(|r| &r.rows)
-                .filter(|r| r.generator == *g && r.centroidal_steps == k && r.q_all.is_finite())
-                .collect();
-            let mean = |f: fn(&StudyRow) -> f64| {
-                let v: Vec<f64> = sel.iter().map(|r| f(r)).filter(|v| v.is_finite()).collect();
-                if v.is_empty() {
-                    f64::NAN
-                } else {
-                    v.iter().sum::<f64>() / v.len() as f64
-                }
-            };
-            writeln!(
-                table,
-                "{:9} {:>5} {:>9} {:>9}",
-                g.name(),
-                k,
-                fmt_f(mean(|r| r.q_all)),
-                fmt_f(mean(|r| r.interior_q_all))
-            )
-            .unwrap();
-        }
-    }
-    table
 }
 
 fn progress_bar(images: usize) -> ProgressBar {
@@ -144,116 +346,267 @@ fn progress_bar(images: usize) -> ProgressBar {
     )
 }
 
-pub fn run(a: StudyArgs) -> Result<(), String> {
+/// Prepares `--out`: creates it, or with --force deletes the previous run's files (as its
+/// run.json lists them). A non-empty folder is refused otherwise.
+fn prepare_out(dir: &Path, force: bool) -> Result<(), String> {
+    if dir.exists() && !dir.is_dir() {
+        return Err(format!(
+            "--out {}: exists and is not a directory",
+            dir.display()
+        ));
+    }
+    if dir.is_dir() {
+        let non_empty = std::fs::read_dir(dir)
+            .map_err(|e| format!("--out {}: {e}", dir.display()))?
+            .next()
+            .is_some();
+        if non_empty {
+            if !force {
+                return Err(format!(
+                    "--out {}: the folder is not empty (--force deletes the files of the previous \
+                     run it holds)",
+                    dir.display()
+                ));
+            }
+            clear_previous_run(dir)?;
+        }
+    }
+    std::fs::create_dir_all(dir).map_err(|e| format!("--out {}: {e}", dir.display()))
+}
+
+fn clear_previous_run(dir: &Path) -> Result<(), String> {
+    let run = dir.join("run.json");
+    let text = std::fs::read_to_string(&run).map_err(|_| {
+        format!(
+            "--out {}: the folder is not empty and holds no run.json of a previous `vq study`: \
+             not clearing it (choose an empty folder)",
+            dir.display()
+        )
+    })?;
+    let v: serde_json::Value =
+        serde_json::from_str(&text).map_err(|e| format!("{}: {e}", run.display()))?;
+    let files = v["files"]
+        .as_array()
+        .ok_or_else(|| format!("{}: no list of files", run.display()))?;
+    let mut dirs = std::collections::BTreeSet::new();
+    for f in files {
+        let Some(rel) = f.as_str() else { continue };
+        let rel = Path::new(rel);
+        // Only plain relative paths inside the folder.
+        if rel.is_absolute()
+            || rel
+                .components()
+                .any(|c| !matches!(c, std::path::Component::Normal(_)))
+        {
+            continue;
+        }
+        let p = dir.join(rel);
+        if p.is_file() {
+            std::fs::remove_file(&p).map_err(|e| format!("{}: {e}", p.display()))?;
+        }
+        let mut parent = rel.parent();
+        while let Some(d) = parent {
+            if d.as_os_str().is_empty() {
+                break;
+            }
+            dirs.insert(d.to_path_buf());
+            parent = d.parent();
+        }
+    }
+    // Deepest first; only folders left empty.
+    for d in dirs.iter().rev() {
+        let _ = std::fs::remove_dir(dir.join(d));
+    }
+    let _ = std::fs::remove_file(&run);
+    Ok(())
+}
+
+/// Runs `vq study`; returns the exit status.
+pub fn run(a: StudyArgs) -> u8 {
+    let usage = |m: String| {
+        eprintln!("vq: {m}");
+        EXIT_USAGE
+    };
+    let config = match configure(&a) {
+        Ok(c) => c,
+        Err(m) => return usage(m),
+    };
+    if a.print_config {
+        print!("{}", config.to_toml());
+        return 0;
+    }
     let t_all = Instant::now();
-    let generators = parse_generators(&a.generators)?;
-    let srcs = sources(&a.images)?;
-    let names: Vec<String> = srcs.iter().map(|(n, _)| n.clone()).collect();
+    let given = match &a.sites {
+        Some(p) => match super::tessellate::read_sites(p) {
+            Ok(s) => Some(s),
+            Err(m) => return usage(m),
+        },
+        None => None,
+    };
+    if given.is_some() && a.image.is_none() && a.image_size.is_none() {
+        return usage("--sites needs --image IMAGE or --image-size WxH".into());
+    }
+    let srcs = if given.is_some() {
+        match &a.image {
+            Some(p) => vec![Input {
+                name: p.display().to_string(),
+                source: Source::File(p.clone()),
+            }],
+            None => vec![Input {
+                name: a
+                    .sites
+                    .as_ref()
+                    .map(|p| p.display().to_string())
+                    .unwrap_or_default(),
+                source: Source::Bundled,
+            }],
+        }
+    } else {
+        match inputs(&a.images, a.recursive) {
+            Ok(s) => s,
+            Err(m) => return usage(m),
+        }
+    };
+    let generators: Vec<Generator> = if given.is_some() {
+        vec![Generator::Given]
+    } else {
+        config.generators.clone()
+    };
+    let names: Vec<String> = srcs.iter().map(|s| s.name.clone()).collect();
     let folders = output::folders(&names);
     if let Some(dir) = &a.out {
-        std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+        if let Err(m) = prepare_out(dir, a.force) {
+            return usage(m);
+        }
     }
+    let stop = AtomicBool::new(false);
     let bar = progress_bar(srcs.len());
-    let results: Vec<Result<ImageResult, String>> = srcs
+    let results: Vec<Option<ImageResult>> = srcs
         .par_iter()
         .zip(&folders)
-        .map(|((name, src), folder)| {
-            let t = Instant::now();
-            let img = match src {
-                Source::Bundled => GrayImage::decode(DEFAULT_IMAGE),
-                Source::File(p) => GrayImage::load(p),
+        .map(|(src, folder)| {
+            if stop.load(Ordering::Relaxed) {
+                return None;
             }
-            .map_err(|e| e.to_string())?;
+            let name = &src.name;
+            let t = Instant::now();
+            let loaded = if given.is_some() && a.image.is_none() {
+                Loaded {
+                    image: None,
+                    bytes: None,
+                    sha256: None,
+                    error: None,
+                }
+            } else {
+                load(&src.source)
+            };
             let load_seconds = t.elapsed().as_secs_f64();
             let t = Instant::now();
-            let mut full = study::study_tessellations(&img.view(), &generators, a.centroidal)
-                .map_err(|e| format!("{name}: {e}"))?;
+            let size = loaded.image.as_ref().map(|i| (i.width(), i.height())).or(
+                if loaded.error.is_none() {
+                    a.image_size
+                } else {
+                    None
+                },
+            );
+            let mut full = match (&loaded.image, &loaded.error, &given) {
+                (_, Some(e), _) => error_rows(&config, &generators, e),
+                (img, None, Some(sites)) => {
+                    let view = img.as_ref().map(|i| i.view());
+                    let size = size.unwrap_or((0, 0));
+                    study::study_of_sites(sites, view.as_ref(), size, &config)
+                        .unwrap_or_else(|e| error_rows(&config, &generators, &e))
+                }
+                (Some(img), None, None) => study::study_config(&img.view(), &config)
+                    .unwrap_or_else(|e| error_rows(&config, &generators, &e)),
+                (None, None, None) => Vec::new(),
+            };
             for st in &mut full {
                 st.row.image = name.clone();
             }
             let study_seconds = t.elapsed().as_secs_f64();
             let rows: Vec<StudyRow> = full.iter().map(|st| st.row.clone()).collect();
+            let mut error = loaded.error.clone();
             let t = Instant::now();
             let files = match &a.out {
-                Some(dir) => Some(output::write_image(
+                Some(dir) => match output::write_image(
                     dir,
                     folder,
                     name,
-                    &img.view(),
+                    loaded.image.as_ref().map(|i| i.view()).as_ref(),
+                    size,
                     full,
                     !a.no_pictures,
-                )?),
+                    &config.sweep,
+                ) {
+                    Ok(f) => Some(f),
+                    Err(m) => {
+                        error = Some(Error::new(voronoi_quality::ErrorKind::Io, m));
+                        None
+                    }
+                },
                 None => None,
             };
+            if a.fail_fast && (error.is_some() || rows.iter().any(|r| r.error.is_some())) {
+                stop.store(true, Ordering::Relaxed);
+            }
             bar.inc(1);
-            Ok(ImageResult {
+            Some(ImageResult {
+                name: name.clone(),
                 rows,
                 load_seconds,
                 study_seconds,
                 render_seconds: t.elapsed().as_secs_f64(),
-                size: (img.width(), img.height()),
+                size,
+                bytes: loaded.bytes,
+                sha256: loaded.sha256,
+                error,
                 files,
             })
         })
         .collect();
     bar.finish_and_clear();
-    let mut results: Vec<ImageResult> = results.into_iter().collect::<Result<_, _>>()?;
-    let wall = t_all.elapsed().as_secs_f64();
-
-    let mut table = String::new();
-    let name_w = results
-        .iter()
-        .flat_map(|r| r.rows.iter().map(|x| x.image.len()))
-        .max()
-        .unwrap_or(5)
-        .max(5);
-    writeln!(
-        table,
-        "{:name_w$}  {:9} {:>4} {:>6} {:>9} {:>9} {:>9} {:>9} {:>9}",
-        "image", "generator", "lloyd", "sites", "q_all", "interior", "min", "max", "std"
-    )
-    .unwrap();
-    for res in &results {
-        for r in &res.rows {
-            writeln!(
-                table,
-                "{:name_w$}  {:9} {:>4} {:>6} {:>9} {:>9} {:>9} {:>9} {:>9}",
-                r.image,
-                r.generator.name(),
-                r.centroidal_steps,
-                r.sites,
-                fmt_f(r.q_all),
-                fmt_f(r.interior_q_all),
-                fmt_f(r.min),
-                fmt_f(r.max),
-                fmt_f(r.std_dev)
-            )
-            .unwrap();
+    if a.fail_fast {
+        // The first error in input order.
+        for r in results.iter().flatten() {
+            let e = r.error.as_ref().map(|e| e.to_string()).or_else(|| {
+                r.rows.iter().find_map(|x| {
+                    x.error
+                        .as_ref()
+                        .map(|e| format!("{}, {}: {e}", x.image, x.generator))
+                })
+            });
+            if let Some(e) = e {
+                eprintln!("vq: {e} (--fail-fast: stopped)");
+                return EXIT_FAILED;
+            }
         }
     }
-    let across = if results.len() > 1 {
-        across_images(&results, &generators, a.centroidal)
-    } else {
-        String::new()
-    };
-    if !across.is_empty() {
-        writeln!(
-            table,
-            "\nacross {} images: mean q_all per generator\n{across}",
-            results.len()
-        )
-        .unwrap();
-    }
-    print!("{table}");
+    let mut results: Vec<ImageResult> = results.into_iter().flatten().collect();
+    let files: Vec<output::ImageFiles> =
+        results.iter_mut().filter_map(|r| r.files.take()).collect();
+    let wall = t_all.elapsed().as_secs_f64();
+    let rows: Vec<&StudyRow> = results.iter().flat_map(|r| &r.rows).collect();
+    let owned: Vec<StudyRow> = rows.iter().map(|r| (*r).clone()).collect();
+    let aggregate = Aggregate::of(&owned);
+
+    print!("{}", table(&rows, &config));
+    let across = format!(
+        "across {} image{}: mean q_all per generator with its 95% confidence interval (Student t), \
+         ranks (first/last of the generators of an image), centroid sites raising q_all\n{}",
+        results.len(),
+        if results.len() == 1 { "" } else { "s" },
+        aggregate.table(&config.sweep)
+    );
+    println!("\n{across}");
 
     if a.timings {
-        println!("\ntimings (ms):");
+        println!("timings (ms):");
         for res in &results {
-            let name = res.rows.first().map_or("", |r| r.image.as_str());
+            let (w, h) = res.size.unwrap_or((0, 0));
             print!(
-                "  {name} ({}x{}): load {:.1}, study {:.1}",
-                res.size.0,
-                res.size.1,
+                "  {} ({w}x{h}): load {:.1}, study {:.1}",
+                res.name,
                 res.load_seconds * 1e3,
                 res.study_seconds * 1e3
             );
@@ -263,8 +616,9 @@ pub fn run(a: StudyArgs) -> Result<(), String> {
             println!();
             for r in &res.rows {
                 println!(
-                    "    {:9} lloyd {}: sites {:.1}, tessellation {:.1}",
+                    "    {:9} point {} lloyd {}: sites {:.1}, tessellation {:.1}",
                     r.generator.name(),
+                    r.point,
                     r.centroidal_steps,
                     r.sites_seconds * 1e3,
                     r.tessellation_seconds * 1e3
@@ -274,28 +628,132 @@ pub fn run(a: StudyArgs) -> Result<(), String> {
         println!("  total wall time {:.1} ms", wall * 1e3);
     }
 
+    let errors = errors_csv(&results, &config);
+    let n_errors = errors.lines().count().saturating_sub(1);
+    let failed_images = results
+        .iter()
+        .filter(|r| r.error.is_some() || r.rows.iter().any(|x| x.error.is_some()))
+        .count();
+    for r in &results {
+        if let Some(e) = &r.error {
+            eprintln!("vq: {e}");
+        }
+        let mut seen = std::collections::BTreeSet::new();
+        for x in &r.rows {
+            if let (Some(e), None) = (&x.error, &r.error) {
+                if seen.insert((x.generator, e.to_string())) {
+                    eprintln!("vq: {}, {}: {e}", r.name, x.generator);
+                }
+            }
+        }
+    }
+
     if let Some(dir) = &a.out {
-        let rows: Vec<&StudyRow> = results.iter().flat_map(|r| &r.rows).collect();
-        write_file(&dir.join("summary.csv"), &csv(&rows))?;
-        write_file(&dir.join("summary.json"), &json(&rows))?;
-        let files: Vec<output::ImageFiles> =
-            results.iter_mut().filter_map(|r| r.files.take()).collect();
-        let index = dir.join("index.html");
-        write_file(&index, &output::index_html(&files, &generators, &across))?;
+        let mut written: Vec<String> = Vec::new();
+        let mut put = |file: &str, text: &str| -> Result<(), String> {
+            write_file(&dir.join(file), text)?;
+            written.push(file.to_string());
+            Ok(())
+        };
+        let r = (|| -> Result<(), String> {
+            put("summary.csv", &csv(&rows, &config))?;
+            put("summary.json", &json(&rows, &config, &aggregate))?;
+            put("errors.csv", &errors)?;
+            put("config.toml", &config.to_toml())?;
+            put(
+                "index.html",
+                &output::index_html(&files, &generators, &config.sweep, &across),
+            )?;
+            Ok(())
+        })();
+        if let Err(m) = r {
+            eprintln!("vq: {m}");
+            return EXIT_FAILED;
+        }
+        for f in &files {
+            written.extend(f.written.iter().cloned());
+        }
+        written.push("run.json".into());
+        let run = run_json(&results, &files, &written, wall);
+        if let Err(m) = write_file(&dir.join("run.json"), &run) {
+            eprintln!("vq: {m}");
+            return EXIT_FAILED;
+        }
         println!(
-            "\nwrote {}, {}, {} and per image the cells CSV and pictures of each tessellation",
-            dir.join("summary.csv").display(),
-            dir.join("summary.json").display(),
-            index.display()
+            "wrote {} (summary.csv, summary.json, errors.csv, config.toml, run.json, index.html{})",
+            dir.display(),
+            if a.no_pictures {
+                ", the cells CSVs"
+            } else {
+                ", the cells CSVs and the pictures of each tessellation"
+            }
         );
     }
-    Ok(())
+    if n_errors > 0 {
+        eprintln!(
+            "vq: {failed_images} of {} image{} had errors ({n_errors} in all{})",
+            results.len(),
+            if results.len() == 1 { "" } else { "s" },
+            if a.out.is_some() {
+                ", see errors.csv"
+            } else {
+                ""
+            }
+        );
+        return EXIT_FAILED;
+    }
+    0
+}
+
+fn table(rows: &[&StudyRow], config: &StudyConfig) -> String {
+    let mut table = String::new();
+    let name_w = rows.iter().map(|x| x.image.len()).max().unwrap_or(5).max(5);
+    let swept: String = config
+        .sweep
+        .axes
+        .iter()
+        .map(|a| format!(" {:>12}", a.key.name))
+        .collect();
+    writeln!(
+        table,
+        "{:name_w$}  {:9}{swept} {:>5} {:>6} {:>9} {:>9} {:>9} {:>9} {:>9}",
+        "image", "generator", "lloyd", "sites", "q_all", "interior", "min", "max", "std"
+    )
+    .unwrap();
+    for r in rows {
+        let sw: String = r
+            .swept
+            .iter()
+            .map(|v| format!(" {:>12}", v.to_string()))
+            .collect();
+        write!(
+            table,
+            "{:name_w$}  {:9}{sw} {:>5} {:>6} {:>9} {:>9} {:>9} {:>9} {:>9}",
+            r.image,
+            r.generator.name(),
+            r.centroidal_steps,
+            r.sites,
+            fmt_f(r.q_all),
+            fmt_f(r.interior_q_all),
+            fmt_f(r.min),
+            fmt_f(r.max),
+            fmt_f(r.std_dev)
+        )
+        .unwrap();
+        if let Some(e) = &r.error {
+            write!(table, "  error: {e}").unwrap();
+        } else if r.sites == 0 {
+            if let Some(n) = &r.note {
+                write!(table, "  {n}").unwrap();
+            }
+        }
+        table.push('\n');
+    }
+    table
 }
 
 fn write_file(path: &Path, text: &str) -> Result<(), String> {
-    let mut f = std::fs::File::create(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    f.write_all(text.as_bytes())
-        .map_err(|e| format!("{}: {e}", path.display()))
+    std::fs::write(path, text.as_bytes()).map_err(|e| format!("{}: {e}", path.display()))
 }
 
 /// CSV field: quoted when it holds a comma, a quote or a line break.
@@ -315,10 +773,10 @@ fn num(v: f64) -> String {
     }
 }
 
-/// The CSV columns, in order.
+/// The CSV columns before the swept parameters.
+pub const CSV_LEAD: [&str; 2] = ["image", "generator"];
+/// The CSV columns after the swept parameters (then `hist_0..`, `note`, `error`).
 pub const CSV_COLUMNS: [&str; 10] = [
-    "image",
-    "generator",
     "centroidal_steps",
     "sites",
     "cells",
@@ -327,20 +785,32 @@ pub const CSV_COLUMNS: [&str; 10] = [
     "min",
     "max",
     "std_dev",
+    "energy",
+    "lloyd_steps_energy",
 ];
 
-fn csv(rows: &[&StudyRow]) -> String {
-    let mut s = CSV_COLUMNS.join(",");
-    for k in 0..rows.first().map_or(10, |r| r.histogram.len()) {
+/// summary.csv: one row per image x generator x sweep point x Lloyd count; the swept
+/// parameters as columns (named by their dotted names); no timing, so a rerun of the same
+/// configuration on the same images gives the same bytes.
+fn csv(rows: &[&StudyRow], config: &StudyConfig) -> String {
+    let mut s = CSV_LEAD.join(",");
+    for a in &config.sweep.axes {
+        write!(s, ",{}", a.key.name).unwrap();
+    }
+    write!(s, ",{}", CSV_COLUMNS.join(",")).unwrap();
+    for k in 0..study::BINS {
         write!(s, ",hist_{k}").unwrap();
     }
-    s.push('\n');
+    s.push_str(",note,error\n");
     for r in rows {
+        write!(s, "{},{}", csv_field(&r.image), r.generator.name()).unwrap();
+        for v in &r.swept {
+            write!(s, ",{}", csv_field(&v.to_string())).unwrap();
+        }
+        let steps: Vec<String> = r.energy_steps.iter().map(|e| num(*e)).collect();
         write!(
             s,
-            "{},{},{},{},{},{},{},{},{},{}",
-            csv_field(&r.image),
-            r.generator.name(),
+            ",{},{},{},{},{},{},{},{},{},{}",
             r.centroidal_steps,
             r.sites,
             r.cells,
@@ -348,66 +818,190 @@ fn csv(rows: &[&StudyRow]) -> String {
             num(r.interior_q_all),
             num(r.min),
             num(r.max),
-            num(r.std_dev)
+            num(r.std_dev),
+            num(r.energy),
+            csv_field(&steps.join(" "))
         )
         .unwrap();
         for c in &r.histogram {
             write!(s, ",{c}").unwrap();
         }
+        write!(
+            s,
+            ",{},{}",
+            csv_field(r.note.as_deref().unwrap_or("")),
+            csv_field(&r.error.as_ref().map(|e| e.to_string()).unwrap_or_default())
+        )
+        .unwrap();
         s.push('\n');
     }
     s
 }
 
-fn json_str(s: &str) -> String {
-    let mut o = String::from("\"");
-    for c in s.chars() {
-        match c {
-            '"' => o.push_str("\\\""),
-            '\\' => o.push_str("\\\\"),
-            c if (c as u32) < 0x20 => write!(o, "\\u{:04x}", c as u32).unwrap(),
-            c => o.push(c),
+fn jnum(v: f64) -> serde_json::Value {
+    if v.is_finite() {
+        v.into()
+    } else {
+        serde_json::Value::Null
+    }
+}
+
+fn error_json(e: &Option<Error>) -> serde_json::Value {
+    match e {
+        None => serde_json::Value::Null,
+        Some(e) => serde_json::json!({
+            "kind": e.kind().name(),
+            "message": e.message(),
+        }),
+    }
+}
+
+/// summary.json: the configuration, every row with the full parameter set it ran with (its
+/// generator's section, and the `lloyd` section for centroid rows), and the figures across
+/// images.
+fn json(rows: &[&StudyRow], config: &StudyConfig, aggregate: &Aggregate) -> String {
+    let points: Vec<study::StudyParams> = (0..config.sweep.len())
+        .map(|i| config.sweep.apply(&config.params, i).expect("checked"))
+        .collect();
+    let rows: Vec<serde_json::Value> = rows
+        .iter()
+        .map(|r| {
+            let p = &points[r.point];
+            let mut params = serde_json::Map::new();
+            let mut sections = vec![r.generator.name()];
+            if r.centroidal_steps > 0 {
+                sections.push("lloyd");
+            }
+            for sec in sections {
+                for (name, v) in p.section(sec) {
+                    params.insert(name.to_string(), v.to_json());
+                }
+            }
+            let swept: serde_json::Map<String, serde_json::Value> = config
+                .sweep
+                .axes
+                .iter()
+                .zip(&r.swept)
+                .map(|(a, v)| (a.key.name.to_string(), v.to_json()))
+                .collect();
+            serde_json::json!({
+                "image": r.image,
+                "generator": r.generator.name(),
+                "point": r.point,
+                "swept": swept,
+                "centroidal_steps": r.centroidal_steps,
+                "sites": r.sites,
+                "cells": r.cells,
+                "q_all": jnum(r.q_all),
+                "interior_q_all": jnum(r.interior_q_all),
+                "min": jnum(r.min),
+                "max": jnum(r.max),
+                "std_dev": jnum(r.std_dev),
+                "histogram": r.histogram,
+                "energy": jnum(r.energy),
+                "lloyd_steps_energy": r.energy_steps.iter().map(|e| jnum(*e)).collect::<Vec<_>>(),
+                "params": params,
+                "note": r.note,
+                "error": error_json(&r.error),
+            })
+        })
+        .collect();
+    let v = serde_json::json!({
+        "vq_version": env!("CARGO_PKG_VERSION"),
+        "config": config.to_json(),
+        "rows": rows,
+        "across_images": aggregate.to_json(&config.sweep),
+    });
+    let mut s = serde_json::to_string_pretty(&v).expect("JSON");
+    s.push('\n');
+    s
+}
+
+/// errors.csv: one line per failed image, and per failed generator of an image.
+fn errors_csv(results: &[ImageResult], config: &StudyConfig) -> String {
+    let mut s = String::from("image,generator,point,centroidal_steps,kind,message\n");
+    for r in results {
+        if let Some(e) = &r.error {
+            writeln!(
+                s,
+                "{},,,,{},{}",
+                csv_field(&r.name),
+                e.kind().name(),
+                csv_field(e.message())
+            )
+            .unwrap();
+            continue;
+        }
+        for x in &r.rows {
+            if let Some(e) = &x.error {
+                let _ = config;
+                writeln!(
+                    s,
+                    "{},{},{},{},{},{}",
+                    csv_field(&r.name),
+                    x.generator.name(),
+                    x.point,
+                    x.centroidal_steps,
+                    e.kind().name(),
+                    csv_field(e.message())
+                )
+                .unwrap();
+            }
         }
     }
-    o.push('"');
-    o
-}
-
-fn json_num(v: f64) -> String {
-    if v.is_finite() {
-        format!("{v}")
-    } else {
-        "null".into()
-    }
-}
-
-/// A JSON array of row objects (written by hand: flat numbers and strings need no serde).
-fn json(rows: &[&StudyRow]) -> String {
-    let mut s = String::from("[\n");
-    for (i, r) in rows.iter().enumerate() {
-        let hist: Vec<String> = r.histogram.iter().map(|c| c.to_string()).collect();
-        writeln!(
-            s,
-            "  {{\"image\": {}, \"generator\": {}, \"centroidal_steps\": {}, \"sites\": {}, \"cells\": {}, \
-             \"q_all\": {}, \"interior_q_all\": {}, \"min\": {}, \"max\": {}, \"std_dev\": {}, \
-             \"histogram\": [{}]}}{}",
-            json_str(&r.image),
-            json_str(r.generator.name()),
-            r.centroidal_steps,
-            r.sites,
-            r.cells,
-            json_num(r.q_all),
-            json_num(r.interior_q_all),
-            json_num(r.min),
-            json_num(r.max),
-            json_num(r.std_dev),
-            hist.join(", "),
-            if i + 1 < rows.len() { "," } else { "" }
-        )
-        .unwrap();
-    }
-    s.push_str("]\n");
     s
+}
+
+/// run.json: what ran, where and on what: the library version, the thread count, the command
+/// line, per image its path, size and SHA-256 of the file, and every file written (which
+/// `--force` deletes before a rerun).
+fn run_json(
+    results: &[ImageResult],
+    files: &[output::ImageFiles],
+    written: &[String],
+    wall: f64,
+) -> String {
+    let images: Vec<serde_json::Value> = results
+        .iter()
+        .map(|r| {
+            let folder = files
+                .iter()
+                .find(|f| f.name == r.name)
+                .map(|f| f.folder.clone());
+            serde_json::json!({
+                "path": r.name,
+                "folder": folder,
+                "width": r.size.map(|s| s.0),
+                "height": r.size.map(|s| s.1),
+                "bytes": r.bytes,
+                "sha256": r.sha256,
+                "error": error_json(&r.error),
+            })
+        })
+        .collect();
+    let v = serde_json::json!({
+        "vq_version": env!("CARGO_PKG_VERSION"),
+        "library_version": voronoi_quality::version(),
+        "threads": rayon::current_num_threads(),
+        "command": std::env::args().collect::<Vec<_>>(),
+        "wall_seconds": wall,
+        "images": images,
+        "files": written,
+    });
+    let mut s = serde_json::to_string_pretty(&v).expect("JSON");
+    s.push('\n');
+    s
+}
+
+#[derive(Args)]
+pub struct CompareArgs {
+    /// First image.
+    a: PathBuf,
+    /// Second image (same size as the first, at least 11x11).
+    b: PathBuf,
+    /// Write the SSIM map as an 8-bit gray PNG (0 -> black, 1 -> white; negatives clamped to 0).
+    #[arg(long, value_name = "FILE")]
+    map: Option<PathBuf>,
 }
 
 pub fn compare(a: CompareArgs) -> Result<(), String> {
