@@ -21,7 +21,7 @@ fn data(name: &str) -> String {
     format!("{}/tests/data/{name}", env!("CARGO_MANIFEST_DIR"))
 }
 
-const COLUMNS: [&str; 20] = [
+const COLUMNS: [&str; 24] = [
     "image",
     "generator",
     "centroidal_steps",
@@ -32,6 +32,8 @@ const COLUMNS: [&str; 20] = [
     "min",
     "max",
     "std_dev",
+    "energy",
+    "lloyd_steps_energy",
     "hist_0",
     "hist_1",
     "hist_2",
@@ -42,45 +44,89 @@ const COLUMNS: [&str; 20] = [
     "hist_7",
     "hist_8",
     "hist_9",
+    "note",
+    "error",
 ];
+
+/// The fields of a CSV line (double-quoted fields may hold commas and doubled quotes).
+pub fn csv_fields(line: &str) -> Vec<String> {
+    let mut out = Vec::new();
+    let mut cur = String::new();
+    let mut quoted = false;
+    let mut chars = line.chars().peekable();
+    while let Some(c) = chars.next() {
+        match (c, quoted) {
+            ('"', true) if chars.peek() == Some(&'"') => {
+                cur.push('"');
+                chars.next();
+            }
+            ('"', _) => quoted = !quoted,
+            (',', false) => out.push(std::mem::take(&mut cur)),
+            (c, _) => cur.push(c),
+        }
+    }
+    out.push(cur);
+    out
+}
 
 /// Checks summary.csv and summary.json; returns the CSV rows as (image, generator, steps).
 fn check_summary(dir: &Path, images: usize, generators: &[&str]) -> Vec<(String, String, usize)> {
     let csv = std::fs::read_to_string(dir.join("summary.csv")).unwrap();
     let mut lines = csv.lines();
-    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let header: Vec<String> = csv_fields(lines.next().unwrap());
     assert_eq!(header, COLUMNS);
     let mut keys = Vec::new();
     for line in lines {
-        let f: Vec<&str> = line.split(',').collect();
+        let f = csv_fields(line);
         assert_eq!(f.len(), COLUMNS.len(), "{line}");
-        assert!(generators.contains(&f[1]), "{line}");
+        assert!(generators.contains(&f[1].as_str()), "{line}");
         let steps: usize = f[2].parse().unwrap();
         assert!(steps == 0 || steps == 1, "{line}");
         let sites: usize = f[3].parse().unwrap();
         assert!(sites > 0, "{line}");
         let cells: usize = f[4].parse().unwrap();
         assert!(0 < cells && cells <= sites, "{line}");
-        let v: Vec<f64> = f[5..10].iter().map(|s| s.parse::<f64>().unwrap()).collect();
+        let v: Vec<f64> = f[5..11].iter().map(|s| s.parse::<f64>().unwrap()).collect();
         for x in &v {
             assert!(x.is_finite(), "{line}");
         }
-        let (q, interior, min, max, std) = (v[0], v[1], v[2], v[3], v[4]);
+        let (q, interior, min, max, std, energy) = (v[0], v[1], v[2], v[3], v[4], v[5]);
         assert!(
             0.0 < min && min <= q && q <= max && max <= 1.0 + 1e-9,
             "{line}"
         );
         assert!((0.0..=1.0).contains(&interior), "{line}");
         assert!((0.0..=0.5).contains(&std), "{line}");
-        let hist: u64 = f[10..].iter().map(|s| s.parse::<u64>().unwrap()).sum();
+        assert!(energy > 0.0, "{line}");
+        if steps > 0 {
+            assert_eq!(f[11].split(' ').count(), steps, "{line}");
+        } else {
+            assert!(f[11].is_empty(), "{line}");
+        }
+        let hist: u64 = f[12..22].iter().map(|s| s.parse::<u64>().unwrap()).sum();
         assert_eq!(hist as usize, cells, "{line}");
+        assert!(f[23].is_empty(), "no error: {line}");
         keys.push((f[0].to_string(), f[1].to_string(), steps));
     }
     assert_eq!(keys.len(), images * generators.len() * 2);
-    let json = std::fs::read_to_string(dir.join("summary.json")).unwrap();
-    assert!(json.trim_start().starts_with('[') && json.trim_end().ends_with(']'));
-    assert_eq!(json.matches("\"q_all\":").count(), keys.len());
-    assert!(!json.contains("null") && !json.contains("NaN"));
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    let rows = json["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), keys.len());
+    for (r, k) in rows.iter().zip(&keys) {
+        assert_eq!(r["image"], k.0.as_str());
+        assert_eq!(r["generator"], k.1.as_str());
+        assert!(r["q_all"].as_f64().unwrap() > 0.0);
+        assert!(r["error"].is_null());
+        // The row's parameters: its generator's section, and lloyd for centroid rows.
+        let params = r["params"].as_object().unwrap();
+        assert!(params
+            .keys()
+            .all(|n| n.starts_with(&format!("{}.", k.1)) || n.starts_with("lloyd.")));
+        assert_eq!(params.contains_key("lloyd.steps"), k.2 > 0);
+    }
+    assert!(json["config"]["params"]["edge"]["low"].is_number());
+    assert!(json["across_images"]["groups"].is_array());
     keys
 }
 
@@ -251,15 +297,12 @@ fn check_cells(path: &Path, width: usize, height: usize) -> Vec<CellRow> {
 /// The q_all (column 5) and cells (column 4) of a summary.csv row.
 fn summary_row(dir: &Path, image_suffix: &str, generator: &str, steps: usize) -> (usize, f64) {
     let csv = std::fs::read_to_string(dir.join("summary.csv")).unwrap();
-    let line = csv
+    let f = csv
         .lines()
         .skip(1)
-        .find(|l| {
-            let f: Vec<&str> = l.split(',').collect();
-            f[0].ends_with(image_suffix) && f[1] == generator && f[2] == steps.to_string()
-        })
+        .map(csv_fields)
+        .find(|f| f[0].ends_with(image_suffix) && f[1] == generator && f[2] == steps.to_string())
         .unwrap_or_else(|| panic!("no row {image_suffix} {generator} {steps}"));
-    let f: Vec<&str> = line.split(',').collect();
     (f[4].parse().unwrap(), f[5].parse().unwrap())
 }
 
@@ -459,7 +502,7 @@ fn study_of_a_directory() {
     );
     let index = std::fs::read_to_string(out.join("index.html")).unwrap();
     assert!(
-        index.contains("Across 2 images"),
+        index.contains("Across the images") && index.contains("95% CI"),
         "the summary across images is on the page"
     );
     std::fs::remove_dir_all(&base).ok();

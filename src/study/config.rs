@@ -311,7 +311,7 @@ mod tests {
         c.params.set("edge.low", "31.5").unwrap();
         c.params.set("lloyd.steps", "0,2,5").unwrap();
         c.params.set("lloyd.density", "inverted").unwrap();
-        c.params.set("random.seed", "18446744073709551615").unwrap();
+        c.params.set("random.seed", "9223372036854775807").unwrap();
         c.params.set("corner.quality_level", "0.1").unwrap();
         c.sweep.add("corner.min_distance", "1,5,10").unwrap();
         c.sweep.add("keypoint.upsample", "true,false").unwrap();

@@ -629,9 +629,10 @@ const POSITIVE_COUNT: ParamKind = ParamKind::Uint {
     min: 1,
     max: 100_000_000,
 };
+/// Seeds: TOML integers are 64-bit signed, so at most `i64::MAX`.
 const SEED: ParamKind = ParamKind::Uint {
     min: 0,
-    max: u64::MAX,
+    max: i64::MAX as u64,
 };
 const APERTURE: ParamKind = ParamKind::UintOneOf(&[3, 5, 7]);
 const BLOCK: ParamKind = ParamKind::Uint { min: 1, max: 255 };
@@ -870,7 +871,7 @@ mod tests {
         p.set("corner.use_harris", "yes").unwrap();
         p.set("lloyd.steps", "0,1,3,10").unwrap();
         p.set("lloyd.density", "Uniform").unwrap();
-        p.set("random.seed", "18446744073709551615").unwrap();
+        p.set("random.seed", "9223372036854775807").unwrap();
         p.set_assignment("keypoint.sigma=2.5").unwrap();
         assert_eq!(p.edge.canny.low, 30.0);
         assert_eq!(p.edge.max_sites, 2000);
@@ -879,7 +880,8 @@ mod tests {
         assert_eq!(p.lloyd.steps, vec![0, 1, 3, 10]);
         assert_eq!(p.lloyd.counts(), vec![1, 3, 10]);
         assert_eq!(p.lloyd.density, DensityKind::Uniform);
-        assert_eq!(p.random.seed, u64::MAX);
+        assert_eq!(p.random.seed, i64::MAX as u64);
+        assert!(p.set("random.seed", "9223372036854775808").is_err());
         assert_eq!(p.keypoint.sigma, 2.5);
     }
 
@@ -923,9 +925,17 @@ mod tests {
         assert!(p.set_assignment("edge.low").is_err());
         p.validate().unwrap();
         p.edge.canny.aperture_size = 4;
-        assert!(p.validate().unwrap_err().message().contains("edge.aperture_size"));
+        assert!(p
+            .validate()
+            .unwrap_err()
+            .message()
+            .contains("edge.aperture_size"));
         p = StudyParams::default();
         p.keypoint.sigma = f64::NAN;
-        assert!(p.validate().unwrap_err().message().contains("keypoint.sigma"));
+        assert!(p
+            .validate()
+            .unwrap_err()
+            .message()
+            .contains("keypoint.sigma"));
     }
 }
