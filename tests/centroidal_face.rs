@@ -33,7 +33,8 @@ fn centroid_sites_raise_quality_on_the_face() {
     let (img, w, h) = load_face();
     assert_eq!((w, h), (181, 241));
     let dom = Rect::for_image(w, h);
-    let m = modal_intensity(&img, w, h, w).unwrap();
+    let view = GrayView::new(&img, w, h, w).unwrap();
+    let m = modal_intensity(&view);
     let mut generators: Vec<(String, Vec<Point>)> = vec![
         (
             "uniform random 500".into(),
@@ -56,14 +57,13 @@ fn centroid_sites_raise_quality_on_the_face() {
             patterns::hexagonal_lattice(dom, 9.0).unwrap(),
         ),
     ];
-    // The paper's M_d = M - a needs a <= M (the face's mode may be the black background, 0).
-    for a in [0u32, 5, 10, 20].into_iter().filter(|&a| a <= m as u32) {
-        let s = dominant_sites(&img, w, h, w, a, SiteCap::count(500)).unwrap();
+    // M_d = M - a, or M + a when a > M (the face's mode is the black background, 0).
+    for a in [0u32, 5, 10, 20] {
+        let s = dominant_sites(&view, a, SiteCap::count(500)).unwrap();
         if s.len() >= 3 {
-            generators.push((format!("dominant M-{a} (M={m}) cap 500"), s));
+            generators.push((format!("dominant a={a} (M={m}) cap 500"), s));
         }
     }
-    let view = GrayView::new(&img, w, h, w).unwrap();
     generators.push((
         "corners gftt(0, 0.01, 1)".into(),
         good_features_to_track(&view, &GfttParams::default()).unwrap(),
@@ -72,7 +72,7 @@ fn centroid_sites_raise_quality_on_the_face() {
         "edges Canny(50, 150)".into(),
         canny_sites(&view, &CannyParams::default(), Thinning::None).unwrap(),
     ));
-    let e = extrema_sites(&img, w, h, w, SiteCap::count(250)).unwrap();
+    let e = extrema_sites(&view, SiteCap::count(250)).unwrap();
     if e.len() >= 3 {
         generators.push(("extrema cap 250+250".into(), e));
     }

@@ -11,7 +11,7 @@ fn the_readme_lists_every_parameter_with_its_default() {
     let b = text.find(BEGIN).expect("README: params:begin marker") + BEGIN.len();
     let e = text.find(END).expect("README: params:end marker");
     let table = voronoi_quality::study::params_markdown();
-    if &text[b..e] != table {
+    if text[b..e] != table {
         if std::env::var_os("VQ_UPDATE_README").is_some() {
             let new = format!("{}{table}{}", &text[..b], &text[e..]);
             std::fs::write(path, new).unwrap();

@@ -105,14 +105,6 @@ fn empty_row(generator: Generator, centroidal_steps: usize) -> StudyRow {
     }
 }
 
-#[cfg(test)]
-pub(crate) mod tests_support {
-    /// An empty row, for the tests of other modules.
-    pub fn empty(g: super::Generator, k: usize) -> super::StudyRow {
-        super::empty_row(g, k)
-    }
-}
-
 fn failed(generator: Generator, centroidal_steps: usize, e: Error) -> StudyTessellation {
     let mut r = empty_row(generator, centroidal_steps);
     r.error = Some(e);
@@ -276,12 +268,12 @@ fn run_grid(
     if !counts.is_empty() {
         for (i, v) in points.iter().enumerate() {
             let k = key_of(v, &laxes);
-            if !densities.contains_key(&k) {
+            if let std::collections::btree_map::Entry::Vacant(slot) = densities.entry(k) {
                 let d = match image {
                     Some(im) => density_of(im, &params[i])?,
                     None => Density::uniform(size.0, size.1)?,
                 };
-                densities.insert(k, Arc::new(d));
+                slot.insert(Arc::new(d));
             }
         }
     }
@@ -496,4 +488,12 @@ pub fn study(
         .into_iter()
         .map(|t| t.row)
         .collect())
+}
+
+#[cfg(test)]
+pub(crate) mod tests_support {
+    /// An empty row, for the tests of other modules.
+    pub fn empty(g: super::Generator, k: usize) -> super::StudyRow {
+        super::empty_row(g, k)
+    }
 }
