@@ -8,6 +8,9 @@
 //   * BGR / BGRA input converted exactly as cv::cvtColor; unsupported Mat types throw.
 //   * vq::study (the paper's experiment in one call) and vq::ssim: RAII, rows against the
 //     individual calls they summarise, ROI against copy, bad generators and sizes throw.
+//   * vq::study_params: defaults, set/get by name (bad names and values throw, change nothing),
+//     a value type; vq::study with them against the individual calls, against vq::study with
+//     a Lloyd count, on a Mat and an ROI; bad fields (density, NaN, struct_size) throw.
 // Exits non-zero when any check fails.
 
 #include <opencv2/core.hpp>
@@ -394,6 +397,105 @@ static void test_study(const cv::Mat &gray) {
                  [] { vq::study_of(cv::Mat(20, 20, CV_16UC1, cv::Scalar(3))); });
 }
 
+// vq::study_params (over vq_study_params) and the vq::study constructor taking it, on a view
+// (no OpenCV needed here).
+static void test_study_params_view(const vq_gray_view &face) {
+    static_assert(std::is_nothrow_default_constructible_v<vq::study_params>, "noexcept default");
+    static_assert(std::is_copy_constructible_v<vq::study_params>, "a value type");
+    const vq::study_params d;
+    CHECK(d.raw().struct_size == sizeof(vq_study_params));
+    CHECK(d.c_params() == &d.raw());
+    CHECK(d.get("edge.low") == "50" && d.get("corner.quality_level") == "0.01");
+    CHECK(d.get("lloyd.steps") == "1" && d.get("lloyd.density") == "intensity");
+    CHECK(d.get("keypoint.upsample") == "true" && d.get("dominant.a") == "10");
+    CHECK(d.raw().n_lloyd_steps == 1 && d.raw().lloyd_steps[0] == 1 &&
+          d.raw().lloyd_density == VQ_DENSITY_INTENSITY && d.raw().lloyd_floor == 1.0);
+
+    // set() chains, writes the fields, and a copy is independent.
+    vq::study_params p;
+    p.set("corner.min_distance", "10").set(" edge.low ", "30").set("lloyd.steps", "0,3,1");
+    CHECK(p.raw().corner.min_distance == 10.0 && p.raw().edge_canny.low_threshold == 30.0);
+    CHECK(p.raw().n_lloyd_steps == 3 && p.raw().lloyd_steps[1] == 3);
+    CHECK(p.get("lloyd.steps") == "0,3,1" && p.get("edge.low") == "30");
+    vq::study_params q = p;
+    q.set("lloyd.density", "uniform");
+    CHECK(q.raw().lloyd_density == VQ_DENSITY_UNIFORM && p.raw().lloyd_density == VQ_DENSITY_INTENSITY);
+    q.raw().edge_canny.high_threshold = 99.5;
+    CHECK(q.get("edge.high") == "99.5" && p.get("edge.high") == "150");
+    const vq::study_params from_raw(q.raw());
+    CHECK(from_raw.get("edge.high") == "99.5");
+
+    // Bad names and values throw and change nothing.
+    expect_error("params unknown name", VQ_STATUS_INVALID_ARGUMENT, "edge.low, edge.high",
+                 [&] { p.set("edge.lowest", "3"); });
+    expect_error("params bad value", VQ_STATUS_INVALID_ARGUMENT, "not a number",
+                 [&] { p.set("edge.low", "abc"); });
+    expect_error("params bad kind", VQ_STATUS_INVALID_ARGUMENT, "one of 3, 5, 7",
+                 [&] { p.set("edge.aperture_size", "4"); });
+    expect_error("params 17 counts", VQ_STATUS_INVALID_ARGUMENT, "VQ_STUDY_MAX_LLOYD_COUNTS",
+                 [&] { p.set("lloyd.steps", "1,2,3,4,5,6,7,8,9,10,11,12,13,14,15,16,17"); });
+    expect_error("params get unknown", VQ_STATUS_INVALID_ARGUMENT, "unknown parameter",
+                 [&] { (void)p.get("nothing"); });
+    CHECK(p.get("edge.low") == "30" && p.get("edge.aperture_size") == "3");
+
+    // The study with them: for each generator its sites, then its centroid sites after 1 and
+    // 3 Lloyd steps; the corner row is goodFeaturesToTrack's sites with min_distance 10.
+    const std::vector<vq_generator> gens = {VQ_GENERATOR_CORNER, VQ_GENERATOR_EDGE};
+    const vq::study s(face, gens, p);
+    CHECK(s.size() == 6);
+    for (std::size_t i = 0; i < s.size(); i++) {
+        const vq_study_row r = s.row(i);
+        const std::size_t steps[3] = {0, 1, 3};
+        CHECK(r.generator == gens[i / 3] && r.centroidal_steps == steps[i % 3]);
+        CHECK(r.sites > 0 && r.q_all > 0.0 && r.q_all <= 1.0);
+    }
+    vq_gftt_params gp = vq_gftt_params_default();
+    gp.min_distance = 10.0;
+    const vq::points corners = vq::good_features_to_track(face, gp);
+    const vq::tessellation tc(corners, vq_rect_for_image(face.width, face.height));
+    CHECK(s.row(0).sites == corners.size() && s.row(0).q_all == tc.q_all());
+    CHECK(corners.size() < vq::good_features_to_track(face).size());
+    // The default parameters with one Lloyd count k are vq::study(img, gens, k).
+    vq::study_params two;
+    two.set("lloyd.steps", "2");
+    const vq::study a(face, gens, two), b(face, gens, 2);
+    CHECK(a.size() == 4 && b.size() == 4);
+    for (std::size_t i = 0; i < a.size(); i++) CHECK(same_row(a.row(i), b.row(i)));
+
+    // Fields written directly are checked by the study.
+    vq::study_params bad;
+    bad.raw().lloyd_density = 9;
+    expect_error("params density", VQ_STATUS_INVALID_ARGUMENT, "lloyd_density",
+                 [&] { vq::study(face, gens, bad); });
+    bad = vq::study_params();
+    bad.raw().edge_canny.low_threshold = std::nan("");
+    expect_error("params NaN", VQ_STATUS_NON_FINITE, "edge_canny.low_threshold",
+                 [&] { vq::study(face, gens, bad); });
+    bad = vq::study_params();
+    bad.raw().struct_size = sizeof(vq_study_params) + 8;
+    expect_error("params newer header", VQ_STATUS_INVALID_ARGUMENT, "newer than the library",
+                 [&] { vq::study(face, gens, bad); });
+    expect_error("params bad struct_size get", VQ_STATUS_INVALID_ARGUMENT, "struct_size",
+                 [&] { (void)bad.get("edge.low"); });
+}
+
+static void test_study_params(const cv::Mat &gray) {
+    const vq::gray_mat g(gray);
+    test_study_params_view(g.view());
+    // The OpenCV overload: the same rows as the view's, and an ROI used in place.
+    vq::study_params p;
+    p.set("edge.low", "30").set("lloyd.steps", "0,2");
+    const std::vector<vq_generator> gens = {VQ_GENERATOR_EDGE, VQ_GENERATOR_DOMINANT};
+    const vq::study m = vq::study_of(gray, gens, p), v(g.view(), gens, p);
+    const vq::study r = vq::study_of(embed(gray, 4, 9), gens, p);
+    CHECK(m.size() == 4 && v.size() == 4 && r.size() == 4);
+    for (std::size_t i = 0; i < m.size(); i++) {
+        CHECK(same_row(m.row(i), v.row(i)));
+        CHECK(same_row(m.row(i), r.row(i)));
+    }
+    CHECK(m.row(1).centroidal_steps == 2);
+}
+
 static void test_ssim(const cv::Mat &gray) {
     cv::Mat blurred;
     cv::GaussianBlur(gray, blurred, cv::Size(5, 5), 1.2);
@@ -445,6 +547,7 @@ int main() {
         test_roi(gray);
         test_colour(bgr);
         test_study(gray);
+        test_study_params(gray);
         test_ssim(gray);
     } catch (const vq::error &e) {
         std::printf("FAIL unexpected vq::error: %s\n", e.what());

@@ -5,6 +5,11 @@
  *    and their centroid sites tessellated by hand;
  *  - generators without sites (a constant image) give rows of 0 sites and NaN figures;
  *  - NULL pointers, zero sizes, values that are not generators, images too small;
+ *  - vq_study_params: the documented defaults (the embedded structs their own defaults), set
+ *    and get by dotted name (every kind of bad value rejected, the struct unchanged), the size
+ *    protocol of get, struct_size too small or too large (a newer header);
+ *  - vq_study_new_with_params: corner.min_distance 10, edge.low 30, lloyd.steps 0,3,1,3 against
+ *    the individual calls, the defaults against vq_study_new, bad fields naming themselves;
  *  - vq_ssim: 1 for identical images, symmetric, lower with more noise, the mean is the map's
  *    mean 5 pixels in from the border, and its errors (NULL, sizes, too small, short map buffer).
  * Built with -std=c99 -Wall -Wextra -Wpedantic -Werror and run under valgrind (see Makefile). */
@@ -269,6 +274,315 @@ static void test_study_errors(void) {
     CHECK(strstr(vq_last_error_message(), "study") != NULL);
 }
 
+/* ---- vq_study_params ---------------------------------------------------------------------- */
+
+/* The text form of parameter `name`, through the size protocol (malloc'ed; NULL on failure). */
+static char *param_text(const vq_study_params *p, const char *name) {
+    size_t size = 0;
+    vq_status st = vq_study_params_get(p, name, NULL, 0, &size);
+    if (st != VQ_STATUS_BUFFER_TOO_SMALL) return NULL;
+    char *buf = malloc(size);
+    size_t again = 0;
+    if (buf == NULL) return NULL;
+    st = vq_study_params_get(p, name, buf, size, &again);
+    if (st != VQ_STATUS_OK || again != size || buf[size - 1] != '\0') {
+        free(buf);
+        return NULL;
+    }
+    return buf;
+}
+
+static int param_is(const vq_study_params *p, const char *name, const char *expected) {
+    char *t = param_text(p, name);
+    int ok = t != NULL && strcmp(t, expected) == 0;
+    if (!ok) fprintf(stderr, "%s is \"%s\", expected \"%s\"\n", name, t ? t : "(error)", expected);
+    free(t);
+    return ok;
+}
+
+static void test_params_defaults(void) {
+    vq_study_params p = vq_study_params_default();
+    CHECK(p.struct_size == sizeof(vq_study_params));
+    /* The embedded structs are their own defaults. */
+    vq_gftt_params g = vq_gftt_params_default();
+    CHECK(p.corner.max_corners == g.max_corners && p.corner.quality_level == g.quality_level &&
+          p.corner.min_distance == g.min_distance && p.corner.block_size == g.block_size &&
+          p.corner.gradient_size == g.gradient_size && p.corner.use_harris == g.use_harris &&
+          p.corner.harris_k == g.harris_k);
+    vq_canny_params c = vq_canny_params_default();
+    CHECK(p.edge_canny.low_threshold == c.low_threshold &&
+          p.edge_canny.high_threshold == c.high_threshold &&
+          p.edge_canny.aperture_size == c.aperture_size &&
+          p.edge_canny.l2_gradient == c.l2_gradient && p.edge_canny.thinning == VQ_THINNING_NONE &&
+          p.edge_canny.thinning_value == 0);
+    vq_sift_params k = vq_sift_params_default();
+    CHECK(p.keypoint.n_features == k.n_features && p.keypoint.n_octave_layers == k.n_octave_layers &&
+          p.keypoint.contrast_threshold == k.contrast_threshold &&
+          p.keypoint.edge_threshold == k.edge_threshold && p.keypoint.sigma == k.sigma &&
+          p.keypoint.upsample == k.upsample);
+    /* The documented defaults of the other fields. */
+    CHECK(p.harris_block_size == 2 && p.harris_aperture_size == 3 && p.harris_k == 0.04 &&
+          p.harris_quality_level == 0.01);
+    CHECK(p.edge_max_sites == 4000 && p.dominant_a == 10);
+    CHECK(p.dominant_cap.max_count == 2000 && p.dominant_cap.min_spacing == 0.0);
+    CHECK(p.modal_cap.max_count == 2000 && p.extrema_cap.max_count == 2000);
+    CHECK(p.random_count == 500 && p.random_seed == 1 && p.grid_count == 500 && p.hex_count == 500);
+    CHECK(p.poisson_count == 500 && p.poisson_attempts == 30 && p.poisson_seed == 1);
+    CHECK(p.n_lloyd_steps == 1 && p.lloyd_steps[0] == 1 && p.lloyd_density == VQ_DENSITY_INTENSITY &&
+          p.lloyd_floor == 1.0);
+    CHECK(VQ_STUDY_MAX_LLOYD_COUNTS == 16 &&
+          sizeof p.lloyd_steps == VQ_STUDY_MAX_LLOYD_COUNTS * sizeof(size_t));
+    for (size_t i = 1; i < VQ_STUDY_MAX_LLOYD_COUNTS; i++) CHECK(p.lloyd_steps[i] == 0);
+    /* ... and their text forms. */
+    CHECK(param_is(&p, "edge.low", "50"));
+    CHECK(param_is(&p, "corner.quality_level", "0.01"));
+    CHECK(param_is(&p, "corner.k", "0.04"));
+    CHECK(param_is(&p, "keypoint.sigma", "1.6"));
+    CHECK(param_is(&p, "keypoint.upsample", "true"));
+    CHECK(param_is(&p, "edge.l2_gradient", "false"));
+    CHECK(param_is(&p, "lloyd.steps", "1"));
+    CHECK(param_is(&p, "lloyd.density", "intensity"));
+    CHECK(param_is(&p, "lloyd.floor", "1"));
+}
+
+static void test_params_set_get(void) {
+    vq_study_params p = vq_study_params_default();
+    CHECK_STATUS(vq_study_params_set(&p, "corner.min_distance", "10"), VQ_STATUS_OK);
+    CHECK_STATUS(vq_study_params_set(&p, "edge.low", " 30 "), VQ_STATUS_OK);
+    CHECK_STATUS(vq_study_params_set(&p, "edge.l2_gradient", "yes"), VQ_STATUS_OK);
+    CHECK_STATUS(vq_study_params_set(&p, "dominant.max_sites", "1500"), VQ_STATUS_OK);
+    CHECK_STATUS(vq_study_params_set(&p, "keypoint.upsample", "false"), VQ_STATUS_OK);
+    CHECK_STATUS(vq_study_params_set(&p, "lloyd.steps", "0,1,3"), VQ_STATUS_OK);
+    CHECK_STATUS(vq_study_params_set(&p, "lloyd.density", "Inverted"), VQ_STATUS_OK);
+    CHECK_STATUS(vq_study_params_set(&p, "random.seed", "9223372036854775807"), VQ_STATUS_OK);
+    CHECK(p.corner.min_distance == 10.0 && p.edge_canny.low_threshold == 30.0 &&
+          p.edge_canny.l2_gradient && p.dominant_cap.max_count == 1500 && !p.keypoint.upsample);
+    CHECK(p.n_lloyd_steps == 3 && p.lloyd_steps[0] == 0 && p.lloyd_steps[1] == 1 &&
+          p.lloyd_steps[2] == 3 && p.lloyd_density == VQ_DENSITY_INVERTED);
+    CHECK(p.random_seed == 9223372036854775807ULL);
+    CHECK(param_is(&p, "lloyd.steps", "0,1,3"));
+    CHECK(param_is(&p, "lloyd.density", "inverted"));
+    CHECK(param_is(&p, "edge.l2_gradient", "true"));
+    CHECK(param_is(&p, "corner.min_distance", "10"));
+    /* A field written directly reads back by name. */
+    p.harris_k = 0.0625;
+    CHECK(param_is(&p, "harris.k", "0.0625"));
+
+    /* The size protocol of vq_study_params_get: "0,1,3" takes 6 bytes with its NUL. */
+    char buf[8];
+    size_t size = 0;
+    memset(buf, '#', sizeof buf);
+    CHECK_STATUS(vq_study_params_get(&p, "lloyd.steps", buf, 5, &size), VQ_STATUS_BUFFER_TOO_SMALL);
+    CHECK(size == 6 && buf[0] == '#');
+    CHECK_STATUS(vq_study_params_get(&p, "lloyd.steps", buf, 6, &size), VQ_STATUS_OK);
+    CHECK(strcmp(buf, "0,1,3") == 0 && buf[6] == '#');
+    CHECK_STATUS(vq_study_params_get(&p, "edge.nope", buf, 8, &size), VQ_STATUS_INVALID_ARGUMENT);
+    CHECK(strstr(vq_last_error_message(), "edge.max_sites") != NULL);
+    CHECK_STATUS(vq_study_params_get(NULL, "edge.low", buf, 8, &size), VQ_STATUS_NULL_POINTER);
+    CHECK_STATUS(vq_study_params_get(&p, NULL, buf, 8, &size), VQ_STATUS_NULL_POINTER);
+    CHECK_STATUS(vq_study_params_get(&p, "edge.low", buf, 8, NULL), VQ_STATUS_NULL_POINTER);
+
+    /* Bad names and values of every kind: INVALID_ARGUMENT, a message saying what is valid,
+     * and the struct unchanged. */
+    static const struct {
+        const char *name, *value, *needle;
+    } bad[] = {
+        {"edge.lowest", "3", "edge.low, edge.high"},
+        {"nothing", "3", "lloyd.floor"},
+        {"corner.use_harris", "maybe", "true or false"},
+        {"corner.max_corners", "-1", "not a non-negative integer"},
+        {"corner.block_size", "0", "from 1 to 255"},
+        {"corner.gradient_size", "4", "one of 3, 5, 7"},
+        {"corner.quality_level", "1.5", "out of range"},
+        {"edge.low", "nan", "not finite"},
+        {"edge.high", "abc", "not a number"},
+        {"lloyd.density", "bright", "one of intensity, inverted, uniform"},
+        {"lloyd.steps", "1,x", "not a non-negative integer"},
+        {"lloyd.steps", "1,2,3,4,5,6,7,8,9,10,11,12,13,14,15,16,17", "VQ_STUDY_MAX_LLOYD_COUNTS"},
+        {"dominant.a", "256", "from 0 to 255"},
+    };
+    for (size_t i = 0; i < sizeof bad / sizeof bad[0]; i++) {
+        CHECK_STATUS(vq_study_params_set(&p, bad[i].name, bad[i].value), VQ_STATUS_INVALID_ARGUMENT);
+        if (strstr(vq_last_error_message(), bad[i].needle) == NULL) {
+            fprintf(stderr, "%s=%s: \"%s\" lacks \"%s\"\n", bad[i].name, bad[i].value,
+                    vq_last_error_message(), bad[i].needle);
+            failures++;
+        }
+    }
+    CHECK(p.edge_canny.low_threshold == 30.0 && p.edge_canny.high_threshold == 150.0 &&
+          p.corner.max_corners == 0 && p.corner.block_size == 3 && p.corner.gradient_size == 3 &&
+          !p.corner.use_harris && p.dominant_a == 10 && p.n_lloyd_steps == 3 &&
+          p.lloyd_steps[2] == 3 && p.lloyd_steps[3] == 0 && p.lloyd_density == VQ_DENSITY_INVERTED);
+    CHECK_STATUS(vq_study_params_set(NULL, "edge.low", "3"), VQ_STATUS_NULL_POINTER);
+    CHECK_STATUS(vq_study_params_set(&p, NULL, "3"), VQ_STATUS_NULL_POINTER);
+    CHECK_STATUS(vq_study_params_set(&p, "edge.low", NULL), VQ_STATUS_NULL_POINTER);
+    /* A bad struct_size: nothing read or written. */
+    vq_study_params q = vq_study_params_default();
+    q.struct_size = 0;
+    CHECK_STATUS(vq_study_params_set(&q, "edge.low", "3"), VQ_STATUS_INVALID_ARGUMENT);
+    CHECK(strstr(vq_last_error_message(), "struct_size") != NULL && q.edge_canny.low_threshold == 50.0);
+    q.struct_size = sizeof q + 8;
+    CHECK_STATUS(vq_study_params_get(&q, "edge.low", buf, 8, &size), VQ_STATUS_INVALID_ARGUMENT);
+    CHECK(strstr(vq_last_error_message(), "newer than the library") != NULL);
+}
+
+static int same_figures(const vq_study_row *a, const vq_study_row *b) {
+    return a->generator == b->generator && a->centroidal_steps == b->centroidal_steps &&
+           a->sites == b->sites && a->cells == b->cells && a->q_all == b->q_all &&
+           a->min == b->min && a->max == b->max && a->std_dev == b->std_dev &&
+           same_histogram(a->histogram, b->histogram);
+}
+
+/* The q_all and cell count of `n` sites in the face's rectangle. */
+static void summary_of(const vq_gray_view *face, const vq_point *sites, size_t n, double *q_all,
+                       size_t *cells) {
+    vq_tessellation *t = NULL;
+    vq_quality_summary s;
+    *q_all = NAN;
+    *cells = 0;
+    CHECK_STATUS(vq_tessellation_new(sites, n, vq_rect_for_image(face->width, face->height), NULL, &t),
+                 VQ_STATUS_OK);
+    CHECK_STATUS(vq_tessellation_summary(t, 0, NULL, &s), VQ_STATUS_OK);
+    *q_all = s.mean;
+    *cells = s.count;
+    vq_tessellation_free(t);
+}
+
+static void test_study_with_params(void) {
+    vq_image *img = NULL;
+    CHECK_STATUS(vq_image_load(FACE, NULL, &img), VQ_STATUS_OK);
+    if (img == NULL) return;
+    vq_gray_view face;
+    CHECK_STATUS(vq_image_view(img, &face), VQ_STATUS_OK);
+
+    vq_study_params p = vq_study_params_default();
+    CHECK_STATUS(vq_study_params_set(&p, "corner.min_distance", "10"), VQ_STATUS_OK);
+    CHECK_STATUS(vq_study_params_set(&p, "edge.low", "30"), VQ_STATUS_OK);
+    CHECK_STATUS(vq_study_params_set(&p, "edge.max_sites", "0"), VQ_STATUS_OK);
+    CHECK_STATUS(vq_study_params_set(&p, "lloyd.steps", "0,3,1,3"), VQ_STATUS_OK);
+    vq_generator gens[2] = {VQ_GENERATOR_CORNER, VQ_GENERATOR_EDGE};
+    vq_study *s = NULL;
+    CHECK_STATUS(vq_study_new_with_params(&face, gens, 2, &p, &s), VQ_STATUS_OK);
+    const vq_study_row *rows = NULL;
+    size_t n = 0;
+    CHECK_STATUS(vq_study_rows(s, &rows, &n), VQ_STATUS_OK);
+    CHECK(n == 6);
+    for (size_t i = 0; i < n && rows != NULL; i++) {
+        static const size_t steps[3] = {0, 1, 3};
+        CHECK(rows[i].generator == gens[i / 3] && rows[i].centroidal_steps == steps[i % 3]);
+        CHECK(rows[i].sites > 0 && rows[i].q_all > 0.0 && rows[i].q_all <= 1.0);
+    }
+    if (rows != NULL && n == 6) {
+        /* The plain rows against the individual calls with the same parameters. */
+        vq_gftt_params gp = p.corner;
+        vq_points *corners = NULL;
+        CHECK_STATUS(vq_good_features_to_track(&face, &gp, &corners), VQ_STATUS_OK);
+        double q = 0.0;
+        size_t cells = 0;
+        summary_of(&face, vq_points_data(corners), vq_points_count(corners), &q, &cells);
+        CHECK(vq_points_count(corners) == rows[0].sites && cells == rows[0].cells && q == rows[0].q_all);
+        /* Their centroid sites after 1 and 3 Lloyd steps under max(I, 1). */
+        vq_density *d = NULL;
+        CHECK_STATUS(vq_density_new_u8(face.data, face.width, face.height, face.stride, false, 1.0, &d),
+                     VQ_STATUS_OK);
+        size_t nc = vq_points_count(corners), got = 0;
+        vq_point *c = malloc(nc * sizeof *c);
+        for (size_t k = 1; k <= 2 && c != NULL; k++) {
+            CHECK_STATUS(vq_centroid_sites(d, vq_points_data(corners), nc, rows[k].centroidal_steps, c, &got),
+                         VQ_STATUS_OK);
+            summary_of(&face, c, got, &q, &cells);
+            CHECK(got == rows[k].sites && q == rows[k].q_all);
+        }
+        free(c);
+        vq_density_free(d);
+        vq_points_free(corners);
+        /* Fewer corners than with the default minimum distance of 1. */
+        CHECK_STATUS(vq_good_features_to_track(&face, NULL, &corners), VQ_STATUS_OK);
+        CHECK(vq_points_count(corners) > rows[0].sites);
+        vq_points_free(corners);
+        /* Every Canny (30, 150) edge pixel. */
+        vq_canny_params cp = p.edge_canny;
+        vq_points *edges = NULL;
+        CHECK_STATUS(vq_canny_sites(&face, &cp, &edges), VQ_STATUS_OK);
+        summary_of(&face, vq_points_data(edges), vq_points_count(edges), &q, &cells);
+        CHECK(vq_points_count(edges) == rows[3].sites && q == rows[3].q_all);
+        vq_points_free(edges);
+    }
+    vq_study_free(s);
+
+    /* NULL params: the defaults, so vq_study_new with one Lloyd step; and the defaults with one
+     * count k are vq_study_new with k. */
+    vq_generator three[3] = {VQ_GENERATOR_DOMINANT, VQ_GENERATOR_HEX, VQ_GENERATOR_CORNER};
+    for (size_t k = 0; k < 3; k++) {
+        vq_study_params d = vq_study_params_default();
+        d.lloyd_steps[0] = k;
+        vq_study *a = NULL, *b = NULL;
+        CHECK_STATUS(vq_study_new(&face, three, 3, k, &a), VQ_STATUS_OK);
+        CHECK_STATUS(vq_study_new_with_params(&face, three, 3, k == 1 ? NULL : &d, &b), VQ_STATUS_OK);
+        const vq_study_row *ra = NULL, *rb = NULL;
+        size_t na = 0, nb = 0;
+        CHECK_STATUS(vq_study_rows(a, &ra, &na), VQ_STATUS_OK);
+        CHECK_STATUS(vq_study_rows(b, &rb, &nb), VQ_STATUS_OK);
+        CHECK(na == nb && na == (k ? 6u : 3u));
+        for (size_t i = 0; i < na && i < nb; i++) CHECK(same_figures(&ra[i], &rb[i]));
+        vq_study_free(a);
+        vq_study_free(b);
+    }
+
+    /* Bad fields: the call fails naming the field, *out is NULL. */
+    vq_study *out = (vq_study *)&face;
+    vq_study_params bad = vq_study_params_default();
+    bad.lloyd_density = 3;
+    CHECK_STATUS(vq_study_new_with_params(&face, gens, 2, &bad, &out), VQ_STATUS_INVALID_ARGUMENT);
+    CHECK(out == NULL && strstr(vq_last_error_message(), "lloyd_density") != NULL);
+    bad = vq_study_params_default();
+    bad.n_lloyd_steps = VQ_STUDY_MAX_LLOYD_COUNTS + 1;
+    CHECK_STATUS(vq_study_new_with_params(&face, gens, 2, &bad, &out), VQ_STATUS_INVALID_ARGUMENT);
+    CHECK(strstr(vq_last_error_message(), "n_lloyd_steps") != NULL);
+    bad = vq_study_params_default();
+    bad.edge_canny.low_threshold = NAN;
+    CHECK_STATUS(vq_study_new_with_params(&face, gens, 2, &bad, &out), VQ_STATUS_NON_FINITE);
+    CHECK(strstr(vq_last_error_message(), "edge_canny.low_threshold") != NULL);
+    bad = vq_study_params_default();
+    bad.edge_canny.thinning = VQ_THINNING_AT_MOST;
+    bad.edge_canny.thinning_value = 100;
+    CHECK_STATUS(vq_study_new_with_params(&face, gens, 2, &bad, &out), VQ_STATUS_INVALID_ARGUMENT);
+    CHECK(strstr(vq_last_error_message(), "edge_max_sites") != NULL);
+    bad = vq_study_params_default();
+    bad.keypoint.n_octave_layers = 0;
+    CHECK_STATUS(vq_study_new_with_params(&face, gens, 2, &bad, &out), VQ_STATUS_INVALID_ARGUMENT);
+    CHECK(strstr(vq_last_error_message(), "keypoint.n_octave_layers") != NULL);
+    bad = vq_study_params_default();
+    bad.struct_size = sizeof bad - 1;
+    CHECK_STATUS(vq_study_new_with_params(&face, gens, 2, &bad, &out), VQ_STATUS_INVALID_ARGUMENT);
+    CHECK(strstr(vq_last_error_message(), "struct_size") != NULL &&
+          strstr(vq_last_error_message(), "no older version") != NULL);
+    /* A program built against a newer, larger header than the library. */
+    struct newer {
+        vq_study_params p;
+        double appended;
+    } future;
+    future.p = vq_study_params_default();
+    future.p.struct_size = sizeof future;
+    future.appended = 1.0;
+    CHECK_STATUS(vq_study_new_with_params(&face, gens, 2, &future.p, &out), VQ_STATUS_INVALID_ARGUMENT);
+    CHECK(strstr(vq_last_error_message(), "newer than the library") != NULL);
+    /* The pointers, as vq_study_new. */
+    CHECK_STATUS(vq_study_new_with_params(NULL, gens, 2, &p, &out), VQ_STATUS_NULL_POINTER);
+    CHECK_STATUS(vq_study_new_with_params(&face, NULL, 2, &p, &out), VQ_STATUS_NULL_POINTER);
+    CHECK_STATUS(vq_study_new_with_params(&face, gens, 0, &p, &out), VQ_STATUS_INVALID_ARGUMENT);
+    CHECK_STATUS(vq_study_new_with_params(&face, gens, 2, &p, NULL), VQ_STATUS_NULL_POINTER);
+    vq_generator sites = VQ_GENERATOR_SITES;
+    CHECK_STATUS(vq_study_new_with_params(&face, &sites, 1, &p, &out), VQ_STATUS_INVALID_ARGUMENT);
+    CHECK(out == NULL && strstr(vq_last_error_message(), "generators[0]") != NULL);
+    /* A failing generator fails the call: the keypoints on an image too small for them. */
+    vq_gray_view tiny = {face.data, 8, 8, face.stride};
+    vq_generator kp[2] = {VQ_GENERATOR_GRID, VQ_GENERATOR_KEYPOINT};
+    CHECK_STATUS(vq_study_new_with_params(&tiny, kp, 2, NULL, &out), VQ_STATUS_INVALID_ARGUMENT);
+    CHECK(out == NULL);
+    vq_image_free(img);
+}
+
 static void test_ssim(void) {
     enum { W = 48, H = 40, STRIDE = 53 };
     static uint8_t a[STRIDE * H], b[STRIDE * H], c[STRIDE * H];
@@ -334,6 +648,9 @@ int main(void) {
     test_study_of_the_face();
     test_study_without_sites();
     test_study_errors();
+    test_params_defaults();
+    test_params_set_get();
+    test_study_with_params();
     test_ssim();
     if (failures) {
         fprintf(stderr, "%d checks failed\n", failures);

@@ -9,7 +9,8 @@
  *  - vq_last_error_message() describes the most recent failure on the calling thread.
  *  - Handles come from vq_*_new and are released with the matching vq_*_free (NULL is allowed).
  *  - Pointers returned by accessors borrow from the handle and live until it is freed.
- *  - Enumerations passed to the library (vq_channel_order, vq_thinning, vq_generator) are
+ *  - Enumerations passed to the library (vq_channel_order, vq_thinning, vq_generator,
+ *    vq_density_kind) are
  *    uint32_t typedefs with #defined VQ_* values; any other value is rejected with
  *    VQ_STATUS_INVALID_ARGUMENT. vq_status stays an enum: it is only returned.
  *  - Pixel convention: pixel (i, j) (column i, row j) is the unit square centred on the point
@@ -34,6 +35,11 @@
  * one closed).
  */
 #define VQ_STUDY_BINS 10
+
+/**
+ * Most Lloyd counts a `vq_study_params` holds (`lloyd_steps`).
+ */
+#define VQ_STUDY_MAX_LLOYD_COUNTS 16
 
 /**
  * Label of a cell edge lying on the domain side `y = y_min`.
@@ -335,8 +341,9 @@ typedef struct vq_keypoint {
 } vq_keypoint;
 
 /**
- * A deterministic cap on histogram sites, applied in raster order: first the minimum spacing
- * (greedy), then at most `max_count` sites spread evenly over the remaining candidates.
+ * A deterministic cap on histogram sites: first the minimum spacing (greedy, in raster order),
+ * then at most `max_count` sites spread evenly over the image (evenly spaced along a Hilbert
+ * curve, so every region keeps its share; the kept sites stay in raster order).
  */
 typedef struct vq_site_cap {
   /**
@@ -465,9 +472,166 @@ typedef struct vq_canny_params {
 /**
  * A site generator of the study: one of the `VQ_GENERATOR_*` values (0 to
  * `VQ_GENERATOR_COUNT - 1`). A plain integer rather than a C enum, so that every value a caller
- * passes can be checked: any other value is rejected with `VQ_STATUS_INVALID_ARGUMENT`.
+ * passes can be checked: any other value is rejected with `VQ_STATUS_INVALID_ARGUMENT`. The
+ * parameters given on each value are the defaults (`vq_study_params_default()`);
+ * `vq_study_new_with_params` takes others.
  */
 typedef uint32_t vq_generator;
+
+/**
+ * The density of the study's Lloyd steps: one of the `VQ_DENSITY_*` values. A plain integer
+ * rather than a C enum, so that every value a caller stores can be checked: any other value is
+ * rejected with `VQ_STATUS_INVALID_ARGUMENT`.
+ */
+typedef uint32_t vq_density_kind;
+
+/**
+ * Every parameter of the study (`vq_study_new_with_params`), one field per dotted parameter
+ * name of the study file and of `vq study --set` (given with its default in each field's
+ * documentation).
+ *
+ * Initialise it with `vq_study_params_default()`, never with `{0}` or `memset`: the defaults
+ * are not zeros, and `struct_size` must be set. Then change fields directly, or by name with
+ * `vq_study_params_set(&p, "edge.low", "30")`, which checks the value at once (fields written
+ * directly are checked by `vq_study_new_with_params`).
+ *
+ * Versions: `struct_size` is the size of the struct the caller was compiled with
+ * (`sizeof(vq_study_params)`, as `vq_study_params_default()` sets it). Later versions of the
+ * library only append fields, so a program built against this header keeps working with them:
+ * they read the fields it knows and use the defaults for the rest. A `struct_size` smaller than
+ * this first version's size is rejected with `VQ_STATUS_INVALID_ARGUMENT` (there is no older
+ * version), and so is one larger than the library's own `vq_study_params` (the program was
+ * built against a newer header than the library it runs with).
+ *
+ * Value rules (checked by `vq_study_new_with_params`, which names the first bad field): the
+ * range of each parameter is that of `vq study --set`; a NaN or infinite value in a
+ * floating-point field gives `VQ_STATUS_NON_FINITE`, any other bad value
+ * `VQ_STATUS_INVALID_ARGUMENT`.
+ */
+typedef struct vq_study_params {
+  /**
+   * `sizeof(vq_study_params)` of the caller's header (see above).
+   */
+  size_t struct_size;
+  /**
+   * The `corner` generator (`goodFeaturesToTrack`): `max_corners` (`corner.max_corners`,
+   * default 0: no limit), `quality_level` (`corner.quality_level`, default 0.01, in (0, 1]),
+   * `min_distance` (`corner.min_distance`, default 1), `block_size` (`corner.block_size`,
+   * default 3), `gradient_size` (`corner.gradient_size`, default 3), `use_harris`
+   * (`corner.use_harris`, default false), `harris_k` (`corner.k`, default 0.04). Equal to
+   * `vq_gftt_params_default()` by default.
+   */
+  struct vq_gftt_params corner;
+  /**
+   * `harris`: size of the averaging block of `cornerHarris`, 1 to 255 (`harris.block_size`,
+   * default 2).
+   */
+  size_t harris_block_size;
+  /**
+   * `harris`: Sobel aperture of `cornerHarris`, 3, 5 or 7 (`harris.aperture_size`, default 3).
+   */
+  size_t harris_aperture_size;
+  /**
+   * `harris`: Harris free parameter (`harris.k`, default 0.04).
+   */
+  double harris_k;
+  /**
+   * `harris`: 3x3 maxima weaker than `harris_quality_level` times the largest response are
+   * dropped, in (0, 1] (`harris.quality_level`, default 0.01).
+   */
+  double harris_quality_level;
+  /**
+   * The `edge` generator's Canny detector: `low_threshold` (`edge.low`, default 50),
+   * `high_threshold` (`edge.high`, default 150), `aperture_size` (`edge.aperture_size`,
+   * default 3), `l2_gradient` (`edge.l2_gradient`, default false). Its `thinning` must stay
+   * `VQ_THINNING_NONE` and `thinning_value` 0 (the study caps edge sites with
+   * `edge_max_sites`). Equal to `vq_canny_params_default()` by default.
+   */
+  struct vq_canny_params edge_canny;
+  /**
+   * `edge`: at most this many edge pixels, spread evenly over the image along a Hilbert
+   * curve; 0: all (`edge.max_sites`, default 4000).
+   */
+  size_t edge_max_sites;
+  /**
+   * The `keypoint` generator (DoG keypoints as OpenCV's SIFT): `n_features`
+   * (`keypoint.n_features`, default 0: all), `n_octave_layers` (`keypoint.n_octave_layers`,
+   * default 3), `contrast_threshold` (`keypoint.contrast_threshold`, default 0.04),
+   * `edge_threshold` (`keypoint.edge_threshold`, default 10), `sigma` (`keypoint.sigma`,
+   * default 1.6), `upsample` (`keypoint.upsample`, default true). Equal to
+   * `vq_sift_params_default()` by default.
+   */
+  struct vq_sift_params keypoint;
+  /**
+   * `dominant`: the displacement `a`, 0 to 255: sites at intensity `M - a`, or `M + a` when
+   * `M - a < 0` (`dominant.a`, default 10).
+   */
+  uint32_t dominant_a;
+  /**
+   * `dominant`: the cap, `max_count` (`dominant.max_sites`, default 2000; 0: no limit) and
+   * `min_spacing` (`dominant.min_spacing`, default 0).
+   */
+  struct vq_site_cap dominant_cap;
+  /**
+   * `modal`: the cap, `max_count` (`modal.max_sites`, default 2000) and `min_spacing`
+   * (`modal.min_spacing`, default 0).
+   */
+  struct vq_site_cap modal_cap;
+  /**
+   * `extrema`: the cap of each group (minimum, maximum), `max_count` (`extrema.max_sites`,
+   * default 2000) and `min_spacing` (`extrema.min_spacing`, default 0).
+   */
+  struct vq_site_cap extrema_cap;
+  /**
+   * `random`: number of uniform random sites (`random.count`, default 500).
+   */
+  size_t random_count;
+  /**
+   * `random`: seed, SplitMix64, the same sites on every platform, 0 to 2^63 - 1 (a TOML
+   * integer) (`random.seed`, default 1).
+   */
+  uint64_t random_seed;
+  /**
+   * `grid`: about this many sites, at least 1 (`grid.count`, default 500).
+   */
+  size_t grid_count;
+  /**
+   * `hex`: about this many sites, at least 1 (`hex.count`, default 500).
+   */
+  size_t hex_count;
+  /**
+   * `poisson`: roughly this many sites, at least 1 (`poisson.count`, default 500).
+   */
+  size_t poisson_count;
+  /**
+   * `poisson`: candidates tried around each site, 1 to 10000 (`poisson.attempts`, default 30).
+   */
+  size_t poisson_attempts;
+  /**
+   * `poisson`: seed, 0 to 2^63 - 1 (`poisson.seed`, default 1).
+   */
+  uint64_t poisson_seed;
+  /**
+   * Number of entries of `lloyd_steps` used, 0 to `VQ_STUDY_MAX_LLOYD_COUNTS`.
+   */
+  size_t n_lloyd_steps;
+  /**
+   * The Lloyd counts of the centroid-site rows, `lloyd_steps[0]` to
+   * `lloyd_steps[n_lloyd_steps - 1]`, each 0 to 10000: after each generator's own row, one
+   * row per count, increasing, 0s and repeats ignored; all computed in one run of the largest
+   * (`lloyd.steps`, default 1: one count, 1, so `n_lloyd_steps` is 1). As text: `"0,1,3"`.
+   */
+  size_t lloyd_steps[VQ_STUDY_MAX_LLOYD_COUNTS];
+  /**
+   * The density of the Lloyd steps, a `VQ_DENSITY_*` value (`lloyd.density`, default
+   * intensity: `VQ_DENSITY_INTENSITY`; as text `intensity`, `inverted` or `uniform`).
+   */
+  vq_density_kind lloyd_density;
+  /**
+   * The smallest density value, `rho = max(.., lloyd_floor)`, >= 0 (`lloyd.floor`, default 1).
+   */
+  double lloyd_floor;
+} vq_study_params;
 
 /**
  * One tessellation of a study: the sites of one generator (`centroidal_steps == 0`) or its
@@ -662,7 +826,7 @@ typedef struct vq_quality_summary {
 #define VQ_GENERATOR_HARRIS 1
 
 /**
- * Canny (50, 150) edge pixels, thinned to at most 4000 spread evenly over the raster order.
+ * Canny (50, 150) edge pixels, at most 4000 spread evenly over the image.
  */
 #define VQ_GENERATOR_EDGE 2
 
@@ -672,8 +836,8 @@ typedef struct vq_quality_summary {
 #define VQ_GENERATOR_KEYPOINT 3
 
 /**
- * Pixels at the displaced modal intensity `M - a` (`a = 10` when `M >= 10`, else 0), at most
- * 2000.
+ * Pixels at the displaced modal intensity `M - a`, or `M + a` when `a > M` (`a = 10`), at most
+ * 2000 spread evenly over the image.
  */
 #define VQ_GENERATOR_DOMINANT 4
 
@@ -708,9 +872,32 @@ typedef struct vq_quality_summary {
 #define VQ_GENERATOR_POISSON 10
 
 /**
+ * Rows of sites the caller gave (the `vq study --sites` rows): not a generator, so never
+ * accepted where a generator is expected.
+ */
+#define VQ_GENERATOR_SITES 11
+
+/**
  * Number of generators: the valid `vq_generator` values are 0 to `VQ_GENERATOR_COUNT - 1`.
  */
 #define VQ_GENERATOR_COUNT 11
+
+/**
+ * `rho = max(I, lloyd_floor)`: bright pixels weigh most (the paper's choice; the default).
+ */
+#define VQ_DENSITY_INTENSITY 0
+
+/**
+ * `rho = max(255 - I, lloyd_floor)`: dark pixels weigh most.
+ */
+#define VQ_DENSITY_INVERTED 1
+
+/**
+ * `rho = 1` (`lloyd_floor` unused).
+ */
+#define VQ_DENSITY_UNIFORM 2
+
+
 
 
 
@@ -849,9 +1036,12 @@ enum vq_status vq_gray_from_interleaved(const uint8_t *data,
 struct vq_load_limits vq_load_limits_default(void);
 
 /**
- * Loads a PNG, JPEG or PNM file as 8-bit gray (colour converted with OpenCV's weights).
- * `limits` may be NULL for `vq_load_limits_default()`; a file exceeding them fails with
- * `VQ_STATUS_DECODE` before its pixels are allocated. Free the image with `vq_image_free`.
+ * Loads a PNG, JPEG, PNM, TIFF, BMP or WebP file (the format is read from the bytes) as 8-bit
+ * gray (colour converted with OpenCV's weights, 16-bit samples reduced as the docs of
+ * `GrayImage::load` say). `limits` may be NULL for `vq_load_limits_default()`; a file
+ * exceeding them fails with `VQ_STATUS_DECODE` before its pixels are allocated, as does a
+ * truncated or undecodable file; `VQ_STATUS_IO` means the file could not be opened or read.
+ * Free the image with `vq_image_free`.
  */
 enum vq_status vq_image_load(const char *path,
                              const struct vq_load_limits *limits,
@@ -939,8 +1129,10 @@ enum vq_status vq_sites_extrema(const uint8_t *data,
                                 struct vq_points **out);
 
 /**
- * Displaced-modal ("dominant") sites: the pixel centres at intensity M - a (an error when
- * a > M; an empty set when no pixel has that intensity), capped by `cap` (NULL: no cap).
+ * Displaced-modal ("dominant") sites: the pixel centres at intensity `M_d = M - a`, or
+ * `M + a` when `a > M` (the displacement goes up, so dominant sites are never the modal ones;
+ * an empty set when `M + a > 255` too, or when no pixel has intensity `M_d`), capped by `cap`
+ * (NULL: no cap).
  */
 enum vq_status vq_sites_dominant(const uint8_t *data,
                                  size_t width,
@@ -1159,19 +1351,89 @@ enum vq_status vq_generator_from_name(const char *name, vq_generator *out);
 enum vq_status vq_paper_generators(vq_generator *buffer, size_t capacity, size_t *count);
 
 /**
- * Runs the study on `image`: each of the `n_generators` generators (`VQ_GENERATOR_*` values;
- * repeats allowed) computes its sites with the parameters documented on its value, the sites
- * are tessellated in the image rectangle and, when `centroidal_steps > 0`, so are their centroid
- * sites after `centroidal_steps` Lloyd iterations under the density `max(I, 1)`. The generators
- * run in parallel; the image is only read during the call. On success `*out` receives the rows:
- * for each generator in order, the row of its sites, then (when `centroidal_steps > 0`) the row
- * of its centroid sites, so `n_generators` or `2 * n_generators` rows. On failure `*out` is set
- * to NULL.
+ * The default parameters of the study, those of `vq study` and of `vq_study_new`, with
+ * `struct_size = sizeof(vq_study_params)`: each field's documentation gives its default.
+ */
+struct vq_study_params vq_study_params_default(void);
+
+/**
+ * Sets one parameter of `*params` by its dotted name (`"edge.low"`, `"lloyd.steps"`, ... as
+ * the documentation of each field gives them; surrounding white space ignored) from its text
+ * form (`"30"`, `"true"`, `"0,1,3"`, `"uniform"`), as `vq study --set NAME=VALUE` does. The value
+ * is checked at once; on any error `*params` is unchanged.
+ *
+ * Errors: NULL `params`, `name` or `value` (`VQ_STATUS_NULL_POINTER`); a bad `struct_size`, a
+ * name or value that is not UTF-8, an unknown name (the message lists the valid names), a
+ * value of the wrong kind or out of range (the message says what is expected; `"nan"` too),
+ * more than `VQ_STUDY_MAX_LLOYD_COUNTS` Lloyd counts (`VQ_STATUS_INVALID_ARGUMENT`).
+ */
+enum vq_status vq_study_params_set(struct vq_study_params *params,
+                                   const char *name,
+                                   const char *value);
+
+/**
+ * Writes the text form of parameter `name` of `*params` (as `vq_study_params_set` reads it:
+ * `"30"`, `"0.04"`, `"true"`, `"0,1,3"`, `"uniform"`), NUL-terminated, to `buffer`, and its size
+ * in bytes with the NUL to `*size`. With `capacity < *size` only `*size` is written and
+ * `VQ_STATUS_BUFFER_TOO_SMALL` returned (so `buffer = NULL, capacity = 0` queries the size).
+ * Values are written as they are, checked or not (a NaN field gives `"NaN"`).
+ *
+ * Errors: NULL `params`, `name` or `size`; a bad `struct_size`, an unknown name, a
+ * `lloyd_density` that is no `VQ_DENSITY_*` value or an `n_lloyd_steps` over
+ * `VQ_STUDY_MAX_LLOYD_COUNTS` when that parameter is asked for (`VQ_STATUS_INVALID_ARGUMENT`).
+ */
+enum vq_status vq_study_params_get(const struct vq_study_params *params,
+                                   const char *name,
+                                   char *buffer,
+                                   size_t capacity,
+                                   size_t *size);
+
+/**
+ * Runs the study on `image` with the parameters `*params` (NULL: `vq_study_params_default()`):
+ * each of the `n_generators` generators (`VQ_GENERATOR_*` values; repeats allowed) computes its
+ * sites with its fields of `params`, the sites are tessellated in the image rectangle, and so
+ * are their centroid sites after each Lloyd count of `lloyd_steps` (one run of the largest,
+ * under the density `lloyd_density` with `lloyd_floor`). The generators run in parallel; the
+ * image and `params` are only read during the call. On success `*out` receives the rows: for
+ * each generator in order, the row of its own sites, then one row per Lloyd count of
+ * `lloyd_steps`, increasing, 0s and repeats ignored (so `n_generators * (1 + distinct nonzero
+ * counts)` rows). On failure `*out` is set to NULL.
+ *
+ * `params->struct_size` must be `sizeof(vq_study_params)` of a released header: smaller than
+ * the first version's (this header's `sizeof`; there is no older version) or larger than the
+ * library's own struct (a header newer than the library) is `VQ_STATUS_INVALID_ARGUMENT`.
  *
  * Errors: NULL `image`, `image->data`, `generators` or `out` (`VQ_STATUS_NULL_POINTER`); an
  * empty image, a stride below the width, `n_generators == 0` or a value that is not a
- * generator (`VQ_STATUS_INVALID_ARGUMENT`, the message names the index); an image too small
- * for a generator (the keypoints need 14 x 14) or any error of a generator.
+ * generator (`VQ_STATUS_INVALID_ARGUMENT`, the message names the index); a bad field of
+ * `params` (the message names the field and its parameter: `VQ_STATUS_NON_FINITE` for NaN or
+ * infinity, else `VQ_STATUS_INVALID_ARGUMENT`); an image too small for a generator (the
+ * keypoints need 14 x 14 with upsampling) or any other error of a generator or of the Lloyd
+ * steps (the call fails with its status and message).
+ */
+enum vq_status vq_study_new_with_params(const struct vq_gray_view *image,
+                                        const vq_generator *generators,
+                                        size_t n_generators,
+                                        const struct vq_study_params *params,
+                                        struct vq_study **out);
+
+/**
+ * The study with the default parameters and `centroidal_steps` Lloyd steps:
+ * `vq_study_new_with_params` with `vq_study_params_default()` whose `lloyd_steps` is the one
+ * count `centroidal_steps` (0: no centroid row). Each of the `n_generators` generators
+ * (`VQ_GENERATOR_*` values; repeats allowed) computes its sites with the defaults documented on
+ * its value, the sites are tessellated in the image rectangle and, when `centroidal_steps > 0`,
+ * so are their centroid sites after `centroidal_steps` Lloyd iterations under the density
+ * `max(I, 1)`. The generators run in parallel; the image is only read during the call. On
+ * success `*out` receives the rows: for each generator in order, the row of its sites, then
+ * (when `centroidal_steps > 0`) the row of its centroid sites, so `n_generators` or
+ * `2 * n_generators` rows. On failure `*out` is set to NULL.
+ *
+ * Errors: NULL `image`, `image->data`, `generators` or `out` (`VQ_STATUS_NULL_POINTER`); an
+ * empty image, a stride below the width, `n_generators == 0`, a value that is not a
+ * generator (`VQ_STATUS_INVALID_ARGUMENT`, the message names the index) or
+ * `centroidal_steps > 10000`; an image too small for a generator (the keypoints need 14 x 14)
+ * or any error of a generator.
  */
 enum vq_status vq_study_new(const struct vq_gray_view *image,
                             const vq_generator *generators,

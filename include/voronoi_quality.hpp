@@ -4,7 +4,8 @@
  *  - Every failing call throws vq::error, which carries the vq_status and the library's
  *    vq_last_error_message() (see error::status()).
  *  - Every handle has a move-only RAII owner that calls the matching vq_*_free: vq::points,
- *    vq::keypoints, vq::image, vq::density, vq::tessellation, vq::study.
+ *    vq::keypoints, vq::image, vq::density, vq::tessellation, vq::study. vq::study_params is a
+ *    plain value (the struct vq_study_params).
  *  - Outputs are std::vector (owned) or vq::span (borrowed from a handle, valid while it lives).
  *  - When <opencv2/core.hpp> is included before this header, overloads taking const cv::Mat&
  *    (CV_8UC1 used in place with step[0] as the stride, so an ROI costs no copy; CV_8UC3 BGR /
@@ -593,8 +594,51 @@ inline std::vector<vq_generator> all_generators() {
 }
 
 /**
- * An owned study (vq_study_new): the paper's experiment on one image, one row per tessellation
- * (for each generator in order its sites, then its centroid sites when centroidal_steps > 0).
+ * Every parameter of the study, a value type over vq_study_params: default-constructed from
+ * vq_study_params_default(), set by dotted name from text as `vq study --set` does (set()
+ * throws vq::error and leaves the parameters unchanged on a bad name or value), read back by
+ * name as text, and the raw struct for direct access to its fields (checked when a study uses
+ * them; see vq_study_params in voronoi_quality.h).
+ *
+ *     vq::study_params p;
+ *     p.set("corner.min_distance", "10").set("lloyd.steps", "0,1,3");
+ *     p.raw().edge_canny.low_threshold = 30;
+ *     vq::study s(img, {VQ_GENERATOR_CORNER, VQ_GENERATOR_EDGE}, p);
+ */
+class study_params {
+  public:
+    /** The defaults (vq_study_params_default()). */
+    study_params() noexcept : p_(vq_study_params_default()) {}
+    /** A copy of `p` (its struct_size included: checked when it is used). */
+    explicit study_params(const vq_study_params &p) noexcept : p_(p) {}
+    /** Sets parameter `name` ("edge.low", ...) from its text form ("30", "true", "0,1,3"). */
+    study_params &set(const std::string &name, const std::string &value) {
+        check(vq_study_params_set(&p_, name.c_str(), value.c_str()));
+        return *this;
+    }
+    /** The text form of parameter `name` (as set() reads it). */
+    std::string get(const std::string &name) const {
+        std::size_t size = 0;
+        const vq_status st = vq_study_params_get(&p_, name.c_str(), nullptr, 0, &size);
+        if (st != VQ_STATUS_BUFFER_TOO_SMALL) check(st);
+        std::vector<char> buf(size);
+        check(vq_study_params_get(&p_, name.c_str(), buf.data(), buf.size(), &size));
+        return std::string(buf.data(), size - 1);
+    }
+    /** The struct, for its fields. */
+    vq_study_params &raw() noexcept { return p_; }
+    const vq_study_params &raw() const noexcept { return p_; }
+    /** The struct, for the C functions. */
+    const vq_study_params *c_params() const noexcept { return &p_; }
+
+  private:
+    vq_study_params p_;
+};
+
+/**
+ * An owned study (vq_study_new, vq_study_new_with_params): the paper's experiment on one image,
+ * one row per tessellation (for each generator in order its sites, then its centroid sites
+ * after each Lloyd count).
  */
 class study {
   public:
@@ -607,6 +651,17 @@ class study {
                    std::size_t centroidal_steps = 1) {
         vq_study *p = nullptr;
         check(vq_study_new(&img, generators.data(), generators.size(), centroidal_steps, &p));
+        h_ = handle_type(p);
+    }
+    /**
+     * Runs `generators` on `img` with `params`: for each generator its sites, then its centroid
+     * sites after each Lloyd count of params lloyd.steps (vq_study_new_with_params).
+     */
+    study(const vq_gray_view &img, const std::vector<vq_generator> &generators,
+          const study_params &params) {
+        vq_study *p = nullptr;
+        check(vq_study_new_with_params(&img, generators.data(), generators.size(),
+                                       params.c_params(), &p));
         h_ = handle_type(p);
     }
     /** Number of rows. */
@@ -876,6 +931,11 @@ inline study study_of(const cv::Mat &img,
                       const std::vector<vq_generator> &generators = paper_generators(),
                       std::size_t centroidal_steps = 1) {
     return study(gray_mat(img).view(), generators, centroidal_steps);
+}
+/** The study of an image with every parameter given (see vq::study_params). */
+inline study study_of(const cv::Mat &img, const std::vector<vq_generator> &generators,
+                      const study_params &params) {
+    return study(gray_mat(img).view(), generators, params);
 }
 /** The tessellation of OpenCV points in an image's domain. */
 template <class T>

@@ -212,8 +212,8 @@ impl GrayImage {
     /// `round(v * 255 / 65535)`); colour files are converted with [`gray_from_interleaved`]
     /// (OpenCV's weights, alpha ignored). Files exceeding `limits` fail with
     /// [`ErrorKind::Decode`] before their pixels are allocated; a file that cannot be opened or
-    /// read fails with [`ErrorKind::Io`], one that is not a valid image with
-    /// [`ErrorKind::Decode`].
+    /// read fails with [`ErrorKind::Io`], one that is not a valid image (truncated ones
+    /// included) with [`ErrorKind::Decode`].
     pub fn load_with_limits(path: impl AsRef<Path>, limits: &LoadLimits) -> Result<Self> {
         let path = path.as_ref();
         let mut reader = image::ImageReader::open(path)
@@ -252,9 +252,14 @@ impl GrayImage {
         l.max_image_height = Some(limits.max_height);
         l.max_alloc = Some(limits.max_alloc);
         reader.limits(l);
-        let img = reader
-            .decode()
-            .map_err(|e| decode_error(Path::new("<memory>"), &limits, e))?;
+        let img = reader.decode().map_err(|e| {
+            // In memory there is no I/O to fail: every error is the bytes'.
+            let e = decode_error(Path::new("<memory>"), &limits, e);
+            match e.kind() {
+                ErrorKind::Io => Error::new(ErrorKind::Decode, e.message()),
+                _ => e,
+            }
+        })?;
         from_dynamic(img, "<memory>")
     }
 }
@@ -297,6 +302,14 @@ fn decode_error(path: &Path, limits: &LoadLimits, e: image::ImageError) -> Error
                 limits.max_alloc
             ),
         ),
+        // A file that ends too early is a bad image, not a failing disk (the decoders report it
+        // as an I/O error, "failed to fill whole buffer").
+        image::ImageError::IoError(io) if io.kind() == std::io::ErrorKind::UnexpectedEof => {
+            Error::new(
+                ErrorKind::Decode,
+                format!("{}: cannot decode: truncated file ({io})", path.display()),
+            )
+        }
         image::ImageError::IoError(io) => {
             Error::new(ErrorKind::Io, format!("{}: {io}", path.display()))
         }
@@ -540,6 +553,25 @@ mod tests {
         );
         let e = GrayImage::load(format!("{root}/tests/data/no_such_file.png")).unwrap_err();
         assert_eq!(e.kind(), ErrorKind::Io);
+    }
+
+    #[test]
+    fn truncated_files_are_decode_errors() {
+        // The decoders report a short file as an I/O error (unexpected end of file); it is the
+        // image that is bad, so it is a decode error, from a file as from memory.
+        let root = env!("CARGO_MANIFEST_DIR");
+        let bytes = std::fs::read(format!("{root}/tests/data/astronaut_face_181x241.png")).unwrap();
+        let dir = std::env::temp_dir().join(format!("vq_image_trunc_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        for cut in [20, 100, bytes.len() / 2] {
+            let e = GrayImage::decode(&bytes[..cut]).unwrap_err();
+            assert_eq!(e.kind(), ErrorKind::Decode, "cut at {cut}: {e}");
+            let path = dir.join(format!("cut{cut}.png"));
+            std::fs::write(&path, &bytes[..cut]).unwrap();
+            let e = GrayImage::load(&path).unwrap_err();
+            assert_eq!(e.kind(), ErrorKind::Decode, "cut at {cut}: {e}");
+        }
+        std::fs::remove_dir_all(&dir).ok();
     }
 
     #[test]

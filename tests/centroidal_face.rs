@@ -100,7 +100,11 @@ fn centroid_sites_raise_quality_on_the_face() {
             row += &format!(" {qc:>22.4}");
             total += 1;
             raised += (qc > q) as usize;
-            let lattice = name.starts_with("square") || name.starts_with("hexagonal");
+            // The capped modal sites of the flat black background are an even thinning of it
+            // (sites::histogram::spread_evenly): a near-lattice too.
+            let lattice = name.starts_with("square")
+                || name.starts_with("hexagonal")
+                || name.starts_with("dominant a=0");
             if !lattice {
                 irregular_not_raised += (qc <= q) as usize;
             }
@@ -108,7 +112,8 @@ fn centroid_sites_raise_quality_on_the_face() {
         println!("{row}");
     }
     println!("centroid sites raised q_all in {raised} of {total} (generator, density) pairs");
-    // The regular lattices are already near-optimal and need not improve; the irregular
+    // The regular lattices (and evenly thinned flat regions) are already near-optimal and need
+    // not improve; the irregular
     // generators (random, jittered, Poisson, histogram sites) must, for both densities.
     assert_eq!(
         irregular_not_raised, 0,

@@ -265,6 +265,7 @@ fn every_bad_line_is_reported_with_its_number() {
     }
     assert!(stderr.contains("`abc` is not a number"), "{stderr}");
     assert!(stderr.contains("(3 fields)"), "{stderr}");
+    assert!(stderr.contains("got `5` (1 field)"), "{stderr}");
     assert!(stderr.contains("`nan` is not finite"), "{stderr}");
     assert!(stderr.contains("`1e400` is not finite"), "{stderr}");
     remove(&sites);

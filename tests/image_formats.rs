@@ -8,6 +8,7 @@ use image::{ExtendedColorType, ImageEncoder};
 use std::io::Cursor;
 use std::path::PathBuf;
 use voronoi_quality::image::{gray_from_interleaved, gray_of, ChannelOrder, GrayImage};
+use voronoi_quality::ErrorKind;
 
 // Odd sizes: BMP rows are padded to 4 bytes, TIFF and WebP have no padding to hide behind.
 const W: usize = 7;
@@ -227,11 +228,22 @@ fn format_guessed_from_content_not_extension() {
 /// A truncated file of each new format is a decode error, not a panic or a partial image.
 #[test]
 fn truncated_files_fail_to_decode() {
-    for f in [Format::Tiff, Format::Bmp, Format::WebP] {
+    let dir = temp_dir("truncated");
+    for (f, ext) in [
+        (Format::Tiff, "tif"),
+        (Format::Bmp, "bmp"),
+        (Format::WebP, "webp"),
+    ] {
         let bytes = encode(f, &colour8(3), ExtendedColorType::Rgb8);
-        for cut in [8, bytes.len() / 2, bytes.len() - 1] {
-            let e = GrayImage::decode(&bytes[..cut]);
-            assert!(e.is_err(), "{f:?} cut at {cut} of {} decoded", bytes.len());
+        // Not the last byte alone: a RIFF (WebP) chunk may end with a padding byte.
+        for cut in [8, bytes.len() / 2, bytes.len() - 4] {
+            let e = GrayImage::decode(&bytes[..cut]).unwrap_err();
+            assert_eq!(e.kind(), ErrorKind::Decode, "{f:?} cut at {cut}: {e}");
+            let path = dir.join(format!("cut{cut}.{ext}"));
+            std::fs::write(&path, &bytes[..cut]).unwrap();
+            let e = GrayImage::load(&path).unwrap_err();
+            assert_eq!(e.kind(), ErrorKind::Decode, "{f:?} cut at {cut}: {e}");
         }
     }
+    std::fs::remove_dir_all(&dir).ok();
 }

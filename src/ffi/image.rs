@@ -176,9 +176,12 @@ pub struct vq_image {
     inner: GrayImage,
 }
 
-/// Loads a PNG, JPEG or PNM file as 8-bit gray (colour converted with OpenCV's weights).
-/// `limits` may be NULL for `vq_load_limits_default()`; a file exceeding them fails with
-/// `VQ_STATUS_DECODE` before its pixels are allocated. Free the image with `vq_image_free`.
+/// Loads a PNG, JPEG, PNM, TIFF, BMP or WebP file (the format is read from the bytes) as 8-bit
+/// gray (colour converted with OpenCV's weights, 16-bit samples reduced as the docs of
+/// `GrayImage::load` say). `limits` may be NULL for `vq_load_limits_default()`; a file
+/// exceeding them fails with `VQ_STATUS_DECODE` before its pixels are allocated, as does a
+/// truncated or undecodable file; `VQ_STATUS_IO` means the file could not be opened or read.
+/// Free the image with `vq_image_free`.
 #[no_mangle]
 pub unsafe extern "C" fn vq_image_load(
     path: *const c_char,

@@ -14,7 +14,8 @@
 //! * Pointers returned by accessors borrow from the handle and stay valid until it is freed.
 //! * No Rust enum receives a value from C: C allows any integer in an enum, and a Rust enum
 //!   holding an undeclared value is undefined behaviour. Enumerations passed in (arguments and
-//!   fields read by the library: `vq_channel_order`, `vq_thinning`, `vq_generator`) are
+//!   fields read by the library: `vq_channel_order`, `vq_thinning`, `vq_generator`,
+//!   `vq_density_kind`) are
 //!   `uint32_t` typedefs with `#define`d `VQ_*` values, checked on use (any other value gives
 //!   `VQ_STATUS_INVALID_ARGUMENT` naming it); `vq_status_name` takes an `int`. `vq_status`
 //!   stays a C enum because it only goes out (the return value of every function).

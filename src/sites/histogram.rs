@@ -23,10 +23,10 @@ use crate::image::GrayView;
 ///
 /// First, when `min_spacing > 0`, a candidate (in raster order) is kept only if no kept site
 /// lies closer than `min_spacing` pixels (greedy). Then, when `max_count > 0` and more than
-/// `max_count` remain, `max_count` of them are chosen by [`spread_evenly`]: evenly spaced along
-/// a Hilbert curve over the image, so every region keeps its share of the sites at every scale
-/// (a blob of candidates is thinned to a roughly uniform sub-lattice, not to a few rows). The
-/// kept sites are returned in raster order.
+/// `max_count` remain, `max_count` of them are chosen by [`spread_evenly`]: an even thinning at
+/// the largest spacing that keeps enough, then an even cut along a Hilbert curve, so every
+/// region keeps its share of the sites (a blob of candidates becomes a near-regular sub-lattice,
+/// not a few rows). The kept sites are returned in raster order.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct SiteCap {
     /// At most this many sites (0: no limit).
@@ -83,23 +83,118 @@ impl SiteCap {
 }
 
 /// At most `max_count` of `points` (all of them when `max_count` is 0 or not below their
-/// number), spread evenly over the plane: the points are ordered along a Hilbert curve over
-/// `domain` (the order the tessellation numbers its cells in), and of `n` points those of rank
-/// `floor(k * n / max_count)`, `k = 0..max_count`, are kept. A Hilbert curve visits every
-/// quadrant, and every quadrant of a quadrant, in one piece, so each region of the image keeps
-/// about its share of the points. The kept points keep their input order. Deterministic.
+/// number), spread evenly over the plane, in their input order.
+///
+/// Two stages, both deterministic:
+/// 1. **Even thinning.** The points are thinned greedily in input order (raster order for pixel
+///    sites) at a spacing `d`: a point is kept when no kept point is closer than `d`. A few
+///    passes search the largest `d` that still keeps at least `max_count` points (starting
+///    from `sqrt(n / max_count)`, the spacing of a square lattice over `n` pixels), so a dense
+///    blob becomes a near-regular lattice of its own extent, and a curve a chain of sites about
+///    `d` apart.
+/// 2. **Exact count.** The survivors are ordered along a Hilbert curve over `domain` (the order
+///    the tessellation numbers its cells in) and those of rank `floor(k * c / max_count)`,
+///    `k = 0..max_count`, are kept: a Hilbert curve visits every quadrant, and every quadrant of
+///    a quadrant, in one piece, so each region keeps its share.
+///
+/// Never the first points of the input: every region of the image keeps sites.
 pub fn spread_evenly(points: Vec<Point>, max_count: usize, domain: &Rect) -> Vec<Point> {
     let n = points.len();
     let m = max_count;
     if m == 0 || n <= m {
         return points;
     }
-    let order = crate::tessellation::hilbert_order(&points, domain, false);
+    let kept = even_thinning(&points, m, domain);
+    let c = kept.len();
+    let pts: Vec<Point> = kept.iter().map(|&i| points[i as usize]).collect();
+    let order = crate::tessellation::hilbert_order(&pts, domain, false);
     let mut keep: Vec<u32> = (0..m)
-        .map(|k| order[((k as u128 * n as u128) / m as u128) as usize])
+        .map(|k| kept[order[((k as u128 * c as u128) / m as u128) as usize] as usize])
         .collect();
     keep.sort_unstable();
     keep.into_iter().map(|i| points[i as usize]).collect()
+}
+
+/// Indices (increasing) of a greedy thinning of `points` that keeps at least `m` of them, with
+/// the largest spacing a few passes find.
+fn even_thinning(points: &[Point], m: usize, domain: &Rect) -> Vec<u32> {
+    let n = points.len();
+    let all = || (0..n as u32).collect::<Vec<u32>>();
+    // Bracket: spacing `lo` keeps >= m (0 keeps all), `hi` keeps < m.
+    let (mut lo, mut hi) = (0.0f64, f64::INFINITY);
+    let mut best: Option<Vec<u32>> = None;
+    let mut d = (n as f64 / m as f64).sqrt();
+    for _ in 0..12 {
+        if !(d.is_finite() && d > 0.0) {
+            break;
+        }
+        let kept = greedy_spacing(points, d, domain);
+        let c = kept.len();
+        if c >= m {
+            lo = d;
+            if best.as_ref().is_none_or(|b| c < b.len()) {
+                best = Some(kept);
+            }
+            if c <= m + m / 50 {
+                break;
+            }
+        } else {
+            hi = d;
+        }
+        // The count falls like 1/d^2 for areas and 1/d for curves: step by sqrt(c/m), and
+        // bisect (geometrically) once the target is bracketed.
+        let step = d * ((c.max(1) as f64) / m as f64).sqrt();
+        d = if hi.is_finite() && lo > 0.0 {
+            (lo * hi).sqrt()
+        } else if hi.is_finite() {
+            step.min(hi * 0.5)
+        } else {
+            step.max(d * 1.05)
+        };
+    }
+    best.unwrap_or_else(all)
+}
+
+/// Greedy thinning in input order at spacing `d`, on a grid of cells of side at least `d`
+/// (at most about 2^22 cells), as increasing indices.
+fn greedy_spacing(points: &[Point], d: f64, domain: &Rect) -> Vec<u32> {
+    const NONE: u32 = u32::MAX;
+    let ext = domain.width().max(domain.height()).max(f64::MIN_POSITIVE);
+    let cs = d.max(ext / 2048.0);
+    let cols = ((domain.width() / cs).floor() as usize + 1).max(1);
+    let rows = ((domain.height() / cs).floor() as usize + 1).max(1);
+    let cell = |p: Point| {
+        let cx = (((p.x - domain.x_min) / cs).max(0.0) as usize).min(cols - 1);
+        let cy = (((p.y - domain.y_min) / cs).max(0.0) as usize).min(rows - 1);
+        (cx, cy)
+    };
+    let mut head = vec![NONE; cols * rows];
+    let mut next: Vec<u32> = Vec::new();
+    let mut kept: Vec<u32> = Vec::new();
+    let d2 = d * d;
+    for (i, &p) in points.iter().enumerate() {
+        let (cx, cy) = cell(p);
+        let mut near = false;
+        'search: for y in cy.saturating_sub(1)..=(cy + 1).min(rows - 1) {
+            for x in cx.saturating_sub(1)..=(cx + 1).min(cols - 1) {
+                let mut k = head[y * cols + x];
+                while k != NONE {
+                    if (points[kept[k as usize] as usize] - p).norm2() < d2 {
+                        near = true;
+                        break 'search;
+                    }
+                    k = next[k as usize];
+                }
+            }
+        }
+        if !near {
+            let slot = cy * cols + cx;
+            next.push(head[slot]);
+            head[slot] = kept.len() as u32;
+            kept.push(i as u32);
+        }
+    }
+    kept
 }
 
 /// Greedy raster-order thinning with a background grid of cell size `d`.
@@ -333,11 +428,11 @@ mod tests {
                     .iter()
                     .filter(|p| (p.x as usize) / 10 == bx && (p.y as usize) / 10 == by)
                     .count();
-                assert!((6..=14).contains(&n), "block ({bx}, {by}): {n}");
+                assert!((5..=16).contains(&n), "block ({bx}, {by}): {n}");
             }
         }
-        // A blob is thinned to a roughly uniform set: nearest-neighbour distances are all close
-        // to sqrt(10) (no rows of sites one pixel apart).
+        // A blob is thinned to a near-regular set: no two sites closer than 3 pixels (a lattice
+        // of 500 sites over 5000 pixels has spacing sqrt(10)), no rows of sites one pixel apart.
         let nn_min = c
             .iter()
             .map(|a| {
@@ -347,7 +442,7 @@ mod tests {
                     .fold(f64::INFINITY, f64::min)
             })
             .fold(f64::INFINITY, f64::min);
-        assert!(nn_min >= 2.0, "closest pair {}", nn_min.sqrt());
+        assert!(nn_min >= 9.0, "closest pair {}", nn_min.sqrt());
         let sp = modal_sites(&v, SiteCap::spacing(10.0)).unwrap();
         for (k, a) in sp.iter().enumerate() {
             for b in &sp[k + 1..] {

@@ -219,7 +219,7 @@ mod tests {
         assert_eq!(rows.len(), 6);
         let kp = &rows[0].row;
         assert!(
-            kp.error.as_ref().unwrap().message().contains("14"),
+            kp.error.as_ref().unwrap().message().contains("too small"),
             "{kp:?}"
         );
         assert!(rows[1].row.error.is_some());

@@ -170,14 +170,14 @@ fn parse_site(t: &str) -> Result<Point, String> {
     let fields: Vec<&str> = t.split(',').map(str::trim).collect();
     let got = quote(t);
     if fields.len() != 2 {
-        return Err(format!(
-            "expected `x,y`, got `{got}` ({} fields)",
-            fields.len()
-        ));
+        let n = fields.len();
+        let s = if n == 1 { "" } else { "s" };
+        return Err(format!("expected `x,y`, got `{got}` ({n} field{s})"));
     }
     let mut v = [0.0f64; 2];
-    for (slot, f) in v.iter_mut().zip(&fields) {
-        *slot = match f.parse::<f64>() {
+    for (slot, &field) in v.iter_mut().zip(&fields) {
+        let f = quote(field);
+        *slot = match field.parse::<f64>() {
             Ok(x) if x.is_finite() => x,
             Ok(_) => return Err(format!("expected `x,y`, got `{got}` (`{f}` is not finite)")),
             Err(_) => {
