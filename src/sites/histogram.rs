@@ -119,45 +119,61 @@ pub fn spread_evenly(points: Vec<Point>, max_count: usize, domain: &Rect) -> Vec
 /// the largest spacing a few passes find.
 fn even_thinning(points: &[Point], m: usize, domain: &Rect) -> Vec<u32> {
     let n = points.len();
-    let all = || (0..n as u32).collect::<Vec<u32>>();
-    // Bracket: spacing `lo` keeps >= m (0 keeps all), `hi` keeps < m.
+    // Bracket: spacing `lo` keeps >= m (0 keeps all), `hi` keeps < m. Every pass thins `base`,
+    // the points kept at spacing `lo` (all at first): a pass at a larger spacing only needs
+    // them, and the result still has every pair at least `d` apart.
     let (mut lo, mut hi) = (0.0f64, f64::INFINITY);
-    let mut best: Option<Vec<u32>> = None;
+    let mut base: Vec<u32> = (0..n as u32).collect();
+    let mut prev: Option<(f64, usize)> = None;
     let mut d = (n as f64 / m as f64).sqrt();
-    for _ in 0..12 {
+    for _ in 0..10 {
         if !(d.is_finite() && d > 0.0) {
             break;
         }
-        let kept = greedy_spacing(points, d, domain);
+        let kept = greedy_spacing(points, &base, d, domain);
         let c = kept.len();
         if c >= m {
             lo = d;
-            if best.as_ref().is_none_or(|b| c < b.len()) {
-                best = Some(kept);
-            }
-            if c <= m + m / 50 {
+            base = kept;
+            if c <= m + m / 10 {
                 break;
             }
         } else {
             hi = d;
         }
-        // The count falls like 1/d^2 for areas and 1/d for curves: step by sqrt(c/m), and
-        // bisect (geometrically) once the target is bracketed.
-        let step = d * ((c.max(1) as f64) / m as f64).sqrt();
-        d = if hi.is_finite() && lo > 0.0 {
-            (lo * hi).sqrt()
-        } else if hi.is_finite() {
-            step.min(hi * 0.5)
-        } else {
-            step.max(d * 1.05)
+        // Pixel distances are discrete (sqrt of integers): the count jumps, so stop once the
+        // bracket is narrow.
+        if lo > 0.0 && hi < lo * 1.05 {
+            break;
+        }
+        // The count falls like d^-alpha (alpha = 2 for areas, 1 for curves): alpha from the last
+        // two passes (secant in log-log), 2 at first; aim 2% above m; stay inside the bracket.
+        let alpha = match prev {
+            Some((pd, pc)) if pc != c && pd != d && c > 0 && pc > 0 => {
+                ((pc as f64 / c as f64).ln() / (d / pd).ln()).clamp(0.5, 3.0)
+            }
+            _ => 2.0,
         };
+        prev = Some((d, c));
+        let target = m as f64 * 1.04;
+        let mut next = d * ((c.max(1) as f64) / target).powf(1.0 / alpha);
+        if !(next > lo && next < hi) {
+            next = if hi.is_finite() && lo > 0.0 {
+                (lo * hi).sqrt()
+            } else if hi.is_finite() {
+                hi * 0.7
+            } else {
+                lo * 1.3
+            };
+        }
+        d = next;
     }
-    best.unwrap_or_else(all)
+    base
 }
 
-/// Greedy thinning in input order at spacing `d`, on a grid of cells of side at least `d`
-/// (at most about 2^22 cells), as increasing indices.
-fn greedy_spacing(points: &[Point], d: f64, domain: &Rect) -> Vec<u32> {
+/// Greedy thinning of `points[subset]` (increasing indices) in that order at spacing `d`, on a
+/// grid of cells of side at least `d` (at most about 2^22 cells), as increasing indices.
+fn greedy_spacing(points: &[Point], subset: &[u32], d: f64, domain: &Rect) -> Vec<u32> {
     const NONE: u32 = u32::MAX;
     let ext = domain.width().max(domain.height()).max(f64::MIN_POSITIVE);
     let cs = d.max(ext / 2048.0);
@@ -169,29 +185,32 @@ fn greedy_spacing(points: &[Point], d: f64, domain: &Rect) -> Vec<u32> {
         (cx, cy)
     };
     let mut head = vec![NONE; cols * rows];
-    let mut next: Vec<u32> = Vec::new();
+    // Per kept point: the next in its cell's list, and its coordinates.
+    let mut next: Vec<(u32, Point)> = Vec::new();
     let mut kept: Vec<u32> = Vec::new();
     let d2 = d * d;
-    for (i, &p) in points.iter().enumerate() {
+    for &i in subset {
+        let p = points[i as usize];
         let (cx, cy) = cell(p);
         let mut near = false;
         'search: for y in cy.saturating_sub(1)..=(cy + 1).min(rows - 1) {
             for x in cx.saturating_sub(1)..=(cx + 1).min(cols - 1) {
                 let mut k = head[y * cols + x];
                 while k != NONE {
-                    if (points[kept[k as usize] as usize] - p).norm2() < d2 {
+                    let (nk, q) = next[k as usize];
+                    if (q - p).norm2() < d2 {
                         near = true;
                         break 'search;
                     }
-                    k = next[k as usize];
+                    k = nk;
                 }
             }
         }
         if !near {
             let slot = cy * cols + cx;
-            next.push(head[slot]);
+            next.push((head[slot], p));
             head[slot] = kept.len() as u32;
-            kept.push(i as u32);
+            kept.push(i);
         }
     }
     kept
