@@ -105,7 +105,7 @@ fn print_config_is_the_documented_default_file_and_reads_back() {
         let k = text.find(&format!("\n{name} = ")).unwrap();
         assert!(text[..k].ends_with("default 0.\n") || text[..k].rfind("# ").is_some());
     }
-    assert!(text.contains("# first Canny hysteresis threshold"));
+    assert!(text.contains("# First Canny hysteresis threshold"));
     // --set and --sweep show in the printed file, which reads back.
     let dir = temp("print");
     let changed = ok(&[

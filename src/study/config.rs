@@ -203,12 +203,12 @@ impl StudyConfig {
         for k in PARAMS {
             if k.section() != section {
                 section = k.section();
-                writeln!(s, "\n[{section}]").unwrap();
+                writeln!(s, "\n[{section}]\n# {}.", section_doc(section)).unwrap();
             }
             writeln!(
                 s,
                 "# {}.\n# {}; default {}.\n{} = {}",
-                k.doc,
+                capitalise(k.doc),
                 capitalise(&k.kind.to_string()),
                 k.default_value().to_toml(),
                 k.field(),
@@ -259,6 +259,25 @@ impl StudyConfig {
     }
 }
 
+/// What a section's parameters drive.
+fn section_doc(section: &str) -> &'static str {
+    match section {
+        "corner" => "corner: goodFeaturesToTrack corners, OpenCV's parameters and defaults",
+        "harris" => "harris: 3x3 maxima of the Harris response",
+        "edge" => "edge: Canny edge pixels (OpenCV's Canny), capped",
+        "keypoint" => "keypoint: DoG keypoints as OpenCV's SIFT detects them",
+        "dominant" => "dominant: pixels at the displaced modal intensity M - a (M + a when M < a)",
+        "modal" => "modal: pixels at the modal intensity M",
+        "extrema" => "extrema: pixels at the minimum and at the maximum intensity",
+        "random" => "random: uniform random sites",
+        "grid" => "grid: square lattice",
+        "hex" => "hex: hexagonal lattice",
+        "poisson" => "poisson: Poisson-disk sites",
+        "lloyd" => "lloyd: the centroid sites, Lloyd steps under an image density",
+        _ => "parameters",
+    }
+}
+
 fn capitalise(s: &str) -> String {
     let mut c = s.chars();
     match c.next() {
@@ -298,7 +317,7 @@ mod tests {
         // Every parameter is in it with its documentation.
         for k in PARAMS {
             assert!(text.contains(&format!("\n{} = ", k.field())), "{}", k.name);
-            assert!(text.contains(k.doc), "{}", k.name);
+            assert!(text.contains(&k.doc[1..]), "{}", k.name);
         }
     }
 
