@@ -94,17 +94,25 @@ fn print_config_is_the_documented_default_file_and_reads_back() {
         "the paper's generators"
     );
     // Documented: a comment above every key.
-    for name in [
-        "max_corners",
-        "low",
-        "n_octave_layers",
-        "a",
-        "steps",
-        "floor",
-    ] {
-        let k = text.find(&format!("\n{name} = ")).unwrap();
-        assert!(text[..k].ends_with("default 0.\n") || text[..k].rfind("# ").is_some());
+    let lines: Vec<&str> = text.lines().collect();
+    let mut keys = 0;
+    let mut section = "";
+    for (i, l) in lines.iter().enumerate() {
+        if l.starts_with('[') {
+            section = l;
+        }
+        if l.is_empty() || l.starts_with('#') || l.starts_with('[') || section == "[study]" {
+            continue;
+        }
+        // Every key: its documentation, then what it accepts and its default.
+        keys += 1;
+        assert!(
+            lines[i - 1].starts_with("# ") && lines[i - 1].contains("; default "),
+            "{l}"
+        );
+        assert!(lines[i - 2].starts_with("# "), "{l}");
     }
+    assert!(keys >= 40, "{keys} keys");
     assert!(text.contains("# First Canny hysteresis threshold"));
     // --set and --sweep show in the printed file, which reads back.
     let dir = temp("print");
