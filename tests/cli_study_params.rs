@@ -112,7 +112,7 @@ fn print_config_is_the_documented_default_file_and_reads_back() {
         );
         assert!(lines[i - 2].starts_with("# "), "{l}");
     }
-    assert!(keys >= 40, "{keys} keys");
+    assert_eq!(keys, voronoi_quality::study::PARAMS.len(), "{keys} keys");
     assert!(text.contains("# First Canny hysteresis threshold"));
     // --set and --sweep show in the printed file, which reads back.
     let dir = temp("print");
