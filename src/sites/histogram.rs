@@ -74,7 +74,11 @@ impl SiteCap {
     /// Applies the cap to candidates given in raster order, inside `domain`.
     fn apply(&self, candidates: Vec<Point>, domain: &Rect) -> Vec<Point> {
         let spaced = if self.min_spacing > 0.0 {
-            min_spacing(candidates, self.min_spacing)
+            let all: Vec<u32> = (0..candidates.len() as u32).collect();
+            greedy_spacing(&candidates, &all, self.min_spacing, domain)
+                .into_iter()
+                .map(|i| candidates[i as usize])
+                .collect()
         } else {
             candidates
         };
@@ -214,29 +218,6 @@ fn greedy_spacing(points: &[Point], subset: &[u32], d: f64, domain: &Rect) -> Ve
         }
     }
     kept
-}
-
-/// Greedy raster-order thinning with a background grid of cell size `d`.
-fn min_spacing(candidates: Vec<Point>, d: f64) -> Vec<Point> {
-    use std::collections::HashMap;
-    let d2 = d * d;
-    let key = |p: Point| ((p.x / d).floor() as i64, (p.y / d).floor() as i64);
-    let mut grid: HashMap<(i64, i64), Vec<Point>> = HashMap::new();
-    let mut out = Vec::new();
-    for p in candidates {
-        let (kx, ky) = key(p);
-        let near = (-1..=1).any(|oy| {
-            (-1..=1).any(|ox| {
-                grid.get(&(kx + ox, ky + oy))
-                    .is_some_and(|v| v.iter().any(|q| (*q - p).norm2() < d2))
-            })
-        });
-        if !near {
-            grid.entry((kx, ky)).or_default().push(p);
-            out.push(p);
-        }
-    }
-    out
 }
 
 /// The intensity histogram: `h[k]` = number of pixels of intensity `k`.
@@ -503,6 +484,25 @@ mod tests {
         assert_eq!(spread_evenly(pts.clone(), 10, &dom), pts);
         assert_eq!(spread_evenly(pts.clone(), 5, &dom).len(), 5);
         assert!(spread_evenly(Vec::new(), 5, &dom).is_empty());
+    }
+
+    #[test]
+    fn tiny_and_huge_spacings_stay_linear() {
+        // A flat 600 x 600 image: a spacing far below a pixel keeps every pixel, and the grid
+        // of the thinning stays small (it took a minute with a hash grid keyed by x / d).
+        let d = vec![7u8; 600 * 600];
+        let v = view(&d, 600, 600, 600);
+        assert_eq!(
+            modal_sites(&v, SiteCap::spacing(1e-300)).unwrap().len(),
+            360_000
+        );
+        assert_eq!(modal_sites(&v, SiteCap::spacing(1e300)).unwrap().len(), 1);
+        assert_eq!(
+            modal_sites(&v, SiteCap::spacing(f64::MIN_POSITIVE))
+                .unwrap()
+                .len(),
+            360_000
+        );
     }
 
     #[test]
