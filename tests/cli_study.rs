@@ -534,4 +534,12 @@ fn compare_image_with_itself() {
     let camera = data("camera.png");
     let out = vq().args(["compare", &face, &camera]).output().unwrap();
     assert!(!out.status.success(), "different sizes must fail");
+    // A map in a missing folder is refused before anything is printed.
+    let out = vq()
+        .args(["compare", &face, &face, "--map", "/nonexistent/dir/map.png"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(out.stdout.is_empty());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("does not exist"));
 }

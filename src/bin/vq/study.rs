@@ -1005,6 +1005,19 @@ pub struct CompareArgs {
 }
 
 pub fn compare(a: CompareArgs) -> Result<(), String> {
+    // Refuse a map path that cannot be written before any work.
+    if let Some(map) = &a.map {
+        let dir = map.parent().filter(|d| !d.as_os_str().is_empty());
+        if let Some(d) = dir {
+            if !d.is_dir() {
+                return Err(format!(
+                    "--map {}: the folder {} does not exist",
+                    map.display(),
+                    d.display()
+                ));
+            }
+        }
+    }
     let ia = GrayImage::load(&a.a).map_err(|e| e.to_string())?;
     let ib = GrayImage::load(&a.b).map_err(|e| e.to_string())?;
     let s = ssim(&ia.view(), &ib.view()).map_err(|e| e.to_string())?;
