@@ -2,7 +2,9 @@
 # Runs every test of the project on a fresh Debian 12 machine (as root, or with the packages
 # already installed): installs the Debian packages the C/C++ tests need when missing, checks
 # formatting, lints and the rustdoc, builds the library, runs the Rust tests and the C/C++ tests against
-# CGAL and OpenCV. Exits non-zero when anything fails; a missing CGAL or OpenCV is a failure.
+# CGAL and OpenCV, and the Python package's tests (python/run_tests.sh: a venv with the pinned
+# test dependencies from PyPI, the wheel, pytest). Exits non-zero when anything fails; a missing
+# CGAL or OpenCV is a failure.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -35,4 +37,6 @@ RUSTDOCFLAGS="-D warnings" cargo doc --no-deps --quiet
 echo "== C/C++ tests"
 make -C c_tests run
 echo "== install test (scripts/install.sh, pkg-config, CMake, examples)" && c_tests/test_install.sh
+echo "== Python package (python/run_tests.sh: venv, pinned test dependencies, wheel, pytest)"
+python/run_tests.sh
 echo "== all tests passed"
