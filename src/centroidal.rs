@@ -883,16 +883,21 @@ pub struct LloydResult {
 /// Errors: the tessellation errors ([`Tessellation::new`]), `max_iterations == 0`, a negative or
 /// non-finite tolerance.
 pub fn lloyd(sites: &[Point], density: &Density, options: &LloydOptions) -> Result<LloydResult> {
-    lloyd_observed(sites, density, options, &mut |_, _| {})
+    lloyd_observed(sites, density, options, None, &mut |_, _| {})
 }
 
 /// [`lloyd`], calling `on_step(k, sites)` after iteration `k` (1-based) with the sites it
 /// produced (aligned with [`LloydResult::sites`]): the centroid sites of every step count up
 /// to the last, from one run.
+///
+/// `first`, when given, must be the tessellation of `sites` in the density's domain (built with
+/// any options: the cells do not depend on them); the first iteration then uses it instead of
+/// building it again, when `sites` has no repeated site. The result is the same.
 pub fn lloyd_observed(
     sites: &[Point],
     density: &Density,
     options: &LloydOptions,
+    first: Option<&Tessellation>,
     on_step: &mut dyn FnMut(usize, &[Point]),
 ) -> Result<LloydResult> {
     if options.max_iterations == 0 {
@@ -920,8 +925,21 @@ pub fn lloyd_observed(
     let mut cur = dedup_sites(sites, &domain, &topts)?;
     let mut steps = Vec::new();
     let mut converged = false;
-    for _ in 0..options.max_iterations {
-        let t = Tessellation::with_options(&cur, domain, &topts)?;
+    for it in 0..options.max_iterations {
+        let built;
+        let reuse = first.filter(|f| {
+            it == 0
+                && f.input_count() == cur.len()
+                && cur.len() == sites.len()
+                && f.domain() == domain
+        });
+        let t = match reuse {
+            Some(f) => f,
+            None => {
+                built = Tessellation::with_options(&cur, domain, &topts)?;
+                &built
+            }
+        };
         let moments = with_threads(options.threads, |par| moments_impl(&t, density, par))?;
         let e: f64 = moments.iter().map(|m| m.energy).sum();
         let mut max_move = 0.0f64;

@@ -382,6 +382,7 @@ fn run_grid(
                         tolerance: 0.0,
                         threads: 0,
                     },
+                    plain.tessellation.as_deref(),
                     &mut |k, s| {
                         if counts.binary_search(&k).is_ok() {
                             snaps.push((k, s.to_vec(), t.elapsed().as_secs_f64()));

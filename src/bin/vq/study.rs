@@ -227,7 +227,8 @@ struct Loaded {
     error: Option<Error>,
 }
 
-fn load(src: &Source) -> Loaded {
+/// Reads and decodes an image; the SHA-256 of the file only when `hash` (for run.json).
+fn load(src: &Source, hash: bool) -> Loaded {
     let bytes = match src {
         Source::Bundled => Ok(DEFAULT_IMAGE.to_vec()),
         Source::File(p) => std::fs::read(p).map_err(|e| {
@@ -245,7 +246,7 @@ fn load(src: &Source) -> Loaded {
             error: Some(e),
         },
         Ok(b) => {
-            let sha = format!("{:x}", Sha256::digest(&b));
+            let sha = hash.then(|| format!("{:x}", Sha256::digest(&b)));
             let (image, error) = match GrayImage::decode(&b) {
                 Ok(i) => (Some(i), None),
                 Err(e) => {
@@ -260,7 +261,7 @@ fn load(src: &Source) -> Loaded {
             Loaded {
                 image,
                 bytes: Some(b.len() as u64),
-                sha256: Some(sha),
+                sha256: sha,
                 error,
             }
         }
@@ -498,7 +499,7 @@ pub fn run(a: StudyArgs) -> u8 {
                     error: None,
                 }
             } else {
-                load(&src.source)
+                load(&src.source, a.out.is_some())
             };
             let load_seconds = t.elapsed().as_secs_f64();
             let t = Instant::now();
