@@ -940,7 +940,7 @@ pub fn lloyd_observed(
                 &built
             }
         };
-        let moments = with_threads(options.threads, |par| moments_impl(&t, density, par))?;
+        let moments = with_threads(options.threads, |par| moments_impl(t, density, par))?;
         let e: f64 = moments.iter().map(|m| m.energy).sum();
         let mut max_move = 0.0f64;
         // `cur[k]` moves to the centroid of its cell (cells are numbered by the tessellation,
