@@ -1,5 +1,8 @@
 //! End-to-end tests of `vq study` and `vq compare`.
 
+mod common;
+
+use common::csv_fields;
 use std::path::Path;
 use std::process::Command;
 
@@ -47,27 +50,6 @@ const COLUMNS: [&str; 24] = [
     "note",
     "error",
 ];
-
-/// The fields of a CSV line (double-quoted fields may hold commas and doubled quotes).
-pub fn csv_fields(line: &str) -> Vec<String> {
-    let mut out = Vec::new();
-    let mut cur = String::new();
-    let mut quoted = false;
-    let mut chars = line.chars().peekable();
-    while let Some(c) = chars.next() {
-        match (c, quoted) {
-            ('"', true) if chars.peek() == Some(&'"') => {
-                cur.push('"');
-                chars.next();
-            }
-            ('"', _) => quoted = !quoted,
-            (',', false) => out.push(std::mem::take(&mut cur)),
-            (c, _) => cur.push(c),
-        }
-    }
-    out.push(cur);
-    out
-}
 
 /// Checks summary.csv and summary.json; returns the CSV rows as (image, generator, steps).
 fn check_summary(dir: &Path, images: usize, generators: &[&str]) -> Vec<(String, String, usize)> {

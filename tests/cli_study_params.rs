@@ -2,6 +2,9 @@
 //! files, `--print-config`), sweeps, provenance and reproducibility, batches that never abort,
 //! `--out` safety, and the user's own sites.
 
+mod common;
+
+use common::csv_fields as fields;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -44,27 +47,6 @@ fn temp(name: &str) -> PathBuf {
 
 fn s(p: &Path) -> &str {
     p.to_str().unwrap()
-}
-
-/// The fields of a CSV line (quoted fields may hold commas).
-fn fields(line: &str) -> Vec<String> {
-    let mut out = Vec::new();
-    let mut cur = String::new();
-    let mut quoted = false;
-    let mut chars = line.chars().peekable();
-    while let Some(c) = chars.next() {
-        match (c, quoted) {
-            ('"', true) if chars.peek() == Some(&'"') => {
-                cur.push('"');
-                chars.next();
-            }
-            ('"', _) => quoted = !quoted,
-            (',', false) => out.push(std::mem::take(&mut cur)),
-            (c, _) => cur.push(c),
-        }
-    }
-    out.push(cur);
-    out
 }
 
 /// summary.csv as a header and rows of fields.

@@ -1272,37 +1272,11 @@ fn rows_list<'py>(
 /// Rows of an image that could not be studied: every generator, sweep point and Lloyd count,
 /// with the error (as `vq study` writes them).
 fn error_rows(config: &StudyConfig, name: &str, e: &Error) -> Vec<StudyRow> {
-    let mut steps = vec![0];
-    steps.extend(config.params.lloyd.counts());
-    let mut out = Vec::new();
-    for &g in &config.generators {
-        for p in 0..config.sweep.len() {
-            for &k in &steps {
-                out.push(StudyRow {
-                    image: name.to_string(),
-                    generator: g,
-                    point: p,
-                    swept: config.sweep.point(p),
-                    centroidal_steps: k,
-                    sites: 0,
-                    cells: 0,
-                    q_all: f64::NAN,
-                    interior_q_all: f64::NAN,
-                    min: f64::NAN,
-                    max: f64::NAN,
-                    std_dev: f64::NAN,
-                    histogram: vec![0; voronoi_quality::study::BINS],
-                    energy: f64::NAN,
-                    energy_steps: Vec::new(),
-                    note: None,
-                    error: Some(e.clone()),
-                    sites_seconds: 0.0,
-                    tessellation_seconds: 0.0,
-                });
-            }
-        }
+    let mut rows = voronoi_quality::study::failed_rows(config, &config.generators, e);
+    for r in &mut rows {
+        r.image = name.to_string();
     }
-    out
+    rows
 }
 
 fn run_study(

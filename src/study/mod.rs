@@ -30,7 +30,8 @@ pub use config::{params_markdown, StudyConfig};
 pub use generator::{parse_generators, Generator};
 pub use params::{param, ParamKey, ParamKind, ParamValue, StudyParams, PARAMS};
 pub use run::{
-    study, study_config, study_of_sites, study_tessellations, StudyRow, StudyTessellation, BINS,
+    failed_rows, study, study_config, study_of_sites, study_tessellations, StudyRow,
+    StudyTessellation, BINS,
 };
 pub use stats::Aggregate;
 pub use sweep::{Sweep, SweepAxis};

@@ -81,6 +81,35 @@ pub struct StudyTessellation {
     pub tessellation: Option<Arc<Tessellation>>,
 }
 
+impl StudyRow {
+    /// A row with no site: 0 sites and cells, NaN figures, an all-zero histogram, no note and
+    /// no error.
+    pub fn empty(generator: Generator, centroidal_steps: usize) -> StudyRow {
+        empty_row(generator, centroidal_steps)
+    }
+}
+
+/// The rows of an image that could not be studied at all (it could not be read, say): for
+/// every generator, sweep point and Lloyd count of `config` (plain rows, then the counts), a
+/// row with 0 sites and `error` set: the shape [`study_config`] gives.
+pub fn failed_rows(config: &StudyConfig, generators: &[Generator], error: &Error) -> Vec<StudyRow> {
+    let mut steps = vec![0];
+    steps.extend(config.params.lloyd.counts());
+    let mut out = Vec::new();
+    for &g in generators {
+        for p in 0..config.sweep.len() {
+            for &k in &steps {
+                let mut r = empty_row(g, k);
+                r.point = p;
+                r.swept = config.sweep.point(p);
+                r.error = Some(error.clone());
+                out.push(r);
+            }
+        }
+    }
+    out
+}
+
 fn empty_row(generator: Generator, centroidal_steps: usize) -> StudyRow {
     StudyRow {
         image: String::new(),

@@ -270,48 +270,13 @@ fn load(src: &Source, hash: bool) -> Loaded {
 
 /// Rows of an image that could not be read: every generator at every point, with the error.
 fn error_rows(config: &StudyConfig, generators: &[Generator], e: &Error) -> Vec<StudyTessellation> {
-    let mut steps = vec![0];
-    steps.extend(config.params.lloyd.counts());
-    let mut out = Vec::new();
-    for &g in generators {
-        for p in 0..config.sweep.len() {
-            for &k in &steps {
-                let mut r = blank_row(g, k);
-                r.point = p;
-                r.swept = config.sweep.point(p);
-                r.error = Some(e.clone());
-                out.push(StudyTessellation {
-                    row: r,
-                    tessellation: None,
-                });
-            }
-        }
-    }
-    out
-}
-
-fn blank_row(generator: Generator, centroidal_steps: usize) -> StudyRow {
-    StudyRow {
-        image: String::new(),
-        generator,
-        point: 0,
-        swept: Vec::new(),
-        centroidal_steps,
-        sites: 0,
-        cells: 0,
-        q_all: f64::NAN,
-        interior_q_all: f64::NAN,
-        min: f64::NAN,
-        max: f64::NAN,
-        std_dev: f64::NAN,
-        histogram: vec![0; study::BINS],
-        energy: f64::NAN,
-        energy_steps: Vec::new(),
-        note: None,
-        error: None,
-        sites_seconds: 0.0,
-        tessellation_seconds: 0.0,
-    }
+    study::failed_rows(config, generators, e)
+        .into_iter()
+        .map(|row| StudyTessellation {
+            row,
+            tessellation: None,
+        })
+        .collect()
 }
 
 struct ImageResult {
