@@ -146,6 +146,11 @@ fn unknown_names_and_bad_values_are_usage_errors() {
         let e = fails(2, &["study", "--set", set]);
         assert!(e.contains(expect), "--set {set}: {e}");
     }
+    let e = fails(2, &["study", "--centroidal", "-1"]);
+    assert!(
+        e.contains("non-negative integer") && !e.contains("'-- -1'"),
+        "{e}"
+    );
     let e = fails(2, &["study", "--sweep", "edge.low=1,x"]);
     assert!(e.contains("edge.low") && e.contains("`x`"), "{e}");
     let e = fails(2, &["study", "--sweep", "lloyd.steps=1,2"]);

@@ -41,7 +41,8 @@ pub struct StudyArgs {
     generators: Option<Vec<String>>,
     /// Lloyd step counts of the centroid-site rows, e.g. `0,1,3,10` (0 alone: none); the same as
     /// `--set lloyd.steps=...`. Default 1. All counts come from one run of the largest.
-    #[arg(long, value_name = "K,...", value_delimiter = ',')]
+    #[arg(long, value_name = "K,...", value_delimiter = ',', allow_negative_numbers = true,
+          value_parser = parse_lloyd_count)]
     centroidal: Option<Vec<usize>>,
     /// Set a parameter: `--set edge.low=30 --set dominant.a=20` (`--print-config` lists every
     /// name with its default and documentation).
@@ -102,6 +103,13 @@ pub struct StudyArgs {
     /// Print the time of each stage (load, sites, tessellation) per image and generator.
     #[arg(long)]
     timings: bool,
+}
+
+/// A Lloyd count of `--centroidal`: a non-negative integer.
+fn parse_lloyd_count(s: &str) -> Result<usize, String> {
+    s.trim()
+        .parse()
+        .map_err(|_| format!("a Lloyd step count is a non-negative integer (0: none), got `{s}`"))
 }
 
 /// The public-domain face of the paper's experiments, compiled in.
