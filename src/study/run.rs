@@ -311,7 +311,7 @@ fn run_grid(
     struct Task {
         g: usize,
         first: usize,
-        lkeys: Vec<(String, usize)>,
+        lkeys: Vec<String>,
     }
     let mut tasks: Vec<Task> = Vec::new();
     let mut task_of: BTreeMap<(usize, String), usize> = BTreeMap::new();
@@ -328,8 +328,8 @@ fn run_grid(
                 tasks.len() - 1
             });
             let lk = key_of(v, &laxes);
-            if !tasks[t].lkeys.iter().any(|(k, _)| *k == lk) {
-                tasks[t].lkeys.push((lk, i));
+            if !tasks[t].lkeys.contains(&lk) {
+                tasks[t].lkeys.push(lk);
             }
         }
     }
@@ -352,7 +352,7 @@ fn run_grid(
             let sites = match sites {
                 Ok(s) => s,
                 Err(e) => {
-                    for (lk, _) in &task.lkeys {
+                    for lk in &task.lkeys {
                         let mut rows = vec![failed(g, 0, e.clone())];
                         for &k in &counts {
                             rows.push(failed(
@@ -377,7 +377,7 @@ fn run_grid(
                 }
                 Err(e) => failed(g, 0, e),
             };
-            for (lk, _) in &task.lkeys {
+            for lk in &task.lkeys {
                 let mut rows = vec![plain.clone()];
                 if counts.is_empty() {
                     out.insert(lk.clone(), rows);

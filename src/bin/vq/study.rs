@@ -602,7 +602,7 @@ pub fn run(a: StudyArgs) -> u8 {
         println!("  total wall time {:.1} ms", wall * 1e3);
     }
 
-    let errors = errors_csv(&results, &config);
+    let errors = errors_csv(&results);
     let n_errors = errors.lines().count().saturating_sub(1);
     let failed_images = results
         .iter()
@@ -892,7 +892,7 @@ fn json(rows: &[&StudyRow], config: &StudyConfig, aggregate: &Aggregate) -> Stri
 }
 
 /// errors.csv: one line per failed image, and per failed generator of an image.
-fn errors_csv(results: &[ImageResult], config: &StudyConfig) -> String {
+fn errors_csv(results: &[ImageResult]) -> String {
     let mut s = String::from("image,generator,point,centroidal_steps,kind,message\n");
     for r in results {
         if let Some(e) = &r.error {
@@ -908,7 +908,6 @@ fn errors_csv(results: &[ImageResult], config: &StudyConfig) -> String {
         }
         for x in &r.rows {
             if let Some(e) = &x.error {
-                let _ = config;
                 writeln!(
                     s,
                     "{},{},{},{},{},{}",
