@@ -63,7 +63,10 @@ fn main() {
                     d = Some(Density::intensity(&img, w, h, w, 1.0).unwrap())
                 });
                 let d = d.unwrap();
-                let topts = TessellationOptions { threads };
+                let topts = TessellationOptions {
+                    threads,
+                    ..Default::default()
+                };
                 let mut t = None;
                 let tess_ms = best_ms(runs, || {
                     t = Some(Tessellation::with_options(&sorted, d.domain(), &topts).unwrap())

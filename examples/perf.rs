@@ -18,7 +18,15 @@ fn main() {
     let d = Rect::new(0.0, 0.0, 3840.0, 2160.0);
     for _ in 0..3 {
         let t0 = Instant::now();
-        let t = Tessellation::with_options(&sites, d, &TessellationOptions { threads }).unwrap();
+        let t = Tessellation::with_options(
+            &sites,
+            d,
+            &TessellationOptions {
+                threads,
+                ..Default::default()
+            },
+        )
+        .unwrap();
         println!(
             "{n} sites, {threads} threads: {:.1} ms, q_all {:.9}",
             t0.elapsed().as_secs_f64() * 1e3,

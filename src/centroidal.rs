@@ -918,6 +918,7 @@ pub fn lloyd_observed(
     let domain = density.domain();
     let topts = TessellationOptions {
         threads: options.threads,
+        ..TessellationOptions::default()
     };
     // Merge equal sites (first appearance kept). The tessellation numbers its cells along a
     // Hilbert curve, so the moments visit neighbouring cells (and rows of the density table)

@@ -218,119 +218,9 @@ pub fn polygon_signed_area(poly: &[Point]) -> f64 {
     0.5 * s
 }
 
-/// For clip lines that are axis-aligned: the exact coordinate every intersection point gets.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub(crate) enum Snap {
-    /// A general line: keep the interpolated point.
-    None,
-    /// The line `x = v`.
-    X(f64),
-    /// The line `y = v`.
-    Y(f64),
-}
-
-/// A vertex of a labelled convex polygon: the point and the label of the edge that starts at it
-/// (going to the next vertex).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub(crate) struct LVertex {
-    pub p: Point,
-    pub label: i32,
-}
-
-/// Clips the convex polygon `poly` (labelled edges) to the half-plane `f(x) >= 0`, where
-/// `f(x) = c - n . x`; the new edge along the line gets `label`. `out` is cleared and filled.
-///
-/// Vertices exactly on the line are kept and produce no extra intersection point, so a line
-/// through existing vertices creates no duplicate vertices.
-pub(crate) fn clip_halfplane(
-    poly: &[LVertex],
-    n: Point,
-    c: f64,
-    label: i32,
-    snap: Snap,
-    out: &mut Vec<LVertex>,
-) {
-    out.clear();
-    let len = poly.len();
-    if len == 0 {
-        return;
-    }
-    let f = |p: Point| c - n.dot(p);
-    let mut fc = f(poly[0].p);
-    for i in 0..len {
-        let cur = poly[i];
-        let nxt = poly[if i + 1 == len { 0 } else { i + 1 }];
-        let fnx = f(nxt.p);
-        if fc >= 0.0 {
-            // A vertex on the line whose successor is outside starts an edge along the line.
-            let l = if fc == 0.0 && fnx < 0.0 {
-                label
-            } else {
-                cur.label
-            };
-            out.push(LVertex { p: cur.p, label: l });
-        }
-        if (fc > 0.0 && fnx < 0.0) || (fc < 0.0 && fnx > 0.0) {
-            let t = fc / (fc - fnx);
-            let mut x = Point::new(
-                cur.p.x + (nxt.p.x - cur.p.x) * t,
-                cur.p.y + (nxt.p.y - cur.p.y) * t,
-            );
-            match snap {
-                Snap::None => {}
-                Snap::X(v) => x.x = v,
-                Snap::Y(v) => x.y = v,
-            }
-            // Leaving: the edge from x runs along the line; entering: it continues cur -> nxt.
-            let l = if fc > 0.0 { label } else { cur.label };
-            out.push(LVertex { p: x, label: l });
-        }
-        fc = fnx;
-    }
-}
-
-/// Removes consecutive vertices whose `key` points are bitwise equal (zero-length edges in
-/// floating point), keeping the label of the last one of each run (the edge that actually
-/// leaves the point). The key is the point as it will be stored (e.g. translated back from a
-/// local frame), so that no stored edge has zero length.
-pub(crate) fn dedup_consecutive_by(poly: &mut Vec<LVertex>, key: impl Fn(Point) -> Point) {
-    if poly.len() < 2 {
-        return;
-    }
-    let mut w = 0;
-    let mut last_key = Point::default();
-    for r in 0..poly.len() {
-        let v = poly[r];
-        let k = key(v.p);
-        if w > 0 && last_key == k {
-            poly[w - 1].label = v.label;
-        } else {
-            poly[w] = v;
-            w += 1;
-            last_key = k;
-        }
-    }
-    poly.truncate(w);
-    // A run that wraps around: its last vertex is poly[0], whose outgoing edge is kept.
-    while poly.len() >= 2 && key(poly[0].p) == key(poly[poly.len() - 1].p) {
-        poly.pop();
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn square() -> Vec<LVertex> {
-        [(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)]
-            .iter()
-            .enumerate()
-            .map(|(i, &(x, y))| LVertex {
-                p: Point::new(x, y),
-                label: -(i as i32) - 1,
-            })
-            .collect()
-    }
 
     #[test]
     fn predicates_are_exact() {
@@ -341,49 +231,6 @@ mod tests {
         assert!(orient2d(Point::new(0., 0.), Point::new(1., 0.), Point::new(0., 1.)) > 0.0);
         let [p, q, r, s] = [(0., 0.), (1., 0.), (1., 1.), (0., 1.)].map(|(x, y)| Point::new(x, y));
         assert_eq!(incircle(p, q, r, s), 0.0);
-    }
-
-    #[test]
-    fn clip_through_vertices_adds_no_duplicates() {
-        // Diagonal x + y <= 1 passes through (1,0) and (0,1).
-        let mut out = Vec::new();
-        clip_halfplane(
-            &square(),
-            Point::new(1.0, 1.0),
-            1.0,
-            7,
-            Snap::None,
-            &mut out,
-        );
-        let pts: Vec<_> = out.iter().map(|v| (v.p.x, v.p.y, v.label)).collect();
-        assert_eq!(pts, vec![(0.0, 0.0, -1), (1.0, 0.0, 7), (0.0, 1.0, -4)]);
-    }
-
-    #[test]
-    fn clip_crossing_edges_labels() {
-        // x <= 0.5
-        let mut out = Vec::new();
-        clip_halfplane(
-            &square(),
-            Point::new(1.0, 0.0),
-            0.5,
-            9,
-            Snap::X(0.5),
-            &mut out,
-        );
-        let pts: Vec<_> = out.iter().map(|v| (v.p.x, v.p.y, v.label)).collect();
-        assert_eq!(
-            pts,
-            vec![
-                (0.0, 0.0, -1),
-                (0.5, 0.0, 9),
-                (0.5, 1.0, -3),
-                (0.0, 1.0, -4)
-            ]
-        );
-        assert!(
-            (polygon_signed_area(&out.iter().map(|v| v.p).collect::<Vec<_>>()) - 0.5).abs() < 1e-15
-        );
     }
 
     #[test]

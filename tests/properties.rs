@@ -359,8 +359,24 @@ fn two_thread_split_construction_equals_one_triangulation() {
         ));
     }
     sites.retain(|p| !(p.x > 2500.0 && p.x < 3000.0));
-    let one = Tessellation::with_options(&sites, d, &TessellationOptions { threads: 1 }).unwrap();
-    let two = Tessellation::with_options(&sites, d, &TessellationOptions { threads: 2 }).unwrap();
+    let one = Tessellation::with_options(
+        &sites,
+        d,
+        &TessellationOptions {
+            threads: 1,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let two = Tessellation::with_options(
+        &sites,
+        d,
+        &TessellationOptions {
+            threads: 2,
+            ..Default::default()
+        },
+    )
+    .unwrap();
     assert_eq!(one.offsets(), two.offsets());
     assert_eq!(one.edge_labels(), two.edge_labels());
     for c in 0..one.cell_count() {

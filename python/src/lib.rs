@@ -580,7 +580,14 @@ fn tessellate(
     let data = &input.data;
     let t = py
         .allow_threads(|| {
-            Tessellation::with_options(data.slice(), rect(domain), &TessellationOptions { threads })
+            Tessellation::with_options(
+                data.slice(),
+                rect(domain),
+                &TessellationOptions {
+                    threads,
+                    ..Default::default()
+                },
+            )
         })
         .py()?;
     Ok(PyTessellation { inner: Arc::new(t) })
@@ -1145,7 +1152,10 @@ fn cell_moments<'py>(
             let t = Tessellation::with_options(
                 data.slice(),
                 d.domain(),
-                &TessellationOptions { threads },
+                &TessellationOptions {
+                    threads,
+                    ..Default::default()
+                },
             )?;
             let m = centroidal::cell_moments(&t, &d, threads)?;
             let mut mass = Vec::with_capacity(t.input_count());

@@ -179,7 +179,10 @@ pub unsafe extern "C" fn vq_cell_moments_compute(
         let t = Tessellation::with_options(
             &pts,
             d.domain(),
-            &crate::tessellation::TessellationOptions { threads },
+            &crate::tessellation::TessellationOptions {
+                threads,
+                ..Default::default()
+            },
         )?;
         let m = centroidal::cell_moments(&t, d, threads)?;
         for (o, &c) in out.iter_mut().zip(t.input_cells()) {

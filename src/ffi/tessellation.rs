@@ -4,7 +4,7 @@ use super::{
     borrow, borrow_slice, borrow_slice_mut, check_out, fill_buffer, guard, guard_new, vq_status,
     write_out,
 };
-use crate::error::Error;
+use crate::error::{Error, Result};
 use crate::geometry::{Point, Rect};
 use crate::tessellation::{Tessellation, TessellationOptions};
 
@@ -90,19 +90,32 @@ const _: () = assert!(VQ_BORDER_Y_MAX == crate::tessellation::BORDER_Y_MAX);
 pub const VQ_BORDER_X_MIN: i32 = -4;
 const _: () = assert!(VQ_BORDER_X_MIN == crate::tessellation::BORDER_X_MIN);
 
-/// Options for `vq_tessellation_new`. Initialise with `vq_tessellation_options_default()`.
+/// Options for `vq_tessellation_new`. Initialise with `vq_tessellation_options_default()`,
+/// which sets `struct_size`; the library reads only the first `struct_size` bytes, so a program
+/// built against an older header keeps working when fields are added.
 #[repr(C)]
 #[derive(Debug, Clone, Copy)]
 pub struct vq_tessellation_options {
+    /// `sizeof(vq_tessellation_options)` as the caller knows it.
+    pub struct_size: usize,
     /// Worker threads: 0 = all cores (or `RAYON_NUM_THREADS`), 1 = the calling thread only,
     /// k = a pool of k threads.
     pub threads: u32,
+    /// Voronoi edges shorter than this fraction of the domain's diagonal are collapsed into one
+    /// vertex, in both of their cells (so that lattices given in decimals, e.g. spacing 0.1,
+    /// give squares instead of cells with edges of 1e-17); 0 keeps the exact diagram of the
+    /// double inputs. In [0, 1e-3]; default 1e-14.
+    pub edge_tolerance: f64,
 }
 
-/// The default options (`threads = 0`: all cores).
+/// The default options (`threads = 0`: all cores; `edge_tolerance = 1e-14`).
 #[no_mangle]
 pub extern "C" fn vq_tessellation_options_default() -> vq_tessellation_options {
-    vq_tessellation_options { threads: 0 }
+    vq_tessellation_options {
+        struct_size: std::mem::size_of::<vq_tessellation_options>(),
+        threads: 0,
+        edge_tolerance: crate::tessellation::DEFAULT_EDGE_TOLERANCE,
+    }
 }
 
 /// The domain rectangle of a `width x height` image: `{-0.5, -0.5, width - 0.5, height - 0.5}`.
@@ -174,17 +187,40 @@ pub unsafe extern "C" fn vq_tessellation_new(
         let opts = if options.is_null() {
             vq_tessellation_options_default()
         } else {
-            *options
+            read_options(options)?
         };
         let t = Tessellation::with_options(
             as_points(sites),
             domain.into(),
             &TessellationOptions {
                 threads: opts.threads as usize,
+                edge_tolerance: opts.edge_tolerance,
             },
         )?;
         Ok(vq_tessellation { inner: t })
     })
+}
+
+/// The options at `p`, of the caller's `struct_size`: the fields it knows over the defaults.
+unsafe fn read_options(p: *const vq_tessellation_options) -> Result<vq_tessellation_options> {
+    // SAFETY: the caller passes a valid pointer to at least `struct_size` readable bytes, of
+    // which the first field is `struct_size` itself.
+    let size = unsafe { std::ptr::read_unaligned(p as *const usize) };
+    let full = std::mem::size_of::<vq_tessellation_options>();
+    let min = std::mem::offset_of!(vq_tessellation_options, threads) + 4;
+    if size < min || size > full {
+        return Err(Error::invalid(format!(
+            "vq_tessellation_options.struct_size is {size}: initialise the options with \
+             vq_tessellation_options_default() (this library knows sizes {min}..={full})"
+        )));
+    }
+    let mut o = vq_tessellation_options_default();
+    // SAFETY: `size` bytes are readable at `p` and fit in `o`.
+    unsafe {
+        std::ptr::copy_nonoverlapping(p as *const u8, &mut o as *mut _ as *mut u8, size);
+    }
+    o.struct_size = full;
+    Ok(o)
 }
 
 /// Releases a tessellation. NULL is allowed.
@@ -195,11 +231,11 @@ pub unsafe extern "C" fn vq_tessellation_free(t: *mut vq_tessellation) {
     }
 }
 
-unsafe fn tess<'a>(t: *const vq_tessellation) -> Result<&'a Tessellation, Error> {
+unsafe fn tess<'a>(t: *const vq_tessellation) -> Result<&'a Tessellation> {
     Ok(&borrow(t, "tessellation")?.inner)
 }
 
-fn cell_index(t: &Tessellation, cell: usize) -> Result<usize, Error> {
+fn cell_index(t: &Tessellation, cell: usize) -> Result<usize> {
     if cell < t.cell_count() {
         Ok(cell)
     } else {

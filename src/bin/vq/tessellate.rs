@@ -239,8 +239,15 @@ pub fn run(a: TessellateArgs) -> Result<(), String> {
         _ => return Err("give a sites file or --random N".into()),
     };
     let t0 = Instant::now();
-    let t = Tessellation::with_options(&sites, rect, &TessellationOptions { threads: a.threads })
-        .map_err(|e| e.to_string())?;
+    let t = Tessellation::with_options(
+        &sites,
+        rect,
+        &TessellationOptions {
+            threads: a.threads,
+            ..Default::default()
+        },
+    )
+    .map_err(|e| e.to_string())?;
     let ms = t0.elapsed().as_secs_f64() * 1e3;
     let s = t.summary(a.bins);
     println!(

@@ -1,0 +1,410 @@
+//! One cell: the ring of circumcentres around a site, the unbounded cell of a hull site cut to a
+//! far box, the strips of collinear sites, and the clipping to the domain with exact decisions.
+
+use super::construct::{self, Counts, Vertex};
+use super::triangulate::SiteVertex;
+use super::{BORDER_X_MAX, BORDER_X_MIN, BORDER_Y_MAX, BORDER_Y_MIN};
+use crate::geometry::{incircle, Point, Rect};
+use spade::Point2;
+use std::cmp::Ordering;
+
+/// A Delaunay neighbour of a cell's site: its position, its cell, and whether the face to the
+/// left of the edge towards it is an inner face.
+pub(super) type Neighbor = (Point, i32, bool);
+
+/// A vertex of a cell polygon under construction, with the edge that starts at it: the edge's
+/// label (neighbour cell, `BORDER_*` or [`FAR_BOX`]) and, for a neighbour, its site (the edge
+/// lies on their bisector).
+#[derive(Clone, Copy, Debug)]
+pub(super) struct PVertex {
+    pub v: Vertex,
+    pub label: i32,
+    pub w: Point,
+}
+
+/// Reusable scratch buffers of one worker.
+#[derive(Default)]
+pub(super) struct Scratch {
+    pub a: Vec<PVertex>,
+    pub b: Vec<PVertex>,
+    pub nbr: Vec<Neighbor>,
+    pub counts: Counts,
+}
+
+#[inline]
+fn p(v: Point2<f64>) -> Point {
+    Point::new(v.x, v.y)
+}
+
+/// Label of the edges of the far bounding box in [`hull_chain`]; they are always clipped away.
+pub(super) const FAR_BOX: i32 = i32::MIN;
+
+/// Computes the clipped cell of the site `s` (Delaunay vertex `vh`) into `sc.a`.
+pub(super) fn delaunay_cell(
+    s: Point,
+    vh: spade::handles::VertexHandle<'_, SiteVertex>,
+    domain: &Rect,
+    sc: &mut Scratch,
+) {
+    // Neighbours in counter-clockwise order with "left face is inner".
+    sc.nbr.clear();
+    let mut all_inner = true;
+    for e in vh.out_edges() {
+        let inner = !e.face().is_outer();
+        all_inner &= inner;
+        sc.nbr
+            .push((p(e.to().position()), e.to().data().cell as i32, inner));
+    }
+    let k = sc.nbr.len();
+    // Edge j (to neighbour j) is degenerate (dual to a zero-length Voronoi edge) when both its
+    // triangles are inner and co-circular: left (s, w_j, w_{j+1}), right (s, w_{j-1}, w_j).
+    let degenerate = |nbr: &[Neighbor], j: usize| {
+        let (wj, _, left_inner) = nbr[j];
+        let (wprev, _, right_inner) = nbr[(j + k - 1) % k];
+        let wnext = nbr[(j + 1) % k].0;
+        left_inner && right_inner && incircle(s, wj, wnext, wprev) == 0.0
+    };
+
+    if all_inner {
+        // Ring of circumcentres: vertex j is the circumcentre of the left face of edge j; the
+        // edge from vertex j to vertex j+1 is dual to Delaunay edge j+1.
+        sc.a.clear();
+        let mut inside = true;
+        for j in 0..k {
+            let jn = (j + 1) % k;
+            if degenerate(&sc.nbr, jn) {
+                continue;
+            }
+            let c = construct::circumcenter(s, sc.nbr[j].0, sc.nbr[jn].0, &mut sc.counts);
+            // Strictly inside, decided exactly: the nearest double of a value beyond a side is
+            // beyond or on it.
+            inside &= c.abs.x > domain.x_min
+                && c.abs.x < domain.x_max
+                && c.abs.y > domain.y_min
+                && c.abs.y < domain.y_max;
+            sc.a.push(PVertex {
+                v: c,
+                label: sc.nbr[jn].1,
+                w: sc.nbr[jn].0,
+            });
+        }
+        if !inside {
+            clip_to_domain(s, domain, sc);
+        }
+        return;
+    }
+    hull_chain(s, domain, sc, &degenerate);
+    clip_to_domain(s, domain, sc);
+}
+
+/// The unbounded cell of the hull site `s`, cut to a far box that contains the domain and every
+/// circumcentre with a margin: the ring of circumcentres of the inner faces, the two rays dual
+/// to the hull edges, and the far box's corners between them. Left in `sc.a`. The far points
+/// are not vertices of the diagram: the clipping to the domain decides them approximately
+/// (they are far outside) and takes every point it keeps from the labelled lines.
+fn hull_chain(
+    s: Point,
+    domain: &Rect,
+    sc: &mut Scratch,
+    degenerate: &dyn Fn(&[Neighbor], usize) -> bool,
+) {
+    let k = sc.nbr.len();
+    // The out-edge whose left face is the outer face.
+    let j0 = (0..k).find(|&j| !sc.nbr[j].2).expect("a hull vertex");
+    sc.a.clear();
+    let (mut bx0, mut bx1) = (domain.x_min - s.x, domain.x_max - s.x);
+    let (mut by0, mut by1) = (domain.y_min - s.y, domain.y_max - s.y);
+    // Circumcentres of the inner faces j0+1 .. j0-1 (CCW); vertex j starts the edge dual to j+1.
+    for step in 1..k {
+        let j = (j0 + step) % k;
+        let jn = (j + 1) % k;
+        if jn != j0 && degenerate(&sc.nbr, jn) {
+            continue;
+        }
+        let c = construct::circumcenter(s, sc.nbr[j].0, sc.nbr[jn].0, &mut sc.counts);
+        let r = c.rel;
+        if r.x.is_finite() && r.y.is_finite() {
+            bx0 = bx0.min(r.x);
+            bx1 = bx1.max(r.x);
+            by0 = by0.min(r.y);
+            by1 = by1.max(r.y);
+        }
+        sc.a.push(PVertex {
+            v: c,
+            label: sc.nbr[jn].1,
+            w: sc.nbr[jn].0,
+        });
+    }
+    let margin = (bx1 - bx0).max(by1 - by0);
+    let (bx0, bx1, by0, by1) = (bx0 - margin, bx1 + margin, by0 - margin, by1 + margin);
+    // Where the ray from c in direction u leaves the far box, and on which side
+    // (0: y = by0, 1: x = bx1, 2: y = by1, 3: x = bx0).
+    let exit = |c: Point, u: Point| -> (Point, usize) {
+        let mut best = (f64::INFINITY, 0usize);
+        let mut consider = |t: f64, side: usize| {
+            if t < best.0 {
+                best = (t, side);
+            }
+        };
+        if u.x > 0.0 {
+            consider((bx1 - c.x) / u.x, 1);
+        } else if u.x < 0.0 {
+            consider((bx0 - c.x) / u.x, 3);
+        }
+        if u.y > 0.0 {
+            consider((by1 - c.y) / u.y, 2);
+        } else if u.y < 0.0 {
+            consider((by0 - c.y) / u.y, 0);
+        }
+        let (t, side) = best;
+        let mut e = Point::new(c.x + t * u.x, c.y + t * u.y);
+        match side {
+            0 => e.y = by0,
+            1 => e.x = bx1,
+            2 => e.y = by1,
+            _ => e.x = bx0,
+        }
+        (e, side)
+    };
+    let w_in = sc.nbr[(j0 + 1) % k].0 - s; // hull edge with the outer face on its right
+    let w_out = sc.nbr[j0].0 - s; // hull edge with the outer face on its left
+    let first = sc.a[0].v.rel;
+    let last = sc.a[sc.a.len() - 1].v.rel;
+    let (e1, s1) = exit(first, Point::new(w_in.y, -w_in.x));
+    let (e2, s2) = exit(last, Point::new(-w_out.y, w_out.x));
+    let (in_label, in_site) = (sc.nbr[(j0 + 1) % k].1, sc.nbr[(j0 + 1) % k].0);
+    {
+        let l = sc.a.last_mut().expect("non-empty");
+        l.label = sc.nbr[j0].1;
+        l.w = sc.nbr[j0].0;
+    }
+    let far = |rel: Point, label: i32, w: Point| PVertex {
+        v: construct::far(s, rel),
+        label,
+        w,
+    };
+    sc.a.push(far(e2, FAR_BOX, s));
+    // Far-box corners from e2 counter-clockwise to e1.
+    let corner = [
+        Point::new(bx1, by0),
+        Point::new(bx1, by1),
+        Point::new(bx0, by1),
+        Point::new(bx0, by0),
+    ];
+    let along = |e: Point, side: usize| [e.x, e.y, -e.x, -e.y][side];
+    if !(s1 == s2 && along(e1, s1) >= along(e2, s2)) {
+        let mut side = s2;
+        loop {
+            sc.a.push(far(corner[side], FAR_BOX, s));
+            side = (side + 1) % 4;
+            if side == s1 {
+                break;
+            }
+        }
+    }
+    sc.a.push(far(e1, in_label, in_site));
+    sc.a.rotate_right(1); // start at e1, for readability of the polygon
+}
+
+/// One side of the domain as a clipping line: vertical (`x = v`) or horizontal (`y = v`), and
+/// which side is kept (`keep_above`: coordinates >= v).
+#[derive(Clone, Copy)]
+struct Side {
+    vertical: bool,
+    v: f64,
+    keep_above: bool,
+    label: i32,
+}
+
+fn sides(domain: &Rect) -> [Side; 4] {
+    [
+        Side {
+            vertical: true,
+            v: domain.x_min,
+            keep_above: true,
+            label: BORDER_X_MIN,
+        },
+        Side {
+            vertical: true,
+            v: domain.x_max,
+            keep_above: false,
+            label: BORDER_X_MAX,
+        },
+        Side {
+            vertical: false,
+            v: domain.y_min,
+            keep_above: true,
+            label: BORDER_Y_MIN,
+        },
+        Side {
+            vertical: false,
+            v: domain.y_max,
+            keep_above: false,
+            label: BORDER_Y_MAX,
+        },
+    ]
+}
+
+/// The line of a border label: (vertical, coordinate).
+fn border_line(domain: &Rect, label: i32) -> (bool, f64) {
+    match label {
+        BORDER_X_MIN => (true, domain.x_min),
+        BORDER_X_MAX => (true, domain.x_max),
+        BORDER_Y_MIN => (false, domain.y_min),
+        _ => (false, domain.y_max),
+    }
+}
+
+/// Clips the convex polygon `sc.a` (labelled edges, vertices relative to `s`) to the domain,
+/// one side after another (Sutherland-Hodgman). Every decision is exact: which side of a line
+/// a vertex lies on ([`construct::cmp_axis`]); every new vertex is constructed from the two
+/// lines that meet there (the edge's bisector or border, and the side).
+fn clip_to_domain(s: Point, domain: &Rect, sc: &mut Scratch) {
+    for side in sides(domain) {
+        let f = |v: &Vertex| {
+            let o = construct::cmp_axis(s, v, side.vertical, side.v);
+            if side.keep_above {
+                o
+            } else {
+                o.reverse()
+            }
+        };
+        let Scratch { a, b, counts, .. } = sc;
+        clip_polygon(a, b, side.label, &f, &mut |cur, nxt| {
+            crossing(s, domain, cur, nxt, side, counts)
+        });
+        std::mem::swap(&mut sc.a, &mut sc.b);
+    }
+    debug_assert!(sc
+        .a
+        .iter()
+        .all(|v| v.label != FAR_BOX && v.v.def != construct::Def::Far));
+}
+
+/// The point where the edge from `cur` to `nxt` crosses the side's line.
+fn crossing(
+    s: Point,
+    domain: &Rect,
+    cur: &PVertex,
+    nxt: &PVertex,
+    side: Side,
+    counts: &mut Counts,
+) -> Vertex {
+    if cur.label >= 0 {
+        if let Some(v) = construct::bisector_at(s, cur.w, side.vertical, side.v, counts) {
+            return v;
+        }
+    } else if cur.label != FAR_BOX {
+        let (vertical, c) = border_line(domain, cur.label);
+        if vertical != side.vertical {
+            return if vertical {
+                construct::corner(s, c, side.v)
+            } else {
+                construct::corner(s, side.v, c)
+            };
+        }
+    }
+    // A far edge (or a line parallel to the side, which cannot cross it): interpolate; the
+    // point is clipped away by another side.
+    let o = if side.vertical { s.x } else { s.y };
+    let pick = |p: Point| if side.vertical { p.x } else { p.y };
+    let (fc, fn_) = (
+        pick(cur.v.rel) - (side.v - o),
+        pick(nxt.v.rel) - (side.v - o),
+    );
+    let t = fc / (fc - fn_);
+    let (a, b) = (cur.v.rel, nxt.v.rel);
+    let mut r = Point::new(a.x + (b.x - a.x) * t, a.y + (b.y - a.y) * t);
+    if side.vertical {
+        r.x = side.v - o;
+    } else {
+        r.y = side.v - o;
+    }
+    construct::far(s, r)
+}
+
+/// Clips the convex polygon `poly` to the half-plane where `f >= 0` (`f` gives the exact side of
+/// a vertex: Greater inside, Equal on the line); the new edge along the line gets `label`;
+/// `cross` constructs the point where an edge crosses the line. `out` is cleared and filled.
+///
+/// Vertices on the line are kept and produce no extra point, so a line through existing
+/// vertices creates no duplicate vertices.
+fn clip_polygon(
+    poly: &[PVertex],
+    out: &mut Vec<PVertex>,
+    label: i32,
+    f: &dyn Fn(&Vertex) -> Ordering,
+    cross: &mut dyn FnMut(&PVertex, &PVertex) -> Vertex,
+) {
+    out.clear();
+    let len = poly.len();
+    if len == 0 {
+        return;
+    }
+    let mut fc = f(&poly[0].v);
+    for i in 0..len {
+        let cur = poly[i];
+        let nxt = poly[if i + 1 == len { 0 } else { i + 1 }];
+        let fnx = f(&nxt.v);
+        if fc != Ordering::Less {
+            // A vertex on the line whose successor is outside starts an edge along the line.
+            let mut v = cur;
+            if fc == Ordering::Equal && fnx == Ordering::Less {
+                v.label = label;
+            }
+            out.push(v);
+        }
+        let crosses = matches!(
+            (fc, fnx),
+            (Ordering::Greater, Ordering::Less) | (Ordering::Less, Ordering::Greater)
+        );
+        if crosses {
+            let x = cross(&cur, &nxt);
+            // Leaving: the edge from x runs along the line; entering: it continues cur -> nxt.
+            let (l, w) = if fc == Ordering::Greater {
+                (label, cur.w)
+            } else {
+                (cur.label, cur.w)
+            };
+            out.push(PVertex { v: x, label: l, w });
+        }
+        fc = fnx;
+    }
+}
+
+/// The cell of `s` among collinear sites: the domain clipped by the bisectors with its
+/// predecessor and successor along the line (`nbr`, at most two). Left in `sc.a`.
+pub(super) fn strip_cell(s: Point, domain: &Rect, sc: &mut Scratch) {
+    let (xl, xh, yl, yh) = (domain.x_min, domain.x_max, domain.y_min, domain.y_max);
+    let corner = |x, y, label| PVertex {
+        v: construct::corner(s, x, y),
+        label,
+        w: s,
+    };
+    sc.a.clear();
+    sc.a.extend_from_slice(&[
+        corner(xl, yl, BORDER_Y_MIN),
+        corner(xh, yl, BORDER_X_MAX),
+        corner(xh, yh, BORDER_Y_MAX),
+        corner(xl, yh, BORDER_X_MIN),
+    ]);
+    for idx in 0..sc.nbr.len() {
+        let (w, label, _) = sc.nbr[idx];
+        // Keep the points closer to s than to w.
+        let f = |v: &Vertex| construct::cmp_bisector(s, w, v).reverse();
+        let Scratch { a, b, counts, .. } = sc;
+        clip_polygon(a, b, label, &f, &mut |cur, _nxt| {
+            // The bisectors of collinear sites are parallel: an edge crossing this one is a
+            // border edge.
+            let (vertical, c) = border_line(domain, cur.label);
+            construct::bisector_at(s, w, vertical, c, counts)
+                .expect("a border edge crossing a bisector is not parallel to it")
+        });
+        for v in b.iter_mut() {
+            if v.label == label {
+                v.w = w;
+            }
+        }
+        std::mem::swap(&mut sc.a, &mut sc.b);
+    }
+}

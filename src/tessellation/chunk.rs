@@ -1,0 +1,306 @@
+//! The cells built by one worker (a chunk of the cell order), and their assembly into the
+//! tessellation's flat arrays.
+
+use super::cell::{PVertex, Scratch};
+use super::collapse;
+use super::Tessellation;
+use crate::error::{Error, Result};
+use crate::geometry::{Point, Rect};
+use crate::quality::quality_from_parts;
+use rayon::prelude::*;
+
+/// Per-cell output of the cell builder, accumulated per chunk.
+#[derive(Default)]
+pub(super) struct CellChunk {
+    pub cells: Vec<u32>,
+    pub failed: Vec<u32>,
+    pub counts: Vec<u32>,
+    pub vertices: Vec<Point>,
+    pub labels: Vec<i32>,
+    pub area: Vec<f64>,
+    pub perimeter: Vec<f64>,
+    pub quality: Vec<f64>,
+    pub on_border: Vec<bool>,
+    /// The end points of every edge collapsed by the edge tolerance (see [`collapse`]).
+    pub merged: Vec<(Point, Point)>,
+    /// Vertices computed in exact arithmetic.
+    pub exact: usize,
+}
+
+impl CellChunk {
+    /// Room for `cells` cells of about six vertices.
+    pub fn with_capacity(cells: usize) -> Self {
+        let v = cells * 6 + cells / 2;
+        CellChunk {
+            cells: Vec::with_capacity(cells),
+            counts: Vec::with_capacity(cells),
+            vertices: Vec::with_capacity(v),
+            labels: Vec::with_capacity(v),
+            area: Vec::with_capacity(cells),
+            perimeter: Vec::with_capacity(cells),
+            quality: Vec::with_capacity(cells),
+            on_border: Vec::with_capacity(cells),
+            ..CellChunk::default()
+        }
+    }
+
+    /// Appends the cell of `site` built in `sc.a`, after collapsing its edges shorter than
+    /// `tol` (absolute; 0 keeps every edge). Area, perimeter and quality come from the
+    /// vertices relative to the site, the stored vertices are the absolute ones.
+    pub fn push(&mut self, site: Point, sc: &mut Scratch, tol: f64) {
+        if tol > 0.0 {
+            collapse::collapse_short_edges(site, &mut sc.a, tol, &mut self.merged, &mut sc.b);
+        }
+        let poly: &mut Vec<PVertex> = &mut sc.a;
+        // Start at the edge with the smallest label (labels are distinct within a cell), so the
+        // stored polygon does not depend on which triangulation or thread produced it.
+        if let Some(first) = (0..poly.len()).min_by_key(|&k| poly[k].label) {
+            poly.rotate_left(first);
+        }
+        let n = poly.len();
+        let mut a2 = 0.0;
+        let mut per = 0.0;
+        let mut sum_l2 = 0.0;
+        let mut border = false;
+        for k in 0..n {
+            let p = poly[k].v.rel;
+            let q = poly[if k + 1 == n { 0 } else { k + 1 }].v.rel;
+            a2 += p.cross(q);
+            let l2 = (q - p).norm2();
+            sum_l2 += l2;
+            per += l2.sqrt();
+            border |= poly[k].label < 0;
+            self.vertices.push(poly[k].v.abs);
+            self.labels.push(poly[k].label);
+        }
+        let area = 0.5 * a2;
+        self.counts.push(n as u32);
+        self.area.push(area);
+        self.perimeter.push(per);
+        self.quality.push(quality_from_parts(n, area, sum_l2));
+        self.on_border.push(border);
+    }
+}
+
+/// The tessellation (without `sites` and `input_cell`, which the caller fills in) from the
+/// chunks of the `m` cells, each built exactly once, in any order.
+pub(super) fn assemble(
+    chunks: Vec<CellChunk>,
+    m: usize,
+    domain: Rect,
+    parallel: bool,
+) -> Result<Tessellation> {
+    let exact = chunks.iter().map(|c| c.exact).sum();
+    let merged: Vec<(Point, Point)> = chunks
+        .iter()
+        .flat_map(|c| c.merged.iter().copied())
+        .collect();
+    let mut t = scatter(chunks, m, domain, parallel)?;
+    t.exact_vertices = exact;
+    t.collapsed_edges = merged.len();
+    collapse::unify_merged_vertices(&mut t.vertices, &merged);
+    Ok(t)
+}
+
+fn scatter(chunks: Vec<CellChunk>, m: usize, domain: Rect, parallel: bool) -> Result<Tessellation> {
+    // Scatter the chunks into the flat arrays, in cell order.
+    // Chunks holding consecutive cells in order are the output as they stand (the usual case:
+    // cells are numbered in the order they are built).
+    let mut next = 0usize;
+    let in_order = chunks.iter().all(|ch| {
+        let ok = ch
+            .cells
+            .iter()
+            .enumerate()
+            .all(|(k, &c)| c as usize == next + k);
+        next += ch.cells.len();
+        ok
+    }) && next == m;
+    if in_order {
+        return concatenate(chunks, m, domain);
+    }
+    // Every cell must have been built exactly once (the parallel scatter relies on it).
+    let mut counts = vec![u32::MAX; m];
+    for ch in &chunks {
+        for (&c, &k) in ch.cells.iter().zip(&ch.counts) {
+            if counts[c as usize] != u32::MAX {
+                return Err(Error::internal(format!("cell {c} was built twice")));
+            }
+            counts[c as usize] = k;
+        }
+    }
+    if let Some(c) = counts.iter().position(|&k| k == u32::MAX) {
+        return Err(Error::internal(format!("cell {c} was not built")));
+    }
+    let mut offsets = Vec::with_capacity(m + 1);
+    offsets.push(0u32);
+    let mut total = 0usize;
+    for &k in &counts {
+        total += k as usize;
+        if total > u32::MAX as usize {
+            return Err(Error::overflow(format!(
+                "more than {} cell vertices exceed the u32 offsets",
+                u32::MAX
+            )));
+        }
+        offsets.push(total as u32);
+    }
+    drop(counts);
+    let mut vertices = vec![Point::default(); total];
+    let mut labels = vec![0i32; total];
+    let mut area = vec![0.0; m];
+    let mut perimeter = vec![0.0; m];
+    let mut quality = vec![0.0; m];
+    let mut on_border = vec![false; m];
+    {
+        let out = ScatterTarget {
+            vertices: vertices.as_mut_ptr(),
+            labels: labels.as_mut_ptr(),
+            area: area.as_mut_ptr(),
+            perimeter: perimeter.as_mut_ptr(),
+            quality: quality.as_mut_ptr(),
+            on_border: on_border.as_mut_ptr(),
+        };
+        let out = &out; // captured whole: the struct is Sync, its raw fields are not
+        let scatter = |ch: CellChunk| {
+            let mut src = 0usize;
+            for (i, &c) in ch.cells.iter().enumerate() {
+                let c = c as usize;
+                let (dst, k) = (offsets[c] as usize, ch.counts[i] as usize);
+                // SAFETY: each cell occurs in exactly one chunk (checked above), so the ranges
+                // `dst..dst + k` (within `total`, by the offsets) and the slots `c` (< m) that
+                // different chunks write never overlap, and the arrays outlive the scatter.
+                unsafe {
+                    std::ptr::copy_nonoverlapping(
+                        ch.vertices[src..].as_ptr(),
+                        out.vertices.add(dst),
+                        k,
+                    );
+                    std::ptr::copy_nonoverlapping(
+                        ch.labels[src..].as_ptr(),
+                        out.labels.add(dst),
+                        k,
+                    );
+                    *out.area.add(c) = ch.area[i];
+                    *out.perimeter.add(c) = ch.perimeter[i];
+                    *out.quality.add(c) = ch.quality[i];
+                    *out.on_border.add(c) = ch.on_border[i];
+                }
+                src += k;
+            }
+        };
+        if parallel {
+            chunks.into_par_iter().for_each(scatter);
+        } else {
+            chunks.into_iter().for_each(scatter);
+        }
+    }
+    Ok(Tessellation {
+        domain,
+        offsets,
+        vertices,
+        labels,
+        area,
+        perimeter,
+        quality,
+        on_border,
+        ..Tessellation::empty()
+    })
+}
+
+pub(super) const CHUNK: usize = 4096;
+
+/// The tessellation from chunks that hold cells `0..m` in order.
+fn concatenate(mut chunks: Vec<CellChunk>, m: usize, domain: Rect) -> Result<Tessellation> {
+    let mut all = if chunks.len() == 1 {
+        chunks.pop().expect("one chunk")
+    } else {
+        let total: usize = chunks.iter().map(|c| c.vertices.len()).sum();
+        let mut all = CellChunk {
+            counts: Vec::with_capacity(m),
+            vertices: Vec::with_capacity(total),
+            labels: Vec::with_capacity(total),
+            area: Vec::with_capacity(m),
+            perimeter: Vec::with_capacity(m),
+            quality: Vec::with_capacity(m),
+            on_border: Vec::with_capacity(m),
+            ..CellChunk::default()
+        };
+        for ch in chunks {
+            all.counts.extend_from_slice(&ch.counts);
+            all.vertices.extend_from_slice(&ch.vertices);
+            all.labels.extend_from_slice(&ch.labels);
+            all.area.extend_from_slice(&ch.area);
+            all.perimeter.extend_from_slice(&ch.perimeter);
+            all.quality.extend_from_slice(&ch.quality);
+            all.on_border.extend_from_slice(&ch.on_border);
+        }
+        all
+    };
+    let mut offsets = Vec::with_capacity(m + 1);
+    offsets.push(0u32);
+    let mut total = 0u32;
+    for &k in &all.counts {
+        total = total.checked_add(k).ok_or_else(|| {
+            Error::overflow(format!(
+                "more than {} cell vertices exceed the u32 offsets",
+                u32::MAX
+            ))
+        })?;
+        offsets.push(total);
+    }
+    all.vertices.shrink_to_fit();
+    all.labels.shrink_to_fit();
+    Ok(Tessellation {
+        domain,
+        offsets,
+        vertices: all.vertices,
+        labels: all.labels,
+        area: all.area,
+        perimeter: all.perimeter,
+        quality: all.quality,
+        on_border: all.on_border,
+        ..Tessellation::empty()
+    })
+}
+
+/// Raw pointers to the output arrays of the scatter, shared by its workers.
+pub(super) struct ScatterTarget {
+    vertices: *mut Point,
+    labels: *mut i32,
+    area: *mut f64,
+    perimeter: *mut f64,
+    quality: *mut f64,
+    on_border: *mut bool,
+}
+
+// SAFETY: the workers write disjoint elements only (see the scatter in `build`).
+unsafe impl Sync for ScatterTarget {}
+
+/// Builds cell `c` into the chunk and returns true, or returns false (pushing nothing) when the
+/// cell cannot be decided from the triangulation at hand (see [`split_cells`]).
+pub(super) type CellFn<'a> = dyn Fn(usize, &mut Scratch, &mut CellChunk) -> bool + Sync + 'a;
+
+/// Builds the cells listed in `order` (cell indices, in the order that is cache-friendly for
+/// the triangulation), in chunks, in parallel when asked.
+pub(super) fn run_cells(order: &[u32], parallel: bool, cell_fn: &CellFn<'_>) -> Vec<CellChunk> {
+    let chunk = |cells: &[u32]| {
+        let mut sc = Scratch::default();
+        let mut out = CellChunk::with_capacity(cells.len());
+        for &c in cells {
+            if cell_fn(c as usize, &mut sc, &mut out) {
+                out.cells.push(c);
+            } else {
+                out.failed.push(c);
+            }
+        }
+        out.exact = sc.counts.exact;
+        out
+    };
+    if parallel {
+        order.par_chunks(CHUNK).map(chunk).collect()
+    } else {
+        // One chunk: in cell order it becomes the output arrays without a copy.
+        vec![chunk(order)]
+    }
+}

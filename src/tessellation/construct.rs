@@ -1,0 +1,456 @@
+//! Voronoi vertices, correctly rounded.
+//!
+//! A vertex is the circumcentre of a cell's site and two Delaunay neighbours, the intersection of
+//! a bisector with a side of the domain, or a corner of the domain. Each is computed in double
+//! relative to the cell's site together with a forward error bound (a priori, from the
+//! magnitudes of the terms). The absolute coordinate is `site + relative`; its rounding is
+//! certified when the exact sum (an error-free `two_sum`) and the bound leave no doubt about the
+//! nearest double. Otherwise, and when the bound is above a few ulps of the relative coordinate
+//! (a thin triangle, a close pair of sites), the vertex is recomputed in exact rational
+//! arithmetic ([`super::exact`]) and rounded once.
+//!
+//! So every vertex is the double nearest to the exact vertex of the double inputs: every cell
+//! that uses a vertex gets the same value, whichever sites and frame it computes it from, and
+//! comparisons of a vertex with a side of the domain are exact (rounding is monotonic; a tie is
+//! settled exactly). The relative coordinates, accurate to a few ulps of the cell's size, give
+//! the areas, perimeters and qualities: a cell measured before any rounding to absolute
+//! coordinates.
+
+use super::exact::{self, QPoint};
+use crate::geometry::Point;
+use std::cmp::Ordering;
+
+/// The unit roundoff, 2^-53.
+const U: f64 = f64::EPSILON / 2.0;
+
+/// The largest accepted error bound of a relative coordinate, in units of the roundoff times the
+/// larger relative coordinate (256 u: a relative error of 2.8e-14, so that areas are accurate to
+/// about 1e-13). A priori bounds of well-shaped triangles are about 30 u.
+const REL_BOUND: f64 = 256.0 * U;
+
+/// What a vertex is, for its exact recomputation (the cell's site `s` is implicit).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) enum Def {
+    /// A corner of the domain.
+    Corner,
+    /// The circumcentre of `s` and the two sites.
+    Circum(Point, Point),
+    /// The bisector of `s` and the site meets the vertical line `x = v`.
+    BisX(Point, f64),
+    /// The bisector of `s` and the site meets the horizontal line `y = v`.
+    BisY(Point, f64),
+    /// A point of the far box around a hull cell, not a vertex of the diagram (always clipped
+    /// away); only `rel` is meaningful.
+    Far,
+}
+
+/// A vertex of a cell.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Vertex {
+    /// The absolute position: the double nearest to the exact vertex.
+    pub abs: Point,
+    /// The position relative to the cell's site, within 4 ulps of the larger coordinate.
+    pub rel: Point,
+    /// Its definition.
+    pub def: Def,
+}
+
+/// `a + b = hi + lo` exactly (Knuth's two-sum).
+#[inline]
+fn two_sum(a: f64, b: f64) -> (f64, f64) {
+    let hi = a + b;
+    let bb = hi - a;
+    let lo = (a - (hi - bb)) + (b - bb);
+    (hi, lo)
+}
+
+/// The double nearest to `a + b*` when `b` is within `e` of `b*`, if that can be certified.
+#[inline]
+fn certify(a: f64, b: f64, e: f64) -> Option<f64> {
+    let (hi, lo) = two_sum(a, b);
+    if !hi.is_finite() {
+        return None;
+    }
+    // Half the smaller gap to the neighbouring doubles (both gaps are exact differences).
+    let gap = (hi.next_up() - hi).min(hi - hi.next_down());
+    ((lo.abs() + e) * (1.0 + 4.0 * U) < 0.5 * gap).then_some(hi)
+}
+
+/// A double-double number `hi + lo`, `|lo| <= ulp(hi) / 2`, about 106 bits.
+#[derive(Clone, Copy)]
+struct Dd {
+    hi: f64,
+    lo: f64,
+}
+
+/// `hi + lo = a + b` with `|a| >= |b|` (or a == 0).
+#[inline]
+fn fast_two_sum(a: f64, b: f64) -> Dd {
+    let hi = a + b;
+    Dd {
+        hi,
+        lo: b - (hi - a),
+    }
+}
+
+/// Dekker's split of `a` into two halves of 26 bits.
+#[inline]
+fn split(a: f64) -> (f64, f64) {
+    let c = 134217729.0 * a;
+    let hi = c - (c - a);
+    (hi, a - hi)
+}
+
+/// `a * b` exactly (Dekker; no FMA needed).
+#[inline]
+fn two_prod(a: f64, b: f64) -> Dd {
+    let p = a * b;
+    let (ah, al) = split(a);
+    let (bh, bl) = split(b);
+    let e = ((ah * bh - p) + ah * bl + al * bh) + al * bl;
+    Dd { hi: p, lo: e }
+}
+
+impl Dd {
+    #[inline]
+    fn diff(a: f64, b: f64) -> Dd {
+        let (hi, lo) = two_sum(a, -b);
+        Dd { hi, lo }
+    }
+    #[inline]
+    fn add(self, o: Dd) -> Dd {
+        let (s, e) = two_sum(self.hi, o.hi);
+        fast_two_sum(s, e + (self.lo + o.lo))
+    }
+    #[inline]
+    fn neg(self) -> Dd {
+        Dd {
+            hi: -self.hi,
+            lo: -self.lo,
+        }
+    }
+    #[inline]
+    fn mul(self, o: Dd) -> Dd {
+        let p = two_prod(self.hi, o.hi);
+        fast_two_sum(p.hi, p.lo + (self.hi * o.lo + self.lo * o.hi))
+    }
+    #[inline]
+    fn div(self, o: Dd) -> Dd {
+        let q1 = self.hi / o.hi;
+        let r = self.add(o.mul(Dd { hi: q1, lo: 0.0 }).neg());
+        let q2 = r.hi / o.hi;
+        let r = r.add(o.mul(Dd { hi: q2, lo: 0.0 }).neg());
+        let q3 = r.hi / o.hi;
+        let q = fast_two_sum(q1, q2);
+        q.add(Dd { hi: q3, lo: 0.0 })
+    }
+}
+
+/// The circumcentre of `(s, b, c)` relative to `s` in double-double arithmetic, with a bound of
+/// its error per coordinate; `None` when the triangle is too flat for it.
+fn circumcenter_dd(s: Point, b: Point, c: Point) -> Option<(Dd, Dd, f64, f64)> {
+    let (ux, uy) = (Dd::diff(b.x, s.x), Dd::diff(b.y, s.y));
+    let (vx, vy) = (Dd::diff(c.x, s.x), Dd::diff(c.y, s.y));
+    let u2 = ux.mul(ux).add(uy.mul(uy));
+    let v2 = vx.mul(vx).add(vy.mul(vy));
+    let d = ux.mul(vy).add(uy.mul(vx).neg());
+    let d = Dd {
+        hi: 2.0 * d.hi,
+        lo: 2.0 * d.lo,
+    };
+    let nx = vy.mul(u2).add(uy.mul(v2).neg());
+    let ny = ux.mul(v2).add(vx.mul(u2).neg());
+    // Magnitudes of the terms, for the error bound (each dd operation errs by a few u^2 of its
+    // operands' magnitude).
+    let md = 2.0 * ((ux.hi * vy.hi).abs() + (uy.hi * vx.hi).abs());
+    let mx = vy.hi.abs() * u2.hi + uy.hi.abs() * v2.hi;
+    let my = ux.hi.abs() * v2.hi + vx.hi.abs() * u2.hi;
+    let ad = d.hi.abs();
+    let rd = 64.0 * U * U * md / ad;
+    if !(rd < 1e-6) {
+        return None;
+    }
+    let cx = nx.div(d);
+    let cy = ny.div(d);
+    let k = 1.1 * (1.0 + 2.0 * rd);
+    let ex = k * (64.0 * U * U * mx / ad + cx.hi.abs() * rd) + 8.0 * U * U * cx.hi.abs();
+    let ey = k * (64.0 * U * U * my / ad + cy.hi.abs() * rd) + 8.0 * U * U * cy.hi.abs();
+    Some((cx, cy, ex, ey))
+}
+
+/// The double nearest to `a + b*` when `b = hi + lo` is within `e` of `b*`, if that can be
+/// certified.
+#[inline]
+fn certify_dd(a: f64, b: Dd, e: f64) -> Option<f64> {
+    let (hi, lo1) = two_sum(a, b.hi);
+    let lo = lo1 + b.lo;
+    certify(hi, lo, e + U * lo.abs())
+}
+
+/// Statistics of the constructions of one worker.
+#[derive(Default, Clone, Copy, Debug)]
+pub(crate) struct Counts {
+    /// Vertices computed in exact arithmetic.
+    pub exact: usize,
+    /// Circumcentres certified in double-double arithmetic.
+    pub double_double: usize,
+}
+
+/// The circumcentre of `s`, `b`, `c` (a non-degenerate triangle), as a vertex of the cell of `s`.
+pub(crate) fn circumcenter(s: Point, b: Point, c: Point, counts: &mut Counts) -> Vertex {
+    let def = Def::Circum(b, c);
+    let (ux, uy) = (b.x - s.x, b.y - s.y);
+    let (vx, vy) = (c.x - s.x, c.y - s.y);
+    let d = 2.0 * (ux * vy - uy * vx);
+    let md = 2.0 * ((ux * vy).abs() + (uy * vx).abs());
+    let rd = 5.0 * U * md / d.abs();
+    if rd < 1e-3 {
+        let u2 = ux * ux + uy * uy;
+        let v2 = vx * vx + vy * vy;
+        let (cx, cy) = ((vy * u2 - uy * v2) / d, (ux * v2 - vx * u2) / d);
+        let mx = vy.abs() * u2 + uy.abs() * v2;
+        let my = ux.abs() * v2 + vx.abs() * u2;
+        let k = 1.1 * (1.0 + 2.0 * rd);
+        let ex = k * (8.0 * U * mx / d.abs() + cx.abs() * rd) + U * cx.abs();
+        let ey = k * (8.0 * U * my / d.abs() + cy.abs() * rd) + U * cy.abs();
+        let big = cx.abs().max(cy.abs());
+        if ex <= REL_BOUND * big && ey <= REL_BOUND * big {
+            if let (Some(ax), Some(ay)) = (certify(s.x, cx, ex), certify(s.y, cy, ey)) {
+                return Vertex {
+                    abs: Point::new(ax, ay),
+                    rel: Point::new(cx, cy),
+                    def,
+                };
+            }
+        }
+    }
+    // Second stage: double-double (about 1e-31 relative), certified the same way.
+    if let Some((cx, cy, ex, ey)) = circumcenter_dd(s, b, c) {
+        let big = cx.hi.abs().max(cy.hi.abs());
+        if ex <= REL_BOUND * big && ey <= REL_BOUND * big {
+            if let (Some(ax), Some(ay)) = (certify_dd(s.x, cx, ex), certify_dd(s.y, cy, ey)) {
+                counts.double_double += 1;
+                return Vertex {
+                    abs: Point::new(ax, ay),
+                    rel: Point::new(cx.hi + cx.lo, cy.hi + cy.lo),
+                    def,
+                };
+            }
+        }
+    }
+    counts.exact += 1;
+    let e = exact::circumcenter(s, b, c).expect("a Delaunay triangle is not degenerate");
+    from_exact(&e, s, def)
+}
+
+/// The intersection of the bisector of `s` and `w` with the vertical line `x = x` (`vertical`)
+/// or the horizontal line `y = x`; `None` when the bisector is parallel to the line.
+pub(crate) fn bisector_at(
+    s: Point,
+    w: Point,
+    vertical: bool,
+    x: f64,
+    counts: &mut Counts,
+) -> Option<Vertex> {
+    // In the frame where the line is vertical: swap the axes for a horizontal line.
+    let sw = |p: Point| if vertical { p } else { Point::new(p.y, p.x) };
+    let (s1, w1) = (sw(s), sw(w));
+    let (dx, dy) = (w1.x - s1.x, w1.y - s1.y);
+    if dy == 0.0 {
+        return None; // exact: a difference of doubles is 0 only when they are equal
+    }
+    let def = if vertical {
+        Def::BisX(w, x)
+    } else {
+        Def::BisY(w, x)
+    };
+    let t = x - s1.x;
+    let half = 0.5 * (dx * dx + dy * dy);
+    let y = (half - dx * t) / dy;
+    let mn = half + (dx * t).abs();
+    let ey = 1.1 * (6.0 * U * mn / dy.abs() + 2.0 * U * y.abs());
+    if ey <= REL_BOUND * t.abs().max(y.abs()) {
+        if let Some(ay) = certify(s1.y, y, ey) {
+            return Some(Vertex {
+                abs: sw(Point::new(x, ay)),
+                rel: sw(Point::new(t, y)),
+                def,
+            });
+        }
+    }
+    counts.exact += 1;
+    let e = exact::bisector_at(s, w, vertical, x).expect("not parallel");
+    Some(from_exact(&e, s, def))
+}
+
+/// The domain corner `(x, y)` as a vertex of the cell of `s`.
+pub(crate) fn corner(s: Point, x: f64, y: f64) -> Vertex {
+    Vertex {
+        abs: Point::new(x, y),
+        rel: Point::new(x - s.x, y - s.y),
+        def: Def::Corner,
+    }
+}
+
+/// A far-box point (relative to `s`) of a hull cell.
+pub(crate) fn far(s: Point, rel: Point) -> Vertex {
+    Vertex {
+        abs: s + rel,
+        rel,
+        def: Def::Far,
+    }
+}
+
+fn from_exact(e: &QPoint, s: Point, def: Def) -> Vertex {
+    Vertex {
+        abs: exact::round_point(e),
+        rel: exact::round_relative(e, s),
+        def,
+    }
+}
+
+/// The exact position of a vertex of the cell of `s` (`None` for far points).
+pub(crate) fn exact_point(s: Point, v: &Vertex) -> Option<QPoint> {
+    match v.def {
+        Def::Corner => Some(exact::qp(v.abs)),
+        Def::Circum(b, c) => exact::circumcenter(s, b, c),
+        Def::BisX(w, x) => exact::bisector_at(s, w, true, x),
+        Def::BisY(w, y) => exact::bisector_at(s, w, false, y),
+        Def::Far => None,
+    }
+}
+
+/// The exact sign of `v.x - x` (`vertical`) or `v.y - x`, for a vertex of the cell of `s`.
+/// Far points are compared approximately (they lie far outside the domain).
+pub(crate) fn cmp_axis(s: Point, v: &Vertex, vertical: bool, x: f64) -> Ordering {
+    let pick = |p: Point| if vertical { p.x } else { p.y };
+    if v.def == Def::Far {
+        let o = if vertical { s.x } else { s.y };
+        return pick(v.rel).total_cmp(&(x - o));
+    }
+    // The nearest double of an exact value is monotonic in it: a strict order of the rounded
+    // value is the exact order; only a tie needs the exact value.
+    match pick(v.abs).partial_cmp(&x) {
+        Some(Ordering::Equal) | None => {}
+        Some(o) => return o,
+    }
+    match (v.def, vertical) {
+        (Def::Corner, _) | (Def::BisX(..), true) | (Def::BisY(..), false) => Ordering::Equal,
+        _ => {
+            let e = exact_point(s, v).expect("not a far point");
+            let c = if vertical { e.x } else { e.y };
+            c.cmp(&exact::q(x))
+        }
+    }
+}
+
+/// The exact sign of `|v - s|^2 - |v - w|^2` (negative: `v` is closer to `s`), for a vertex of
+/// the cell of `s` that is not a far point.
+pub(crate) fn cmp_bisector(s: Point, w: Point, v: &Vertex) -> Ordering {
+    let d = w - s;
+    // |v - s|^2 - |v - w|^2 = 2 d . rel - |d|^2, with rel = v - s.
+    let f = 2.0 * d.dot(v.rel) - d.norm2();
+    let m = 2.0 * (d.x * v.rel.x).abs() + 2.0 * (d.y * v.rel.y).abs() + d.norm2();
+    if f.abs() > 64.0 * U * m + 1e-300 {
+        return f.total_cmp(&0.0);
+    }
+    let e = exact_point(s, v).expect("not a far point");
+    let (qs, qw) = (exact::qp(s), exact::qp(w));
+    exact::dist2(&e, &qs).cmp(&exact::dist2(&e, &qw))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn exact_round(s: Point, b: Point, c: Point) -> Point {
+        exact::round_point(&exact::circumcenter(s, b, c).unwrap())
+    }
+
+    #[test]
+    fn circumcentres_are_correctly_rounded_in_every_frame() {
+        let mut st = 11u64;
+        let mut r = || {
+            st = st
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (st >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut counts = Counts::default();
+        for _ in 0..2000 {
+            let a = Point::new(r() * 1000.0, r() * 1000.0);
+            let b = Point::new(a.x + r() - 0.5, a.y + r() - 0.5);
+            let c = Point::new(a.x + r() - 0.5, a.y + r() - 0.5);
+            let (b, c) = if (b - a).cross(c - a) > 0.0 {
+                (b, c)
+            } else {
+                (c, b)
+            };
+            let want = exact_round(a, b, c);
+            for (s, p, q) in [(a, b, c), (b, c, a), (c, a, b)] {
+                assert_eq!(circumcenter(s, p, q, &mut counts).abs, want);
+            }
+        }
+        // The certificates settle almost all of them without the exact path.
+        assert!(counts.exact < 60, "{} exact of 6000", counts.exact);
+        assert!(
+            counts.double_double < 1500,
+            "{} double-double of 6000",
+            counts.double_double
+        );
+    }
+
+    #[test]
+    fn close_pair_reproducer_gets_the_exact_vertex() {
+        // Issue 12, F1: a pair of sites 1e-12 apart and a far one.
+        let a = Point::new(786.28303796307637, 26.918374125765784);
+        let b = Point::new(802.94672933970435, 7.126603473491917);
+        let c = Point::new(802.94672933970435, 7.1266034734929153);
+        let mut counts = Counts::default();
+        let (b, c) = if (b - a).cross(c - a) > 0.0 {
+            (b, c)
+        } else {
+            (c, b)
+        };
+        let want = exact_round(a, b, c);
+        assert!((want - Point::new(782.86135987629223, 7.1266034734924162)).norm2() < 1e-24);
+        for (s, p, q) in [(a, b, c), (b, c, a), (c, a, b)] {
+            let v = circumcenter(s, p, q, &mut counts);
+            assert_eq!(v.abs, want, "frame {s:?}");
+            let rel = v.abs - s;
+            assert!((v.rel - rel).norm2().sqrt() < 1e-9);
+        }
+        assert!(counts.exact >= 1);
+    }
+
+    #[test]
+    fn bisector_intersections_and_signs() {
+        let mut counts = Counts::default();
+        let s = Point::new(0.1, 0.1);
+        let w = Point::new(0.3, 0.2);
+        let v = bisector_at(s, w, true, 0.0, &mut counts).unwrap();
+        let e = exact::round_point(&exact::bisector_at(s, w, true, 0.0).unwrap());
+        assert_eq!(v.abs, e);
+        assert_eq!(v.abs.x, 0.0);
+        let h = bisector_at(s, w, false, 0.0, &mut counts).unwrap();
+        assert_eq!(h.abs.y, 0.0);
+        assert_eq!(cmp_axis(s, &v, true, 0.0), Ordering::Equal);
+        assert_eq!(cmp_axis(s, &h, false, 0.0), Ordering::Equal);
+        assert_eq!(cmp_bisector(s, w, &v), Ordering::Equal);
+        let k = corner(s, 0.0, 0.0);
+        assert_eq!(cmp_bisector(s, w, &k), Ordering::Less);
+        assert!(bisector_at(s, Point::new(0.1, 0.5), false, 0.0, &mut counts).is_none());
+        // A circumcentre exactly on a line: the tie is settled exactly.
+        let c = circumcenter(
+            Point::new(0.0, 0.0),
+            Point::new(2.0, 0.0),
+            Point::new(0.0, 2.0),
+            &mut counts,
+        );
+        assert_eq!(c.abs, Point::new(1.0, 1.0));
+        assert_eq!(
+            cmp_axis(Point::new(0.0, 0.0), &c, true, 1.0),
+            Ordering::Equal
+        );
+    }
+}

@@ -1,0 +1,246 @@
+//! The two-thread construction: two halves of the Hilbert order triangulated in parallel, and
+//! the seam between them.
+
+use super::cell::{delaunay_cell, PVertex, Scratch};
+use super::chunk::{run_cells, CellChunk};
+use super::triangulate::{find_seed, handles, triangulate, Dt};
+use crate::error::Result;
+use crate::geometry::{Point, Rect};
+use spade::handles::FixedVertexHandle;
+use spade::Triangulation;
+
+/// Below this many sites the two-thread split does not pay for its seam work.
+pub(super) const SPLIT_MIN_SITES: usize = 20_000;
+
+/// A uniform grid over the domain, used to find which triangulation holds all the sites near a
+/// point.
+struct Grid {
+    x0: f64,
+    y0: f64,
+    inv_h: f64,
+    nx: usize,
+    ny: usize,
+}
+
+impl Grid {
+    fn new(domain: &Rect, m: usize) -> Grid {
+        // About four sites per grid cell.
+        let h = (domain.area() / m as f64).sqrt() * 2.0;
+        let nx = ((domain.width() / h).ceil() as usize).clamp(1, 4096);
+        let ny = ((domain.height() / h).ceil() as usize).clamp(1, 4096);
+        Grid {
+            x0: domain.x_min,
+            y0: domain.y_min,
+            inv_h: (nx as f64 / domain.width()).min(ny as f64 / domain.height()),
+            nx,
+            ny,
+        }
+    }
+
+    fn index(&self, v: f64, lo: f64, n: usize) -> usize {
+        let t = ((v - lo) * self.inv_h).floor();
+        if t <= 0.0 {
+            0
+        } else {
+            (t as usize).min(n - 1)
+        }
+    }
+
+    fn cell(&self, p: Point) -> usize {
+        self.index(p.y, self.y0, self.ny) * self.nx + self.index(p.x, self.x0, self.nx)
+    }
+
+    /// Grid cells overlapping the square of half-side `r` around `c`: `(x0, x1, y0, y1)`.
+    fn range(&self, c: Point, r: f64) -> (usize, usize, usize, usize) {
+        (
+            self.index(c.x - r, self.x0, self.nx),
+            self.index(c.x + r, self.x0, self.nx),
+            self.index(c.y - r, self.y0, self.ny),
+            self.index(c.y + r, self.y0, self.ny),
+        )
+    }
+}
+
+/// Calls `f` with every grid cell overlapped by the closed disk through the site `s` centred on
+/// each vertex of the cell polygon `poly` (relative to `s`), slightly enlarged; stops early and
+/// returns false when `f` does. These disks hold every site that could cut the polygon.
+fn for_each_disk_cell(
+    grid: &Grid,
+    s: Point,
+    poly: &[PVertex],
+    mut f: impl FnMut(usize) -> bool,
+) -> bool {
+    for v in poly {
+        let r = v.v.rel.norm2().sqrt() * (1.0 + 1e-9) + 1e-9 / grid.inv_h;
+        let (x0, x1, y0, y1) = grid.range(s + v.v.rel, r);
+        for gy in y0..=y1 {
+            for gx in x0..=x1 {
+                if !f(gy * grid.nx + gx) {
+                    return false;
+                }
+            }
+        }
+    }
+    true
+}
+
+/// The two-thread construction: the Hilbert order is cut in two halves, each triangulated on
+/// its own thread together with a halo of the other half's sites near the seam. A cell is taken
+/// from its half's triangulation when every site that could cut it (those in the closed disks
+/// through the site around its vertices) is in that triangulation; the remaining seam cells
+/// are rebuilt from a third triangulation of every site near them. The result is the same
+/// tessellation as the one-triangulation construction. `None` when a half is degenerate.
+pub(super) fn split_cells(
+    sites: &[Point],
+    hilbert_cells: &[u32],
+    domain: &Rect,
+    tol: f64,
+) -> Result<Option<Vec<CellChunk>>> {
+    #[cfg(not(test))]
+    const HALO_RINGS: usize = 2;
+    // Tests shrink the halo to exercise the seam rebuild.
+    #[cfg(test)]
+    #[allow(non_snake_case)]
+    let HALO_RINGS: usize = super::tests::HALO_RINGS.load(std::sync::atomic::Ordering::Relaxed);
+    let m = sites.len();
+    let half = m / 2;
+    let (h1, h2) = hilbert_cells.split_at(half);
+    let grid = Grid::new(domain, m);
+    let ng = grid.nx * grid.ny;
+    let mut side = vec![0u8; m];
+    for &c in h2 {
+        side[c as usize] = 1;
+    }
+    // Which halves have sites in each grid cell (bit 0: first half, bit 1: second).
+    let mut has = vec![0u8; ng];
+    for (c, p) in sites.iter().enumerate() {
+        has[grid.cell(*p)] |= 1 << side[c];
+    }
+    // near[g] bit k: a site of half k lies within HALO_RINGS grid cells (a box dilation).
+    let dilate = |bits: &[u8]| -> Vec<u8> {
+        let mut tmp = vec![0u8; ng];
+        for gy in 0..grid.ny {
+            for gx in 0..grid.nx {
+                let (a, b) = (
+                    gx.saturating_sub(HALO_RINGS),
+                    (gx + HALO_RINGS).min(grid.nx - 1),
+                );
+                tmp[gy * grid.nx + gx] = (a..=b).fold(0, |acc, x| acc | bits[gy * grid.nx + x]);
+            }
+        }
+        let mut out = vec![0u8; ng];
+        for gy in 0..grid.ny {
+            let (a, b) = (
+                gy.saturating_sub(HALO_RINGS),
+                (gy + HALO_RINGS).min(grid.ny - 1),
+            );
+            for gx in 0..grid.nx {
+                out[gy * grid.nx + gx] = (a..=b).fold(0, |acc, y| acc | tmp[y * grid.nx + gx]);
+            }
+        }
+        out
+    };
+    let near = dilate(&has);
+    // Triangulation k holds its half plus the other half's sites in grid cells near half k;
+    // covered[g] bit k: every site of grid cell g is in triangulation k.
+    let mut covered = vec![0u8; ng];
+    for g in 0..ng {
+        for k in 0..2u8 {
+            let other = 1u8 << (1 - k);
+            if has[g] & other == 0 || near[g] & (1 << k) != 0 {
+                covered[g] |= 1 << k;
+            }
+        }
+    }
+    let with_halo = |own: &[u32], other: &[u32], k: u8| -> Vec<u32> {
+        let mut list = own.to_vec();
+        list.extend(
+            other
+                .iter()
+                .copied()
+                .filter(|&c| near[grid.cell(sites[c as usize])] & (1 << k) != 0),
+        );
+        list
+    };
+    let list1 = with_halo(h1, h2, 0);
+    let list2 = with_halo(h2, h1, 1);
+    let (Some(seed1), Some(seed2)) = (find_seed(sites, h1), find_seed(sites, h2)) else {
+        return Ok(None);
+    };
+    let (dt1, dt2) = rayon::join(
+        || triangulate(sites, &list1, seed1),
+        || triangulate(sites, &list2, seed2),
+    );
+    let (dt1, dt2) = (dt1?, dt2?);
+    drop((list1, list2));
+    let (hd1, hd2) = rayon::join(|| handles(&dt1, m), || handles(&dt2, m));
+    let half_cell = |dt: &Dt, hd: &[FixedVertexHandle], c: usize, sc: &mut Scratch| {
+        delaunay_cell(sites[c], dt.vertex(hd[c]), domain, sc);
+    };
+    let safe_in = |k: u8, c: usize, sc: &Scratch| {
+        for_each_disk_cell(&grid, sites[c], &sc.a, |g| covered[g] & (1 << k) != 0)
+    };
+    let f1 = |c: usize, sc: &mut Scratch, out: &mut CellChunk| {
+        half_cell(&dt1, &hd1, c, sc);
+        safe_in(0, c, sc) && {
+            out.push(sites[c], sc, tol);
+            true
+        }
+    };
+    let f2 = |c: usize, sc: &mut Scratch, out: &mut CellChunk| {
+        half_cell(&dt2, &hd2, c, sc);
+        safe_in(1, c, sc) && {
+            out.push(sites[c], sc, tol);
+            true
+        }
+    };
+    let (mut chunks, c2) = rayon::join(|| run_cells(h1, true, &f1), || run_cells(h2, true, &f2));
+    chunks.extend(c2);
+
+    // Seam cells: triangulate every site in the grid cells their disks reach.
+    let failed: Vec<u32> = chunks
+        .iter()
+        .flat_map(|ch| ch.failed.iter().copied())
+        .collect();
+    if failed.is_empty() {
+        return Ok(Some(chunks));
+    }
+    let mut needed = vec![false; ng];
+    let mut sc = Scratch::default();
+    for &c in &failed {
+        let c = c as usize;
+        if side[c] == 0 {
+            half_cell(&dt1, &hd1, c, &mut sc);
+        } else {
+            half_cell(&dt2, &hd2, c, &mut sc);
+        }
+        needed[grid.cell(sites[c])] = true;
+        for_each_disk_cell(&grid, sites[c], &sc.a, |g| {
+            needed[g] = true;
+            true
+        });
+    }
+    drop((dt1, dt2, hd1, hd2));
+    let seam: Vec<u32> = hilbert_cells
+        .iter()
+        .copied()
+        .filter(|&c| needed[grid.cell(sites[c as usize])])
+        .collect();
+    if seam.len() > m / 2 {
+        return Ok(None); // no gain over one triangulation
+    }
+    let Some(seed) = find_seed(sites, &seam) else {
+        return Ok(None);
+    };
+    #[cfg(test)]
+    super::tests::SEAM_REBUILDS.fetch_add(failed.len(), std::sync::atomic::Ordering::Relaxed);
+    let dt = triangulate(sites, &seam, seed)?;
+    let hd = handles(&dt, m);
+    let f = |c: usize, sc: &mut Scratch, out: &mut CellChunk| {
+        delaunay_cell(sites[c], dt.vertex(hd[c]), domain, sc);
+        out.push(sites[c], sc, tol);
+        true
+    };
+    chunks.extend(run_cells(&failed, true, &f));
+    Ok(Some(chunks))
+}

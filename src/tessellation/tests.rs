@@ -1,0 +1,141 @@
+//! Unit tests of the tessellation.
+
+use super::*;
+use crate::error::ErrorKind;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+/// Halo width of the two-thread split in tests (see `split_cells`).
+pub(crate) static HALO_RINGS: AtomicUsize = AtomicUsize::new(2);
+/// Number of cells rebuilt from a seam triangulation (see `split_cells`).
+pub(crate) static SEAM_REBUILDS: AtomicUsize = AtomicUsize::new(0);
+
+#[test]
+fn split_with_seam_rebuild_equals_one_triangulation() {
+    let d = Rect::new(0.0, 0.0, 1000.0, 700.0);
+    let mut st = 5u64;
+    let mut r = || {
+        st = st
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (st >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let sites: Vec<Point> = (0..30_000)
+        .map(|_| Point::new(r() * 1000.0, r() * 700.0))
+        .collect();
+    let one = Tessellation::with_options(
+        &sites,
+        d,
+        &TessellationOptions {
+            threads: 1,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    // With a one-ring halo some seam cells reach beyond it and must be rebuilt.
+    HALO_RINGS.store(1, Ordering::Relaxed);
+    let rebuilt = SEAM_REBUILDS.load(Ordering::Relaxed);
+    let two = Tessellation::with_options(
+        &sites,
+        d,
+        &TessellationOptions {
+            threads: 2,
+            ..Default::default()
+        },
+    );
+    HALO_RINGS.store(2, Ordering::Relaxed);
+    let two = two.unwrap();
+    assert!(
+        SEAM_REBUILDS.load(Ordering::Relaxed) > rebuilt,
+        "the seam rebuild did not run"
+    );
+    assert_eq!(one.offsets(), two.offsets());
+    assert_eq!(one.edge_labels(), two.edge_labels());
+    assert_eq!(one.vertices(), two.vertices());
+    assert_eq!(one.areas(), two.areas());
+}
+
+fn rect() -> Rect {
+    Rect::new(0.0, 0.0, 10.0, 6.0)
+}
+
+fn total_area(t: &Tessellation) -> f64 {
+    t.areas().iter().sum()
+}
+
+#[test]
+fn one_site_is_the_whole_domain() {
+    let t = Tessellation::new(&[Point::new(3.0, 2.0)], rect()).unwrap();
+    assert_eq!(t.cell_count(), 1);
+    let c = t.cell(0).unwrap();
+    assert_eq!(c.vertices.len(), 4);
+    assert_eq!(c.area, 60.0);
+    assert!(c.on_border);
+    assert_eq!(c.neighbors().count(), 0);
+}
+
+#[test]
+fn two_sites_split_by_the_bisector() {
+    let t = Tessellation::new(&[Point::new(2.0, 3.0), Point::new(6.0, 3.0)], rect()).unwrap();
+    assert_eq!(t.areas(), &[24.0, 36.0]);
+    assert_eq!(t.cell(0).unwrap().neighbors().collect::<Vec<_>>(), vec![1]);
+}
+
+#[test]
+fn duplicates_share_a_cell() {
+    let sites = [
+        Point::new(1.0, 1.0),
+        Point::new(0.0, 5.0),
+        Point::new(-0.0, 5.0),
+        Point::new(1.0, 1.0),
+        Point::new(8.0, 2.0),
+    ];
+    let t = Tessellation::new(&sites, rect()).unwrap();
+    assert_eq!(t.cell_count(), 3);
+    assert_eq!(t.input_cells(), &[0, 1, 1, 0, 2]);
+    assert!((total_area(&t) - 60.0).abs() < 1e-12);
+}
+
+#[test]
+fn square_lattice_cells_are_exact_squares() {
+    let mut sites = Vec::new();
+    for j in 0..6 {
+        for i in 0..10 {
+            sites.push(Point::new(i as f64, j as f64));
+        }
+    }
+    let t = Tessellation::new(&sites, Rect::for_image(10, 6)).unwrap();
+    for c in t.cells() {
+        assert_eq!(c.vertices.len(), 4, "{:?}", c.vertices);
+        assert_eq!(c.area, 1.0);
+        assert_eq!(c.quality, 1.0);
+    }
+    assert_eq!(t.mean_quality(), 1.0);
+}
+
+#[test]
+fn collinear_sites_are_strips() {
+    let sites: Vec<_> = (0..7)
+        .map(|i| Point::new(1.0 + i as f64, 1.0 + i as f64 * 0.5))
+        .collect();
+    let t = Tessellation::new(&sites, rect()).unwrap();
+    assert_eq!(t.cell_count(), 7);
+    assert!((total_area(&t) - 60.0).abs() < 1e-12);
+    for (i, c) in t.cells().enumerate() {
+        let nb: Vec<_> = c.neighbors().collect();
+        assert!(nb.iter().all(|&n| n + 1 == i || n == i + 1), "{i}: {nb:?}");
+    }
+}
+
+#[test]
+fn bad_input_is_rejected() {
+    let d = rect();
+    let e = Tessellation::new(&[], d).unwrap_err();
+    assert_eq!(e.kind(), ErrorKind::InvalidArgument);
+    let e = Tessellation::new(&[Point::new(1.0, 1.0), Point::new(f64::NAN, 1.0)], d).unwrap_err();
+    assert_eq!(e.kind(), ErrorKind::NonFinite);
+    assert!(e.message().contains("site 1"), "{e}");
+    let e = Tessellation::new(&[Point::new(11.0, 1.0)], d).unwrap_err();
+    assert_eq!(e.kind(), ErrorKind::OutsideDomain);
+    let e = Tessellation::new(&[Point::new(1.0, 1.0)], Rect::new(0.0, 0.0, 0.0, 1.0)).unwrap_err();
+    assert_eq!(e.kind(), ErrorKind::InvalidArgument);
+}

@@ -1,0 +1,79 @@
+//! The Delaunay triangulation (spade), seeded with a non-degenerate triangle and filled in
+//! Hilbert order.
+
+use crate::error::{Error, Result};
+use crate::geometry::{orient2d, Point};
+use spade::handles::FixedVertexHandle;
+use spade::{DelaunayTriangulation, HasPosition, Point2, Triangulation};
+
+/// A site in the triangulation: its position and its cell.
+pub(super) struct SiteVertex {
+    pub pos: Point2<f64>,
+    pub cell: u32,
+}
+
+impl HasPosition for SiteVertex {
+    type Scalar = f64;
+    fn position(&self) -> Point2<f64> {
+        self.pos
+    }
+}
+
+pub(super) type Dt = DelaunayTriangulation<SiteVertex>;
+
+/// Delaunay triangulation of the sites `list` (cell indices, in Hilbert order), starting from the
+/// non-degenerate triangle `seed`.
+pub(super) fn triangulate(
+    sites: &[Point],
+    list: &[u32],
+    seed: (usize, usize, usize),
+) -> Result<Dt> {
+    let n = list.len();
+    let mut dt = Dt::with_capacity(n, 3 * n, 2 * n);
+    let sv = |c: usize| SiteVertex {
+        pos: Point2::new(sites[c].x, sites[c].y),
+        cell: c as u32,
+    };
+    let ins = |dt: &mut Dt, c: usize| {
+        dt.insert(sv(c))
+            .map_err(|e| Error::internal(format!("spade rejected site of cell {c}: {e:?}")))
+    };
+    for c in [seed.0, seed.1, seed.2] {
+        ins(&mut dt, c)?;
+    }
+    for &c in list {
+        let c = c as usize;
+        if c != seed.0 && c != seed.1 && c != seed.2 {
+            ins(&mut dt, c)?;
+        }
+    }
+    if dt.num_vertices() != n {
+        return Err(Error::internal(format!(
+            "triangulation has {} vertices for {n} distinct sites",
+            dt.num_vertices()
+        )));
+    }
+    Ok(dt)
+}
+
+/// A non-degenerate triangle (decided exactly) among the sites `list`, in list order.
+pub(super) fn find_seed(sites: &[Point], list: &[u32]) -> Option<(usize, usize, usize)> {
+    if list.len() < 3 {
+        return None;
+    }
+    let (a, b) = (list[0] as usize, list[1] as usize);
+    list[2..]
+        .iter()
+        .map(|&c| c as usize)
+        .find(|&c| orient2d(sites[a], sites[b], sites[c]) != 0.0)
+        .map(|c| (a, b, c))
+}
+
+/// For each of the `m` cells, its vertex handle in `dt` (unused entries for absent cells).
+pub(super) fn handles(dt: &Dt, m: usize) -> Vec<FixedVertexHandle> {
+    let mut h = vec![FixedVertexHandle::from_index(0); m];
+    for v in dt.vertices() {
+        h[v.data().cell as usize] = v.fix();
+    }
+    h
+}
