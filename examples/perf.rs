@@ -28,9 +28,11 @@ fn main() {
         )
         .unwrap();
         println!(
-            "{n} sites, {threads} threads: {:.1} ms, q_all {:.9}",
+            "{n} sites, {threads} threads: {:.1} ms, q_all {:.9}, exact constructions {}, collapsed edges {}",
             t0.elapsed().as_secs_f64() * 1e3,
-            t.mean_quality()
+            t.mean_quality(),
+            t.exact_vertex_count(),
+            t.collapsed_edge_count()
         );
     }
 }

@@ -68,6 +68,12 @@
 #define UPSAMPLE_SHIFT -0.25
 
 /**
+ * The default [`TessellationOptions::edge_tolerance`]: 1e-14 of the domain's diagonal (about
+ * 45 units in the last place of the diagonal).
+ */
+#define DEFAULT_EDGE_TOLERANCE 1e-14
+
+/**
  * Status code returned by every fallible `vq_*` function.
  */
 typedef enum vq_status {
@@ -691,14 +697,27 @@ typedef struct vq_study_row {
 } vq_study_row;
 
 /**
- * Options for `vq_tessellation_new`. Initialise with `vq_tessellation_options_default()`.
+ * Options for `vq_tessellation_new`. Initialise with `vq_tessellation_options_default()`,
+ * which sets `struct_size`; the library reads only the first `struct_size` bytes, so a program
+ * built against an older header keeps working when fields are added.
  */
 typedef struct vq_tessellation_options {
+  /**
+   * `sizeof(vq_tessellation_options)` as the caller knows it.
+   */
+  size_t struct_size;
   /**
    * Worker threads: 0 = all cores (or `RAYON_NUM_THREADS`), 1 = the calling thread only,
    * k = a pool of k threads.
    */
   uint32_t threads;
+  /**
+   * Voronoi edges shorter than this fraction of the domain's diagonal are collapsed into one
+   * vertex, in both of their cells (so that lattices given in decimals, e.g. spacing 0.1,
+   * give squares instead of cells with edges of 1e-17); 0 keeps the exact diagram of the
+   * double inputs. In [0, 1e-3]; default 1e-14.
+   */
+  double edge_tolerance;
 } vq_tessellation_options;
 
 /**
@@ -1468,7 +1487,7 @@ enum vq_status vq_study_rows(const struct vq_study *study,
                              size_t *count);
 
 /**
- * The default options (`threads = 0`: all cores).
+ * The default options (`threads = 0`: all cores; `edge_tolerance = 1e-14`).
  */
 struct vq_tessellation_options vq_tessellation_options_default(void);
 

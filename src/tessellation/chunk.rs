@@ -4,6 +4,7 @@
 use super::cell::{PVertex, Scratch};
 use super::collapse;
 use super::Tessellation;
+use super::{construct, exact};
 use crate::error::{Error, Result};
 use crate::geometry::{Point, Rect};
 use crate::quality::quality_from_parts;
@@ -73,7 +74,25 @@ impl CellChunk {
             self.vertices.push(poly[k].v.abs);
             self.labels.push(poly[k].label);
         }
-        let area = 0.5 * a2;
+        let mut area = 0.5 * a2;
+        // The error of the area from the vertices' errors: each vertex moves the area by at
+        // most its error times the distance between its neighbours. Where that bound is loose
+        // against the area (a thin cell: near-duplicate sites, ulp-spaced grids), the area is
+        // recomputed exactly from the exact vertices.
+        let mut bound = 0.0;
+        for k in 0..n {
+            let prev = poly[(k + n - 1) % n].v.rel;
+            let next = poly[(k + 1) % n].v.rel;
+            let d = next - prev;
+            bound += poly[k].v.err * (d.x.abs() + d.y.abs());
+        }
+        bound = 0.5 * bound + (n as f64) * f64::EPSILON * area.abs();
+        if !(bound <= 1e-13 * area.abs()) {
+            if let Some(a) = exact_area(site, poly) {
+                area = a;
+                self.exact += 1;
+            }
+        }
         self.counts.push(n as u32);
         self.area.push(area);
         self.perimeter.push(per);
@@ -206,6 +225,23 @@ fn scatter(chunks: Vec<CellChunk>, m: usize, domain: Rect, parallel: bool) -> Re
         on_border,
         ..Tessellation::empty()
     })
+}
+
+/// The exact area of the polygon (vertices of the cell of `site`), rounded; `None` for far
+/// points.
+fn exact_area(site: Point, poly: &[PVertex]) -> Option<f64> {
+    let pts: Option<Vec<_>> = poly
+        .iter()
+        .map(|v| construct::exact_point(site, &v.v))
+        .collect();
+    let pts = pts?;
+    let n = pts.len();
+    let mut a2 = exact::Q::default();
+    for k in 0..n {
+        let (p, q) = (&pts[k], &pts[(k + 1) % n]);
+        a2 += &p.x * &q.y - &q.x * &p.y;
+    }
+    Some(exact::round(&a2) * 0.5)
 }
 
 pub(super) const CHUNK: usize = 4096;

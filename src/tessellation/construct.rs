@@ -49,8 +49,11 @@ pub(crate) enum Def {
 pub(crate) struct Vertex {
     /// The absolute position: the double nearest to the exact vertex.
     pub abs: Point,
-    /// The position relative to the cell's site, within 4 ulps of the larger coordinate.
+    /// The position relative to the cell's site, within `err` per coordinate (at most 128
+    /// ulps of the larger coordinate).
     pub rel: Point,
+    /// A bound of the error of `rel`, per coordinate.
+    pub err: f64,
     /// Its definition.
     pub def: Def,
 }
@@ -219,6 +222,7 @@ pub(crate) fn circumcenter(s: Point, b: Point, c: Point, counts: &mut Counts) ->
                 return Vertex {
                     abs: Point::new(ax, ay),
                     rel: Point::new(cx, cy),
+                    err: ex.max(ey),
                     def,
                 };
             }
@@ -233,6 +237,7 @@ pub(crate) fn circumcenter(s: Point, b: Point, c: Point, counts: &mut Counts) ->
                 return Vertex {
                     abs: Point::new(ax, ay),
                     rel: Point::new(cx.hi + cx.lo, cy.hi + cy.lo),
+                    err: ex.max(ey) + U * big,
                     def,
                 };
             }
@@ -274,6 +279,7 @@ pub(crate) fn bisector_at(
             return Some(Vertex {
                 abs: sw(Point::new(x, ay)),
                 rel: sw(Point::new(t, y)),
+                err: ey.max(U * t.abs()),
                 def,
             });
         }
@@ -285,9 +291,11 @@ pub(crate) fn bisector_at(
 
 /// The domain corner `(x, y)` as a vertex of the cell of `s`.
 pub(crate) fn corner(s: Point, x: f64, y: f64) -> Vertex {
+    let rel = Point::new(x - s.x, y - s.y);
     Vertex {
         abs: Point::new(x, y),
-        rel: Point::new(x - s.x, y - s.y),
+        rel,
+        err: U * rel.x.abs().max(rel.y.abs()),
         def: Def::Corner,
     }
 }
@@ -297,14 +305,17 @@ pub(crate) fn far(s: Point, rel: Point) -> Vertex {
     Vertex {
         abs: s + rel,
         rel,
+        err: f64::INFINITY,
         def: Def::Far,
     }
 }
 
 fn from_exact(e: &QPoint, s: Point, def: Def) -> Vertex {
+    let rel = exact::round_relative(e, s);
     Vertex {
         abs: exact::round_point(e),
-        rel: exact::round_relative(e, s),
+        rel,
+        err: U * rel.x.abs().max(rel.y.abs()),
         def,
     }
 }
