@@ -28,11 +28,10 @@ fn main() {
         )
         .unwrap();
         println!(
-            "{n} sites, {threads} threads: {:.1} ms, q_all {:.9}, exact constructions {}, collapsed edges {}",
+            "{n} sites, {threads} threads: {:.1} ms, q_all {:.9}, {:?}",
             t0.elapsed().as_secs_f64() * 1e3,
             t.mean_quality(),
-            t.exact_vertex_count(),
-            t.collapsed_edge_count()
+            t.construction_stats()
         );
     }
 }

@@ -44,4 +44,4 @@ pub fn version() -> &'static str {
 
 pub use geometry::{Point, Rect};
 pub use quality::{polygon_quality, tetrahedron_quality, QualitySummary};
-pub use tessellation::{Tessellation, TessellationOptions};
+pub use tessellation::{ConstructionStats, Tessellation, TessellationOptions};

@@ -4,13 +4,24 @@
 use super::construct::{self, Counts, Vertex};
 use super::triangulate::SiteVertex;
 use super::{BORDER_X_MAX, BORDER_X_MIN, BORDER_Y_MAX, BORDER_Y_MIN};
-use crate::geometry::{incircle, Point, Rect};
+use crate::geometry::{Point, Rect};
 use spade::Point2;
 use std::cmp::Ordering;
 
-/// A Delaunay neighbour of a cell's site: its position, its cell, and whether the face to the
-/// left of the edge towards it is an inner face.
-pub(super) type Neighbor = (Point, i32, bool);
+/// A Delaunay neighbour of a cell's site.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Neighbor {
+    /// Its position.
+    pub p: Point,
+    /// Its cell.
+    pub cell: i32,
+    /// Whether the face to the left of the edge towards it is an inner face.
+    pub inner: bool,
+    /// Whether the edge towards it is degenerate (its two triangles co-circular).
+    pub deg: bool,
+    /// Whether the edge opposite the site in the left face is degenerate.
+    pub opp_deg: bool,
+}
 
 /// A vertex of a cell polygon under construction, with the edge that starts at it: the edge's
 /// label (neighbour cell, `BORDER_*` or [`FAR_BOX`]) and, for a neighbour, its site (the edge
@@ -39,31 +50,34 @@ fn p(v: Point2<f64>) -> Point {
 /// Label of the edges of the far bounding box in [`hull_chain`]; they are always clipped away.
 pub(super) const FAR_BOX: i32 = i32::MIN;
 
-/// Computes the clipped cell of the site `s` (Delaunay vertex `vh`) into `sc.a`.
+/// Computes the clipped cell of the site `s` (Delaunay vertex `vh`) into `sc.a`; `deg` holds the
+/// triangulation's degenerate edges ([`super::triangulate::degenerate_edges`]).
 pub(super) fn delaunay_cell(
     s: Point,
     vh: spade::handles::VertexHandle<'_, SiteVertex>,
+    deg: &[bool],
     domain: &Rect,
     sc: &mut Scratch,
 ) {
-    // Neighbours in counter-clockwise order with "left face is inner".
+    // Neighbours in counter-clockwise order.
     sc.nbr.clear();
     let mut all_inner = true;
     for e in vh.out_edges() {
         let inner = !e.face().is_outer();
         all_inner &= inner;
-        sc.nbr
-            .push((p(e.to().position()), e.to().data().cell as i32, inner));
+        let opp_deg = inner && deg[e.next().as_undirected().fix().index()];
+        sc.nbr.push(Neighbor {
+            p: p(e.to().position()),
+            cell: e.to().data().cell as i32,
+            inner,
+            deg: deg[e.as_undirected().fix().index()],
+            opp_deg,
+        });
     }
     let k = sc.nbr.len();
     // Edge j (to neighbour j) is degenerate (dual to a zero-length Voronoi edge) when both its
-    // triangles are inner and co-circular: left (s, w_j, w_{j+1}), right (s, w_{j-1}, w_j).
-    let degenerate = |nbr: &[Neighbor], j: usize| {
-        let (wj, _, left_inner) = nbr[j];
-        let (wprev, _, right_inner) = nbr[(j + k - 1) % k];
-        let wnext = nbr[(j + 1) % k].0;
-        left_inner && right_inner && incircle(s, wj, wnext, wprev) == 0.0
-    };
+    // triangles, left (s, w_j, w_{j+1}) and right (s, w_{j-1}, w_j), are inner and co-circular.
+    let degenerate = |nbr: &[Neighbor], j: usize| nbr[j].deg;
 
     if all_inner {
         // Ring of circumcentres: vertex j is the circumcentre of the left face of edge j; the
@@ -75,17 +89,17 @@ pub(super) fn delaunay_cell(
             if degenerate(&sc.nbr, jn) {
                 continue;
             }
-            let c = construct::circumcenter(s, sc.nbr[j].0, sc.nbr[jn].0, &mut sc.counts);
-            // Strictly inside, decided exactly: the nearest double of a value beyond a side is
-            // beyond or on it.
-            inside &= c.abs.x > domain.x_min
-                && c.abs.x < domain.x_max
-                && c.abs.y > domain.y_min
-                && c.abs.y < domain.y_max;
+            let c = ring_vertex(s, &sc.nbr, j, &mut sc.counts);
+            // Strictly inside, decided exactly: beyond the vertex's error bound.
+            let e = c.abs_err;
+            inside &= c.abs.x - domain.x_min > e
+                && domain.x_max - c.abs.x > e
+                && c.abs.y - domain.y_min > e
+                && domain.y_max - c.abs.y > e;
             sc.a.push(PVertex {
                 v: c,
-                label: sc.nbr[jn].1,
-                w: sc.nbr[jn].0,
+                label: sc.nbr[jn].cell,
+                w: sc.nbr[jn].p,
             });
         }
         if !inside {
@@ -95,6 +109,17 @@ pub(super) fn delaunay_cell(
     }
     hull_chain(s, domain, sc, &degenerate);
     clip_to_domain(s, domain, sc);
+}
+
+/// Vertex `j` of the ring of `s`: the circumcentre of the left face of edge `j`,
+/// `(s, w_j, w_{j+1})`, correctly rounded when the vertex is shared by more than three cells
+/// (a co-circular neighbour across one of the triangle's edges), so that every cell, whichever
+/// triangle of the co-circular fan it sees, gets the same value.
+fn ring_vertex(s: Point, nbr: &[Neighbor], j: usize, counts: &mut Counts) -> Vertex {
+    let k = nbr.len();
+    let jn = (j + 1) % k;
+    let shared = nbr[j].deg || nbr[jn].deg || nbr[j].opp_deg;
+    construct::circumcenter(s, nbr[j].p, nbr[jn].p, shared, counts)
 }
 
 /// The unbounded cell of the hull site `s`, cut to a far box that contains the domain and every
@@ -110,7 +135,7 @@ fn hull_chain(
 ) {
     let k = sc.nbr.len();
     // The out-edge whose left face is the outer face.
-    let j0 = (0..k).find(|&j| !sc.nbr[j].2).expect("a hull vertex");
+    let j0 = (0..k).find(|&j| !sc.nbr[j].inner).expect("a hull vertex");
     sc.a.clear();
     let (mut bx0, mut bx1) = (domain.x_min - s.x, domain.x_max - s.x);
     let (mut by0, mut by1) = (domain.y_min - s.y, domain.y_max - s.y);
@@ -121,7 +146,7 @@ fn hull_chain(
         if jn != j0 && degenerate(&sc.nbr, jn) {
             continue;
         }
-        let c = construct::circumcenter(s, sc.nbr[j].0, sc.nbr[jn].0, &mut sc.counts);
+        let c = ring_vertex(s, &sc.nbr, j, &mut sc.counts);
         let r = c.rel;
         if r.x.is_finite() && r.y.is_finite() {
             bx0 = bx0.min(r.x);
@@ -131,8 +156,8 @@ fn hull_chain(
         }
         sc.a.push(PVertex {
             v: c,
-            label: sc.nbr[jn].1,
-            w: sc.nbr[jn].0,
+            label: sc.nbr[jn].cell,
+            w: sc.nbr[jn].p,
         });
     }
     let margin = (bx1 - bx0).max(by1 - by0);
@@ -166,17 +191,17 @@ fn hull_chain(
         }
         (e, side)
     };
-    let w_in = sc.nbr[(j0 + 1) % k].0 - s; // hull edge with the outer face on its right
-    let w_out = sc.nbr[j0].0 - s; // hull edge with the outer face on its left
+    let w_in = sc.nbr[(j0 + 1) % k].p - s; // hull edge with the outer face on its right
+    let w_out = sc.nbr[j0].p - s; // hull edge with the outer face on its left
     let first = sc.a[0].v.rel;
     let last = sc.a[sc.a.len() - 1].v.rel;
     let (e1, s1) = exit(first, Point::new(w_in.y, -w_in.x));
     let (e2, s2) = exit(last, Point::new(-w_out.y, w_out.x));
-    let (in_label, in_site) = (sc.nbr[(j0 + 1) % k].1, sc.nbr[(j0 + 1) % k].0);
+    let (in_label, in_site) = (sc.nbr[(j0 + 1) % k].cell, sc.nbr[(j0 + 1) % k].p);
     {
         let l = sc.a.last_mut().expect("non-empty");
-        l.label = sc.nbr[j0].1;
-        l.w = sc.nbr[j0].0;
+        l.label = sc.nbr[j0].cell;
+        l.w = sc.nbr[j0].p;
     }
     let far = |rel: Point, label: i32, w: Point| PVertex {
         v: construct::far(s, rel),
@@ -389,7 +414,7 @@ pub(super) fn strip_cell(s: Point, domain: &Rect, sc: &mut Scratch) {
         corner(xl, yh, BORDER_X_MIN),
     ]);
     for idx in 0..sc.nbr.len() {
-        let (w, label, _) = sc.nbr[idx];
+        let (w, label) = (sc.nbr[idx].p, sc.nbr[idx].cell);
         // Keep the points closer to s than to w.
         let f = |v: &Vertex| construct::cmp_bisector(s, w, v).reverse();
         let Scratch { a, b, counts, .. } = sc;

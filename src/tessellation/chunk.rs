@@ -3,8 +3,8 @@
 
 use super::cell::{PVertex, Scratch};
 use super::collapse;
-use super::Tessellation;
 use super::{construct, exact};
+use super::{ConstructionStats, Tessellation};
 use crate::error::{Error, Result};
 use crate::geometry::{Point, Rect};
 use crate::quality::quality_from_parts;
@@ -24,8 +24,8 @@ pub(super) struct CellChunk {
     pub on_border: Vec<bool>,
     /// The end points of every edge collapsed by the edge tolerance (see [`collapse`]).
     pub merged: Vec<(Point, Point)>,
-    /// Vertices computed in exact arithmetic.
-    pub exact: usize,
+    /// How the vertices and areas were computed.
+    pub stats: ConstructionStats,
 }
 
 impl CellChunk {
@@ -90,7 +90,7 @@ impl CellChunk {
         if !(bound <= 1e-13 * area.abs()) {
             if let Some(a) = exact_area(site, poly) {
                 area = a;
-                self.exact += 1;
+                self.stats.exact_areas += 1;
             }
         }
         self.counts.push(n as u32);
@@ -109,14 +109,17 @@ pub(super) fn assemble(
     domain: Rect,
     parallel: bool,
 ) -> Result<Tessellation> {
-    let exact = chunks.iter().map(|c| c.exact).sum();
+    let mut stats = ConstructionStats::default();
+    for c in &chunks {
+        stats.add(&c.stats);
+    }
     let merged: Vec<(Point, Point)> = chunks
         .iter()
         .flat_map(|c| c.merged.iter().copied())
         .collect();
     let mut t = scatter(chunks, m, domain, parallel)?;
-    t.exact_vertices = exact;
-    t.collapsed_edges = merged.len();
+    stats.collapsed_edges = merged.len();
+    t.stats = stats;
     collapse::unify_merged_vertices(&mut t.vertices, &merged);
     Ok(t)
 }
@@ -330,7 +333,8 @@ pub(super) fn run_cells(order: &[u32], parallel: bool, cell_fn: &CellFn<'_>) -> 
                 out.failed.push(c);
             }
         }
-        out.exact = sc.counts.exact;
+        out.stats.exact_vertices = sc.counts.exact;
+        out.stats.double_double_vertices = sc.counts.double_double;
         out
     };
     if parallel {

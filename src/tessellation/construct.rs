@@ -54,6 +54,9 @@ pub(crate) struct Vertex {
     pub rel: Point,
     /// A bound of the error of `rel`, per coordinate.
     pub err: f64,
+    /// A bound of the error of `abs`, per coordinate; 0 when `abs` is correctly rounded (the
+    /// nearest double: then a strict comparison of `abs` is the exact one).
+    pub abs_err: f64,
     /// Its definition.
     pub def: Def,
 }
@@ -199,23 +202,121 @@ pub(crate) struct Counts {
     pub double_double: usize,
 }
 
-/// The circumcentre of `s`, `b`, `c` (a non-degenerate triangle), as a vertex of the cell of `s`.
-pub(crate) fn circumcenter(s: Point, b: Point, c: Point, counts: &mut Counts) -> Vertex {
-    let def = Def::Circum(b, c);
-    let (ux, uy) = (b.x - s.x, b.y - s.y);
-    let (vx, vy) = (c.x - s.x, c.y - s.y);
+/// The circumcentre of `(o, p, q)` relative to `o` in double, with a bound of the error of each
+/// coordinate; `None` when the triangle is too flat for the bound to hold.
+#[inline]
+fn circum_fast(o: Point, p: Point, q: Point) -> Option<(f64, f64, f64, f64)> {
+    let (ux, uy) = (p.x - o.x, p.y - o.y);
+    let (vx, vy) = (q.x - o.x, q.y - o.y);
     let d = 2.0 * (ux * vy - uy * vx);
     let md = 2.0 * ((ux * vy).abs() + (uy * vx).abs());
     let rd = 5.0 * U * md / d.abs();
-    if rd < 1e-3 {
-        let u2 = ux * ux + uy * uy;
-        let v2 = vx * vx + vy * vy;
-        let (cx, cy) = ((vy * u2 - uy * v2) / d, (ux * v2 - vx * u2) / d);
-        let mx = vy.abs() * u2 + uy.abs() * v2;
-        let my = ux.abs() * v2 + vx.abs() * u2;
-        let k = 1.1 * (1.0 + 2.0 * rd);
-        let ex = k * (8.0 * U * mx / d.abs() + cx.abs() * rd) + U * cx.abs();
-        let ey = k * (8.0 * U * my / d.abs() + cy.abs() * rd) + U * cy.abs();
+    if !(rd < 1e-3) {
+        return None;
+    }
+    let u2 = ux * ux + uy * uy;
+    let v2 = vx * vx + vy * vy;
+    let (cx, cy) = ((vy * u2 - uy * v2) / d, (ux * v2 - vx * u2) / d);
+    let mx = vy.abs() * u2 + uy.abs() * v2;
+    let my = ux.abs() * v2 + vx.abs() * u2;
+    let k = 1.1 * (1.0 + 2.0 * rd);
+    let ex = k * (8.0 * U * mx / d.abs() + cx.abs() * rd) + U * cx.abs();
+    let ey = k * (8.0 * U * my / d.abs() + cy.abs() * rd) + U * cy.abs();
+    Some((cx, cy, ex, ey))
+}
+
+/// The spacing of the doubles at `a` (its ulp; 0 for 0 and subnormals).
+#[inline]
+fn ulp(a: f64) -> f64 {
+    f64::from_bits(a.to_bits() & 0x7ff0_0000_0000_0000) * f64::EPSILON
+}
+
+/// Lexicographic order of points (x, then y): the canonical order of a vertex's sites.
+#[inline]
+fn lex_less(a: Point, b: Point) -> bool {
+    a.x < b.x || (a.x == b.x && a.y < b.y)
+}
+
+/// The circumcentre of `s`, `b`, `c` (a Delaunay triangle), as a vertex of the cell of `s`.
+///
+/// Unless `shared` (the vertex is shared by more than three cells: co-circular sites), it is
+/// computed canonically: from the three sites in lexicographic order, in the frame of the
+/// smaller end of the triangle's shortest edge (where the construction is best conditioned), so
+/// that the three cells of the triangle get the same bits; accepted within 2 ulps of the exact
+/// vertex, else correctly rounded. A shared vertex is always correctly rounded, so that cells
+/// that compute it from different triangles of a co-circular fan agree.
+pub(crate) fn circumcenter(
+    s: Point,
+    b: Point,
+    c: Point,
+    shared: bool,
+    counts: &mut Counts,
+) -> Vertex {
+    let def = Def::Circum(b, c);
+    if !shared {
+        let (mut t0, mut t1, mut t2) = (s, b, c);
+        if lex_less(t1, t0) {
+            std::mem::swap(&mut t0, &mut t1);
+        }
+        if lex_less(t2, t1) {
+            std::mem::swap(&mut t1, &mut t2);
+            if lex_less(t1, t0) {
+                std::mem::swap(&mut t0, &mut t1);
+            }
+        }
+        let (l01, l02, l12) = ((t1 - t0).norm2(), (t2 - t0).norm2(), (t2 - t1).norm2());
+        let (o, p, q) = if l12 < l01 && l12 < l02 {
+            (t1, t0, t2)
+        } else {
+            (t0, t1, t2)
+        };
+        if let Some((cx, cy, ex, ey)) = circum_fast(o, p, q) {
+            let (ax, ay) = (o.x + cx, o.y + cy);
+            let (gx, gy) = (ulp(ax), ulp(ay));
+            if ex <= 1.5 * gx && ey <= 1.5 * gy {
+                let abs = Point::new(ax, ay);
+                let abs_err = (ex + 0.5 * gx).max(ey + 0.5 * gy) * (1.0 + 8.0 * U);
+                let (rel, err) = if o == s {
+                    (Point::new(cx, cy), ex.max(ey))
+                } else {
+                    let (dx, dy) = (o.x - s.x, o.y - s.y);
+                    let r = Point::new(dx + cx, dy + cy);
+                    let e = ex.max(ey) + U * (dx.abs().max(dy.abs()) + r.x.abs().max(r.y.abs()));
+                    (r, e)
+                };
+                if err <= REL_BOUND * rel.x.abs().max(rel.y.abs()) {
+                    return Vertex {
+                        abs,
+                        rel,
+                        err,
+                        abs_err,
+                        def,
+                    };
+                }
+                // The canonical value stands; the coordinates relative to this cell's site
+                // come from the exact vertex.
+                counts.exact += 1;
+                let e =
+                    exact::circumcenter(s, b, c).expect("a Delaunay triangle is not degenerate");
+                let rel = exact::round_relative(&e, s);
+                return Vertex {
+                    abs,
+                    rel,
+                    err: U * rel.x.abs().max(rel.y.abs()),
+                    abs_err,
+                    def,
+                };
+            }
+        }
+    }
+    rounded_circumcenter(s, b, c, counts)
+}
+
+/// The circumcentre of `s`, `b`, `c`, correctly rounded: double relative to `s` with a
+/// certificate, double-double, or exact rationals.
+fn rounded_circumcenter(s: Point, b: Point, c: Point, counts: &mut Counts) -> Vertex {
+    let def = Def::Circum(b, c);
+    if let Some((cx, cy, ex, ey)) = circum_fast(s, b, c) {
         let big = cx.abs().max(cy.abs());
         if ex <= REL_BOUND * big && ey <= REL_BOUND * big {
             if let (Some(ax), Some(ay)) = (certify(s.x, cx, ex), certify(s.y, cy, ey)) {
@@ -223,6 +324,7 @@ pub(crate) fn circumcenter(s: Point, b: Point, c: Point, counts: &mut Counts) ->
                     abs: Point::new(ax, ay),
                     rel: Point::new(cx, cy),
                     err: ex.max(ey),
+                    abs_err: 0.0,
                     def,
                 };
             }
@@ -238,6 +340,7 @@ pub(crate) fn circumcenter(s: Point, b: Point, c: Point, counts: &mut Counts) ->
                     abs: Point::new(ax, ay),
                     rel: Point::new(cx.hi + cx.lo, cy.hi + cy.lo),
                     err: ex.max(ey) + U * big,
+                    abs_err: 0.0,
                     def,
                 };
             }
@@ -249,7 +352,10 @@ pub(crate) fn circumcenter(s: Point, b: Point, c: Point, counts: &mut Counts) ->
 }
 
 /// The intersection of the bisector of `s` and `w` with the vertical line `x = x` (`vertical`)
-/// or the horizontal line `y = x`; `None` when the bisector is parallel to the line.
+/// or the horizontal line `y = x`; `None` when the bisector is parallel to the line. Computed
+/// canonically (in the frame of the lexicographically smaller site, so both cells of the
+/// bisector get the same bits) and accepted within 2 ulps of the exact point, else correctly
+/// rounded.
 pub(crate) fn bisector_at(
     s: Point,
     w: Point,
@@ -259,8 +365,9 @@ pub(crate) fn bisector_at(
 ) -> Option<Vertex> {
     // In the frame where the line is vertical: swap the axes for a horizontal line.
     let sw = |p: Point| if vertical { p } else { Point::new(p.y, p.x) };
-    let (s1, w1) = (sw(s), sw(w));
-    let (dx, dy) = (w1.x - s1.x, w1.y - s1.y);
+    let (o, p) = if lex_less(w, s) { (w, s) } else { (s, w) };
+    let (s1, o1, p1) = (sw(s), sw(o), sw(p));
+    let (dx, dy) = (p1.x - o1.x, p1.y - o1.y);
     if dy == 0.0 {
         return None; // exact: a difference of doubles is 0 only when they are equal
     }
@@ -269,17 +376,30 @@ pub(crate) fn bisector_at(
     } else {
         Def::BisY(w, x)
     };
-    let t = x - s1.x;
+    let t = x - o1.x;
     let half = 0.5 * (dx * dx + dy * dy);
     let y = (half - dx * t) / dy;
     let mn = half + (dx * t).abs();
     let ey = 1.1 * (6.0 * U * mn / dy.abs() + 2.0 * U * y.abs());
-    if ey <= REL_BOUND * t.abs().max(y.abs()) {
-        if let Some(ay) = certify(s1.y, y, ey) {
+    let ay = o1.y + y;
+    let g = ulp(ay);
+    if ey <= 1.5 * g {
+        let abs_err = (ey + 0.5 * g) * (1.0 + 8.0 * U);
+        let ts = x - s1.x;
+        let (ry, err) = if o == s {
+            (y, ey)
+        } else {
+            let d = o1.y - s1.y;
+            let r = d + y;
+            (r, ey + U * (d.abs() + r.abs()))
+        };
+        let err = err.max(U * ts.abs());
+        if err <= REL_BOUND * ts.abs().max(ry.abs()) {
             return Some(Vertex {
                 abs: sw(Point::new(x, ay)),
-                rel: sw(Point::new(t, y)),
-                err: ey.max(U * t.abs()),
+                rel: sw(Point::new(ts, ry)),
+                err,
+                abs_err,
                 def,
             });
         }
@@ -296,6 +416,7 @@ pub(crate) fn corner(s: Point, x: f64, y: f64) -> Vertex {
         abs: Point::new(x, y),
         rel,
         err: U * rel.x.abs().max(rel.y.abs()),
+        abs_err: 0.0,
         def: Def::Corner,
     }
 }
@@ -306,6 +427,7 @@ pub(crate) fn far(s: Point, rel: Point) -> Vertex {
         abs: s + rel,
         rel,
         err: f64::INFINITY,
+        abs_err: f64::INFINITY,
         def: Def::Far,
     }
 }
@@ -316,6 +438,7 @@ fn from_exact(e: &QPoint, s: Point, def: Def) -> Vertex {
         abs: exact::round_point(e),
         rel,
         err: U * rel.x.abs().max(rel.y.abs()),
+        abs_err: 0.0,
         def,
     }
 }
@@ -339,14 +462,22 @@ pub(crate) fn cmp_axis(s: Point, v: &Vertex, vertical: bool, x: f64) -> Ordering
         let o = if vertical { s.x } else { s.y };
         return pick(v.rel).total_cmp(&(x - o));
     }
-    // The nearest double of an exact value is monotonic in it: a strict order of the rounded
-    // value is the exact order; only a tie needs the exact value.
-    match pick(v.abs).partial_cmp(&x) {
-        Some(Ordering::Equal) | None => {}
-        Some(o) => return o,
+    let a = pick(v.abs);
+    if v.abs_err == 0.0 {
+        // The nearest double of an exact value is monotonic in it: a strict order of the
+        // rounded value is the exact order; only a tie needs the exact value.
+        match a.partial_cmp(&x) {
+            Some(Ordering::Equal) | None => {}
+            Some(o) => return o,
+        }
+    } else if a - x > v.abs_err {
+        return Ordering::Greater;
+    } else if x - a > v.abs_err {
+        return Ordering::Less;
     }
     match (v.def, vertical) {
-        (Def::Corner, _) | (Def::BisX(..), true) | (Def::BisY(..), false) => Ordering::Equal,
+        (Def::Corner, _) => a.total_cmp(&x),
+        (Def::BisX(_, c), true) | (Def::BisY(_, c), false) => c.total_cmp(&x),
         _ => {
             let e = exact_point(s, v).expect("not a far point");
             let c = if vertical { e.x } else { e.y };
@@ -399,13 +530,20 @@ mod tests {
             };
             let want = exact_round(a, b, c);
             for (s, p, q) in [(a, b, c), (b, c, a), (c, a, b)] {
-                assert_eq!(circumcenter(s, p, q, &mut counts).abs, want);
+                assert_eq!(circumcenter(s, p, q, true, &mut counts).abs, want);
             }
+            // Canonical: the same bits in the three frames, within 2 ulps.
+            let v = circumcenter(a, b, c, false, &mut counts).abs;
+            for (s, p, q) in [(b, c, a), (c, a, b)] {
+                assert_eq!(circumcenter(s, p, q, false, &mut counts).abs, v);
+            }
+            assert!((v.x - want.x).abs() <= 2.0 * ulp(want.x));
+            assert!((v.y - want.y).abs() <= 2.0 * ulp(want.y));
         }
         // The certificates settle almost all of them without the exact path.
         assert!(counts.exact < 60, "{} exact of 6000", counts.exact);
         assert!(
-            counts.double_double < 1500,
+            counts.double_double < 2000,
             "{} double-double of 6000",
             counts.double_double
         );
@@ -426,12 +564,21 @@ mod tests {
         let want = exact_round(a, b, c);
         assert!((want - Point::new(782.86135987629223, 7.1266034734924162)).norm2() < 1e-24);
         for (s, p, q) in [(a, b, c), (b, c, a), (c, a, b)] {
-            let v = circumcenter(s, p, q, &mut counts);
-            assert_eq!(v.abs, want, "frame {s:?}");
+            let v = circumcenter(s, p, q, false, &mut counts);
+            assert!(
+                (v.abs - want).norm2().sqrt() <= 4.0 * ulp(want.x),
+                "frame {s:?}"
+            );
             let rel = v.abs - s;
             assert!((v.rel - rel).norm2().sqrt() < 1e-9);
         }
-        assert!(counts.exact >= 1);
+        // The frame of the close pair is well conditioned: no exact arithmetic needed, and the
+        // three cells get the same bits.
+        let v: Vec<Point> = [(a, b, c), (b, c, a), (c, a, b)]
+            .iter()
+            .map(|&(s, p, q)| circumcenter(s, p, q, false, &mut counts).abs)
+            .collect();
+        assert!(v[0] == v[1] && v[1] == v[2], "{v:?}");
     }
 
     #[test]
@@ -456,6 +603,7 @@ mod tests {
             Point::new(0.0, 0.0),
             Point::new(2.0, 0.0),
             Point::new(0.0, 2.0),
+            false,
             &mut counts,
         );
         assert_eq!(c.abs, Point::new(1.0, 1.0));

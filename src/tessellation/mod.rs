@@ -67,7 +67,7 @@ use chunk::{assemble, run_cells, CellChunk};
 pub(crate) use hilbert::hilbert_order;
 use spade::Triangulation;
 use split::{split_cells, SPLIT_MIN_SITES};
-use triangulate::{find_seed, handles, triangulate};
+use triangulate::{degenerate_edges, find_seed, handles, triangulate};
 use validate::validate_sites;
 
 /// Edge label: the edge lies on the domain's `y = y_min` side.
@@ -120,8 +120,32 @@ pub struct Tessellation {
     perimeter: Vec<f64>,
     quality: Vec<f64>,
     on_border: Vec<bool>,
-    exact_vertices: usize,
-    collapsed_edges: usize,
+    stats: ConstructionStats,
+}
+
+/// How a tessellation's vertices and areas were computed: how often the floating-point error
+/// bounds sent the work to the slower certified paths. A vertex shared by three cells is
+/// computed, and counted, once per cell.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct ConstructionStats {
+    /// Circumcentres certified only by the double-double stage.
+    pub double_double_vertices: usize,
+    /// Vertices computed in exact rational arithmetic.
+    pub exact_vertices: usize,
+    /// Cell areas recomputed exactly (thin cells, where the vertices' error bounds are loose
+    /// against the area).
+    pub exact_areas: usize,
+    /// Voronoi edges collapsed by the edge tolerance (each counted in both of its cells).
+    pub collapsed_edges: usize,
+}
+
+impl ConstructionStats {
+    fn add(&mut self, o: &ConstructionStats) {
+        self.double_double_vertices += o.double_double_vertices;
+        self.exact_vertices += o.exact_vertices;
+        self.exact_areas += o.exact_areas;
+        self.collapsed_edges += o.collapsed_edges;
+    }
 }
 
 /// Read-only view of one cell.
@@ -251,21 +275,13 @@ impl Tessellation {
             perimeter: Vec::new(),
             quality: Vec::new(),
             on_border: Vec::new(),
-            exact_vertices: 0,
-            collapsed_edges: 0,
+            stats: ConstructionStats::default(),
         }
     }
 
-    /// How many vertex constructions fell back to exact arithmetic (their floating-point error
-    /// bound could not certify the rounding). A vertex shared by three cells may count three
-    /// times.
-    pub fn exact_vertex_count(&self) -> usize {
-        self.exact_vertices
-    }
-
-    /// How many Voronoi edges the edge tolerance collapsed (each counted in both of its cells).
-    pub fn collapsed_edge_count(&self) -> usize {
-        self.collapsed_edges
+    /// How the vertices and areas were computed (see [`ConstructionStats`]).
+    pub fn construction_stats(&self) -> ConstructionStats {
+        self.stats
     }
 
     /// The domain rectangle.
@@ -393,7 +409,13 @@ fn build(
                 let (p, q) = prev_next[c];
                 for o in [p, q] {
                     if o != u32::MAX {
-                        sc.nbr.push((sites[o as usize], o as i32, true));
+                        sc.nbr.push(cell::Neighbor {
+                            p: sites[o as usize],
+                            cell: o as i32,
+                            inner: true,
+                            deg: false,
+                            opp_deg: false,
+                        });
                     }
                 }
                 strip_cell(sites[c], &domain, sc);
@@ -413,8 +435,9 @@ fn build(
                 None => {
                     let dt = triangulate(sites, hilbert_cells, seed)?;
                     let handle_of = handles(&dt, m);
+                    let deg = degenerate_edges(&dt, parallel);
                     let cell_fn = |c: usize, sc: &mut Scratch, out: &mut CellChunk| {
-                        cell::delaunay_cell(sites[c], dt.vertex(handle_of[c]), &domain, sc);
+                        cell::delaunay_cell(sites[c], dt.vertex(handle_of[c]), &deg, &domain, sc);
                         out.push(sites[c], sc, tol);
                         true
                     };

@@ -3,7 +3,7 @@
 
 use super::cell::{delaunay_cell, PVertex, Scratch};
 use super::chunk::{run_cells, CellChunk};
-use super::triangulate::{find_seed, handles, triangulate, Dt};
+use super::triangulate::{degenerate_edges, find_seed, handles, triangulate, Dt};
 use crate::error::Result;
 use crate::geometry::{Point, Rect};
 use spade::handles::FixedVertexHandle;
@@ -173,22 +173,26 @@ pub(super) fn split_cells(
     );
     let (dt1, dt2) = (dt1?, dt2?);
     drop((list1, list2));
-    let (hd1, hd2) = rayon::join(|| handles(&dt1, m), || handles(&dt2, m));
-    let half_cell = |dt: &Dt, hd: &[FixedVertexHandle], c: usize, sc: &mut Scratch| {
-        delaunay_cell(sites[c], dt.vertex(hd[c]), domain, sc);
-    };
+    let ((hd1, deg1), (hd2, deg2)) = rayon::join(
+        || (handles(&dt1, m), degenerate_edges(&dt1, true)),
+        || (handles(&dt2, m), degenerate_edges(&dt2, true)),
+    );
+    let half_cell =
+        |dt: &Dt, hd: &[FixedVertexHandle], deg: &[bool], c: usize, sc: &mut Scratch| {
+            delaunay_cell(sites[c], dt.vertex(hd[c]), deg, domain, sc);
+        };
     let safe_in = |k: u8, c: usize, sc: &Scratch| {
         for_each_disk_cell(&grid, sites[c], &sc.a, |g| covered[g] & (1 << k) != 0)
     };
     let f1 = |c: usize, sc: &mut Scratch, out: &mut CellChunk| {
-        half_cell(&dt1, &hd1, c, sc);
+        half_cell(&dt1, &hd1, &deg1, c, sc);
         safe_in(0, c, sc) && {
             out.push(sites[c], sc, tol);
             true
         }
     };
     let f2 = |c: usize, sc: &mut Scratch, out: &mut CellChunk| {
-        half_cell(&dt2, &hd2, c, sc);
+        half_cell(&dt2, &hd2, &deg2, c, sc);
         safe_in(1, c, sc) && {
             out.push(sites[c], sc, tol);
             true
@@ -210,9 +214,9 @@ pub(super) fn split_cells(
     for &c in &failed {
         let c = c as usize;
         if side[c] == 0 {
-            half_cell(&dt1, &hd1, c, &mut sc);
+            half_cell(&dt1, &hd1, &deg1, c, &mut sc);
         } else {
-            half_cell(&dt2, &hd2, c, &mut sc);
+            half_cell(&dt2, &hd2, &deg2, c, &mut sc);
         }
         needed[grid.cell(sites[c])] = true;
         for_each_disk_cell(&grid, sites[c], &sc.a, |g| {
@@ -220,7 +224,7 @@ pub(super) fn split_cells(
             true
         });
     }
-    drop((dt1, dt2, hd1, hd2));
+    drop((dt1, dt2, hd1, hd2, deg1, deg2));
     let seam: Vec<u32> = hilbert_cells
         .iter()
         .copied()
@@ -236,8 +240,9 @@ pub(super) fn split_cells(
     super::tests::SEAM_REBUILDS.fetch_add(failed.len(), std::sync::atomic::Ordering::Relaxed);
     let dt = triangulate(sites, &seam, seed)?;
     let hd = handles(&dt, m);
+    let deg = degenerate_edges(&dt, true);
     let f = |c: usize, sc: &mut Scratch, out: &mut CellChunk| {
-        delaunay_cell(sites[c], dt.vertex(hd[c]), domain, sc);
+        delaunay_cell(sites[c], dt.vertex(hd[c]), &deg, domain, sc);
         out.push(sites[c], sc, tol);
         true
     };

@@ -2,7 +2,7 @@
 //! Hilbert order.
 
 use crate::error::{Error, Result};
-use crate::geometry::{orient2d, Point};
+use crate::geometry::{incircle, orient2d, Point};
 use spade::handles::FixedVertexHandle;
 use spade::{DelaunayTriangulation, HasPosition, Point2, Triangulation};
 
@@ -76,4 +76,34 @@ pub(super) fn handles(dt: &Dt, m: usize) -> Vec<FixedVertexHandle> {
         h[v.data().cell as usize] = v.fix();
     }
     h
+}
+
+/// For each undirected edge of `dt` (by index): whether both its triangles are inner and
+/// co-circular (exact in-circle test), i.e. whether it is dual to a zero-length Voronoi edge.
+/// Computed once per edge, for the cells of its two end points and of its two opposite
+/// vertices.
+pub(super) fn degenerate_edges(dt: &Dt, parallel: bool) -> Vec<bool> {
+    use rayon::prelude::*;
+    use spade::handles::FixedUndirectedEdgeHandle;
+    let test = |&h: &FixedUndirectedEdgeHandle| {
+        let e = dt.undirected_edge(h).as_directed();
+        let r = e.rev();
+        match (e.opposite_vertex(), r.opposite_vertex()) {
+            (Some(c), Some(d)) => {
+                let pt = |v: spade::handles::VertexHandle<'_, SiteVertex>| {
+                    Point::new(v.position().x, v.position().y)
+                };
+                incircle(pt(e.from()), pt(e.to()), pt(c), pt(d)) == 0.0
+            }
+            _ => false,
+        }
+    };
+    // Fixed handles are numbered 0..n in iteration order.
+    let edges: Vec<FixedUndirectedEdgeHandle> = dt.fixed_undirected_edges().collect();
+    debug_assert!(edges.iter().enumerate().all(|(i, h)| h.index() == i));
+    if parallel {
+        edges.par_iter().map(test).collect()
+    } else {
+        edges.iter().map(test).collect()
+    }
 }
