@@ -49,56 +49,88 @@ impl CellChunk {
     /// `tol` (absolute; 0 keeps every edge). Area, perimeter and quality come from the
     /// vertices relative to the site, the stored vertices are the absolute ones.
     pub fn push(&mut self, site: Point, sc: &mut Scratch, tol: f64) {
-        if tol > 0.0 {
+        let mut m = measure(&sc.a, tol);
+        if m.near_tol {
             collapse::collapse_short_edges(site, &mut sc.a, tol, &mut self.merged, &mut sc.b);
+            m = measure(&sc.a, 0.0);
         }
-        let poly: &mut Vec<PVertex> = &mut sc.a;
-        // Start at the edge with the smallest label (labels are distinct within a cell), so the
-        // stored polygon does not depend on which triangulation or thread produced it.
-        if let Some(first) = (0..poly.len()).min_by_key(|&k| poly[k].label) {
-            poly.rotate_left(first);
-        }
+        let poly: &[PVertex] = &sc.a;
         let n = poly.len();
-        let mut a2 = 0.0;
-        let mut per = 0.0;
-        let mut sum_l2 = 0.0;
-        let mut border = false;
-        for k in 0..n {
-            let p = poly[k].v.rel;
-            let q = poly[if k + 1 == n { 0 } else { k + 1 }].v.rel;
-            a2 += p.cross(q);
-            let l2 = (q - p).norm2();
-            sum_l2 += l2;
-            per += l2.sqrt();
-            border |= poly[k].label < 0;
-            self.vertices.push(poly[k].v.abs);
-            self.labels.push(poly[k].label);
-        }
-        let mut area = 0.5 * a2;
+        let mut area = 0.5 * m.a2;
         // The error of the area from the vertices' errors: each vertex moves the area by at
         // most its error times the distance between its neighbours. Where that bound is loose
         // against the area (a thin cell: near-duplicate sites, ulp-spaced grids), the area is
         // recomputed exactly from the exact vertices.
-        let mut bound = 0.0;
-        for k in 0..n {
-            let prev = poly[(k + n - 1) % n].v.rel;
-            let next = poly[(k + 1) % n].v.rel;
-            let d = next - prev;
-            bound += poly[k].v.err * (d.x.abs() + d.y.abs());
-        }
-        bound = 0.5 * bound + (n as f64) * f64::EPSILON * area.abs();
+        let bound = 0.5 * m.bound + (n as f64) * f64::EPSILON * area.abs();
         if !(bound <= 1e-13 * area.abs()) {
             if let Some(a) = exact_area(site, poly) {
                 area = a;
                 self.stats.exact_areas += 1;
             }
         }
+        // Start at the edge with the smallest label (labels are distinct within a cell), so the
+        // stored polygon does not depend on which triangulation or thread produced it.
+        let first = (0..n).min_by_key(|&k| poly[k].label).unwrap_or(0);
+        for v in poly[first..].iter().chain(&poly[..first]) {
+            self.vertices.push(v.v.abs);
+            self.labels.push(v.label);
+        }
         self.counts.push(n as u32);
         self.area.push(area);
-        self.perimeter.push(per);
-        self.quality.push(quality_from_parts(n, area, sum_l2));
-        self.on_border.push(border);
+        self.perimeter.push(m.per);
+        self.quality.push(quality_from_parts(n, area, m.sum_l2));
+        self.on_border.push(m.border);
     }
+}
+
+/// The measures of a cell polygon from its site-relative vertices.
+struct Measures {
+    a2: f64,
+    per: f64,
+    sum_l2: f64,
+    border: bool,
+    /// Sum over vertices of the error bound times the distance between the neighbours.
+    bound: f64,
+    /// Whether an edge may be shorter than the tolerance (a cheap filter on the absolute
+    /// vertices, symmetric in an edge's two ends).
+    near_tol: bool,
+}
+
+fn measure(poly: &[PVertex], tol: f64) -> Measures {
+    let n = poly.len();
+    let mut m = Measures {
+        a2: 0.0,
+        per: 0.0,
+        sum_l2: 0.0,
+        border: false,
+        bound: 0.0,
+        near_tol: false,
+    };
+    if n == 0 {
+        return m;
+    }
+    let mut prev = poly[n - 1].v.rel;
+    for k in 0..n {
+        let cur = &poly[k];
+        let nx = &poly[if k + 1 == n { 0 } else { k + 1 }];
+        let (p, q) = (cur.v.rel, nx.v.rel);
+        m.a2 += p.cross(q);
+        let l2 = (q - p).norm2();
+        m.sum_l2 += l2;
+        m.per += l2.sqrt();
+        m.border |= cur.label < 0;
+        let d = q - prev;
+        m.bound += cur.v.err * (d.x.abs() + d.y.abs());
+        if tol > 0.0 {
+            let (pa, pb) = (cur.v.abs, nx.v.abs);
+            let e = pb - pa;
+            let mag = pa.x.abs().max(pa.y.abs()).max(pb.x.abs()).max(pb.y.abs());
+            m.near_tol |=
+                e.x.abs().max(e.y.abs()) <= tol + 16.0 * f64::EPSILON * mag + f64::MIN_POSITIVE;
+        }
+        prev = p;
+    }
+    m
 }
 
 /// The tessellation (without `sites` and `input_cell`, which the caller fills in) from the

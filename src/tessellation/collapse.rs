@@ -89,7 +89,7 @@ pub(super) fn collapse_short_edges(
     if n < 4 {
         return;
     }
-    // Cheap filter first: most cells have no edge anywhere near the tolerance.
+    // The caller's filter found an edge near the tolerance; this one picks the edges.
     let near = |k: usize| {
         let (pa, pb) = (poly[k].v.abs, poly[(k + 1) % n].v.abs);
         let d = pb - pa;
@@ -97,9 +97,6 @@ pub(super) fn collapse_short_edges(
         let mag = pa.x.abs().max(pa.y.abs()).max(pb.x.abs()).max(pb.y.abs());
         d.x.abs().max(d.y.abs()) <= tol + 16.0 * f64::EPSILON * mag + f64::MIN_POSITIVE
     };
-    if !(0..n).any(near) {
-        return;
-    }
     let short: Vec<bool> = (0..n)
         .map(|k| {
             near(k)

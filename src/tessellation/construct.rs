@@ -210,18 +210,21 @@ fn circum_fast(o: Point, p: Point, q: Point) -> Option<(f64, f64, f64, f64)> {
     let (vx, vy) = (q.x - o.x, q.y - o.y);
     let d = 2.0 * (ux * vy - uy * vx);
     let md = 2.0 * ((ux * vy).abs() + (uy * vx).abs());
-    let rd = 5.0 * U * md / d.abs();
+    // One division: the quotients are products with 1/d (one more rounding, in the bound).
+    let inv = 1.0 / d;
+    let ainv = inv.abs();
+    let rd = 5.0 * U * md * ainv;
     if !(rd < 1e-3) {
         return None;
     }
     let u2 = ux * ux + uy * uy;
     let v2 = vx * vx + vy * vy;
-    let (cx, cy) = ((vy * u2 - uy * v2) / d, (ux * v2 - vx * u2) / d);
+    let (cx, cy) = ((vy * u2 - uy * v2) * inv, (ux * v2 - vx * u2) * inv);
     let mx = vy.abs() * u2 + uy.abs() * v2;
     let my = ux.abs() * v2 + vx.abs() * u2;
     let k = 1.1 * (1.0 + 2.0 * rd);
-    let ex = k * (8.0 * U * mx / d.abs() + cx.abs() * rd) + U * cx.abs();
-    let ey = k * (8.0 * U * my / d.abs() + cy.abs() * rd) + U * cy.abs();
+    let ex = k * (8.0 * U * mx * ainv + cx.abs() * rd) + 2.0 * U * cx.abs();
+    let ey = k * (8.0 * U * my * ainv + cy.abs() * rd) + 2.0 * U * cy.abs();
     Some((cx, cy, ex, ey))
 }
 
