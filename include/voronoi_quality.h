@@ -721,6 +721,34 @@ typedef struct vq_tessellation_options {
 } vq_tessellation_options;
 
 /**
+ * How a tessellation's vertices and areas were computed: how often the floating-point error
+ * bounds sent the work to the slower certified paths (a vertex is counted once per cell that
+ * computes it). Filled by `vq_tessellation_construction_stats`.
+ */
+typedef struct vq_construction_stats {
+  /**
+   * `sizeof(vq_construction_stats)` as the caller knows it; set it before the call.
+   */
+  size_t struct_size;
+  /**
+   * Circumcentres certified only by the double-double stage.
+   */
+  uint64_t double_double_vertices;
+  /**
+   * Vertices computed in exact rational arithmetic.
+   */
+  uint64_t exact_vertices;
+  /**
+   * Cell areas recomputed exactly (thin cells).
+   */
+  uint64_t exact_areas;
+  /**
+   * Voronoi edges collapsed by the edge tolerance (counted in both of their cells).
+   */
+  uint64_t collapsed_edges;
+} vq_construction_stats;
+
+/**
  * Everything about one cell, as returned by `vq_tessellation_cell`. The pointers borrow from the
  * tessellation and stay valid until it is freed.
  */
@@ -1507,15 +1535,32 @@ struct vq_rect vq_rect_for_image(size_t width, size_t height);
  * `options` may be NULL (defaults). On success `*out` receives a new handle; on failure it is
  * set to NULL (when `out` itself is not NULL).
  *
+ * Coordinates (of the sites and the domain) must be 0 or have a magnitude in
+ * [2^-142, 2^201] (about 1.8e-43 to 3.2e60, the range of the exact predicates).
+ *
+ * Every vertex is within 2 ulps of the exact vertex of the double inputs and has the same
+ * value in every cell that uses it; areas, perimeters and qualities are computed from the
+ * vertices relative to each cell's site (accurate where the vertices, far from the origin,
+ * round to few doubles); a cell counts its distinct exact vertices, and where two of them
+ * round to the same double it lists both, equal. Voronoi edges shorter than
+ * `options->edge_tolerance` times the domain's diagonal are collapsed in both of their cells.
+ *
  * Errors: NULL `sites` or `out`, zero sites, more than INT32_MAX sites (overflow), NaN/inf
- * coordinates (the message names the site index), a site outside the domain, an empty,
- * inverted or non-finite domain.
+ * coordinates (the message names the site index), coordinates outside the range above, a
+ * site outside the domain, an empty, inverted or non-finite domain, an `edge_tolerance`
+ * outside [0, 1e-3], a `struct_size` this library does not know.
  */
 enum vq_status vq_tessellation_new(const struct vq_point *sites,
                                    size_t n_sites,
                                    struct vq_rect domain,
                                    const struct vq_tessellation_options *options,
                                    struct vq_tessellation **out);
+
+/**
+ * Fills `*out` (whose `struct_size` the caller sets) with the construction statistics of `t`.
+ */
+enum vq_status vq_tessellation_construction_stats(const struct vq_tessellation *t,
+                                                  struct vq_construction_stats *out);
 
 /**
  * Releases a tessellation. NULL is allowed.

@@ -325,6 +325,16 @@ class tessellation {
         check(vq_tessellation_new(sites, n, domain, &options, &p));
         h_ = handle_type(p);
     }
+    /** The tessellation with explicit options (from vq_tessellation_options_default()). */
+    tessellation(const vq_point *sites, std::size_t n, const vq_rect &domain,
+                 const vq_tessellation_options &options) {
+        vq_tessellation *p = nullptr;
+        check(vq_tessellation_new(sites, n, domain, &options, &p));
+        h_ = handle_type(p);
+    }
+    tessellation(const std::vector<vq_point> &sites, const vq_rect &domain,
+                 const vq_tessellation_options &options)
+        : tessellation(sites.data(), sites.size(), domain, options) {}
     tessellation(const std::vector<vq_point> &sites, const vq_rect &domain,
                  std::uint32_t threads = 0)
         : tessellation(sites.data(), sites.size(), domain, threads) {}
@@ -332,6 +342,13 @@ class tessellation {
         : tessellation(sites.data(), sites.size(), domain, threads) {}
 
     std::size_t cell_count() const { return get_size(vq_tessellation_cell_count); }
+    /** How often the vertices and areas took the certified slow paths. */
+    vq_construction_stats construction_stats() const {
+        vq_construction_stats s{};
+        s.struct_size = sizeof s;
+        check(vq_tessellation_construction_stats(h_.get(), &s));
+        return s;
+    }
     std::size_t site_count() const { return get_size(vq_tessellation_site_count); }
     vq_rect domain() const {
         vq_rect r;

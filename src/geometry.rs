@@ -177,7 +177,7 @@ pub(crate) fn check_coordinate_range(v: f64, what: impl FnOnce() -> String) -> R
         return Err(Error::new(
             ErrorKind::InvalidArgument,
             format!(
-                "{} = {v} is outside the supported coordinate range (0 or {MIN_COORDINATE:e} <= |v| <= {MAX_COORDINATE:e})",
+                "{} = {v:e} is outside the supported coordinate range (0 or {MIN_COORDINATE:e} <= |v| <= {MAX_COORDINATE:e})",
                 what()
             ),
         ));

@@ -166,9 +166,20 @@ pub struct vq_cell {
 /// `options` may be NULL (defaults). On success `*out` receives a new handle; on failure it is
 /// set to NULL (when `out` itself is not NULL).
 ///
+/// Coordinates (of the sites and the domain) must be 0 or have a magnitude in
+/// [2^-142, 2^201] (about 1.8e-43 to 3.2e60, the range of the exact predicates).
+///
+/// Every vertex is within 2 ulps of the exact vertex of the double inputs and has the same
+/// value in every cell that uses it; areas, perimeters and qualities are computed from the
+/// vertices relative to each cell's site (accurate where the vertices, far from the origin,
+/// round to few doubles); a cell counts its distinct exact vertices, and where two of them
+/// round to the same double it lists both, equal. Voronoi edges shorter than
+/// `options->edge_tolerance` times the domain's diagonal are collapsed in both of their cells.
+///
 /// Errors: NULL `sites` or `out`, zero sites, more than INT32_MAX sites (overflow), NaN/inf
-/// coordinates (the message names the site index), a site outside the domain, an empty,
-/// inverted or non-finite domain.
+/// coordinates (the message names the site index), coordinates outside the range above, a
+/// site outside the domain, an empty, inverted or non-finite domain, an `edge_tolerance`
+/// outside [0, 1e-3], a `struct_size` this library does not know.
 #[no_mangle]
 pub unsafe extern "C" fn vq_tessellation_new(
     sites: *const vq_point,
@@ -221,6 +232,60 @@ unsafe fn read_options(p: *const vq_tessellation_options) -> Result<vq_tessellat
     }
     o.struct_size = full;
     Ok(o)
+}
+
+/// How a tessellation's vertices and areas were computed: how often the floating-point error
+/// bounds sent the work to the slower certified paths (a vertex is counted once per cell that
+/// computes it). Filled by `vq_tessellation_construction_stats`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default)]
+pub struct vq_construction_stats {
+    /// `sizeof(vq_construction_stats)` as the caller knows it; set it before the call.
+    pub struct_size: usize,
+    /// Circumcentres certified only by the double-double stage.
+    pub double_double_vertices: u64,
+    /// Vertices computed in exact rational arithmetic.
+    pub exact_vertices: u64,
+    /// Cell areas recomputed exactly (thin cells).
+    pub exact_areas: u64,
+    /// Voronoi edges collapsed by the edge tolerance (counted in both of their cells).
+    pub collapsed_edges: u64,
+}
+
+/// Fills `*out` (whose `struct_size` the caller sets) with the construction statistics of `t`.
+#[no_mangle]
+pub unsafe extern "C" fn vq_tessellation_construction_stats(
+    t: *const vq_tessellation,
+    out: *mut vq_construction_stats,
+) -> vq_status {
+    guard(|| {
+        let t = unsafe { tess(t) }?;
+        if out.is_null() {
+            return Err(Error::invalid("out is NULL"));
+        }
+        // SAFETY: `out` is non-null and points to at least `struct_size` writable bytes.
+        let size = unsafe { std::ptr::read_unaligned(out as *const usize) };
+        let full = std::mem::size_of::<vq_construction_stats>();
+        if size < std::mem::size_of::<usize>() || size > full {
+            return Err(Error::invalid(format!(
+                "vq_construction_stats.struct_size is {size}: set it to \
+                 sizeof(vq_construction_stats) (this library knows sizes up to {full})"
+            )));
+        }
+        let s = t.construction_stats();
+        let v = vq_construction_stats {
+            struct_size: size,
+            double_double_vertices: s.double_double_vertices as u64,
+            exact_vertices: s.exact_vertices as u64,
+            exact_areas: s.exact_areas as u64,
+            collapsed_edges: s.collapsed_edges as u64,
+        };
+        // SAFETY: `size` bytes are writable at `out` and readable from `v`.
+        unsafe {
+            std::ptr::copy_nonoverlapping(&v as *const _ as *const u8, out as *mut u8, size);
+        }
+        Ok(())
+    })
 }
 
 /// Releases a tessellation. NULL is allowed.
