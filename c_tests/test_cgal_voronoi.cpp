@@ -122,9 +122,12 @@ static RefCells cgal_cells(const Dataset& ds) {
     return R;
 }
 
-static vq_tessellation* build_ours(const Dataset& ds, uint32_t threads) {
+static vq_tessellation* build_ours(const Dataset& ds, uint32_t threads, double edge_tolerance = 0.0) {
     vq_tessellation_options o = vq_tessellation_options_default();
     o.threads = threads;
+    // CGAL gives the exact-predicate diagram of the double inputs: compare with ours without
+    // the edge tolerance (run_dataset prints what the default tolerance collapses).
+    o.edge_tolerance = edge_tolerance;
     vq_tessellation* t = nullptr;
     vq_status st = vq_tessellation_new(ds.sites.data(), ds.sites.size(), ds.domain, &o, &t);
     if (st != VQ_STATUS_OK) {
@@ -150,9 +153,10 @@ struct Expect {
     bool compare_counts = true;
 };
 
-// Our own invariants: at least 3 vertices, no two consecutive (cyclically) bitwise-identical
-// vertices (zero-length edges must be collapsed), counter-clockwise, area matching the polygon.
-static size_t check_invariants(const Dataset& ds, vq_tessellation* t, size_t m) {
+// Our own invariants: at least 3 vertices, positive area, and (unless `allow_equal`: the exact
+// diagram, edge_tolerance 0, lists both ends of an edge shorter than their rounding, equal) no
+// two consecutive (cyclically) bitwise-identical vertices.
+static size_t check_invariants(const Dataset& ds, vq_tessellation* t, size_t m, bool allow_equal) {
     size_t bad = 0;
     for (size_t c = 0; c < m; c++) {
         vq_cell cell;
@@ -161,7 +165,7 @@ static size_t check_invariants(const Dataset& ds, vq_tessellation* t, size_t m) 
         bool ok = n >= 3 && cell.area > 0;
         for (size_t k = 0; k < n && ok; k++) {
             const vq_point &a = cell.vertices[k], &b = cell.vertices[(k + 1) % n];
-            if (a.x == b.x && a.y == b.y) ok = false;
+            if (!allow_equal && a.x == b.x && a.y == b.y) ok = false;
         }
         if (!ok) {
             if (bad < 3) {
@@ -257,11 +261,27 @@ static void run_dataset(const Dataset& ds, Expect ex = Expect()) {
     } else {
         std::printf("  (ill-conditioned border: vertex counts / q not compared)\n");
     }
-    size_t inv = check_invariants(ds, t, m);
+    size_t inv = check_invariants(ds, t, m, true);
     CHECK(inv == 0, "%s: %zu cells violate the polygon invariants", ds.name.c_str(), inv);
     CHECK(sum.count == m, "%s: summary count %zu", ds.name.c_str(), (size_t)sum.count);
     CHECK(std::fabs(sum_area - dom_area) <= 1e-9 * dom_area, "%s: areas sum to %.17g, domain %.17g",
           ds.name.c_str(), sum_area, dom_area);
+
+    // What the default edge tolerance collapses on this data set.
+    vq_tessellation* td = build_ours(ds, 1, vq_tessellation_options_default().edge_tolerance);
+    if (td) {
+        vq_construction_stats st{};
+        st.struct_size = sizeof st;
+        vq_tessellation_construction_stats(td, &st);
+        size_t mt = 0;
+        vq_tessellation_cell_count(td, &mt);
+        size_t inv_d = check_invariants(ds, td, mt, false);
+        CHECK(inv_d == 0, "%s (default edge tolerance): %zu cells violate the polygon invariants", ds.name.c_str(), inv_d);
+        std::printf("  default edge tolerance: %llu edge ends collapsed; slow paths: %llu double-double, %llu exact vertices, %llu exact areas\n",
+                    (unsigned long long)st.collapsed_edges, (unsigned long long)st.double_double_vertices,
+                    (unsigned long long)st.exact_vertices, (unsigned long long)st.exact_areas);
+        vq_tessellation_free(td);
+    }
 
     // threads = 0 (all cores) must give exactly the same tessellation.
     vq_tessellation* t0p = build_ours(ds, 0);

@@ -54,8 +54,17 @@ impl CellChunk {
             collapse::collapse_short_edges(site, &mut sc.a, tol, &mut self.merged, &mut sc.b);
             m = measure(&sc.a, 0.0);
         }
+        // Start at the edge with the smallest label (labels are distinct within a cell), so that
+        // the stored polygon, and the rounding of the sums over it, do not depend on which
+        // triangulation or thread produced it.
+        let n = sc.a.len();
+        if let Some(first) = (0..n).min_by_key(|&k| sc.a[k].label) {
+            if first != 0 {
+                sc.a.rotate_left(first);
+                m = measure(&sc.a, 0.0);
+            }
+        }
         let poly: &[PVertex] = &sc.a;
-        let n = poly.len();
         let mut area = 0.5 * m.a2;
         // The error of the area from the vertices' errors: each vertex moves the area by at
         // most its error times the distance between its neighbours. Where that bound is loose
@@ -68,10 +77,7 @@ impl CellChunk {
                 self.stats.exact_areas += 1;
             }
         }
-        // Start at the edge with the smallest label (labels are distinct within a cell), so the
-        // stored polygon does not depend on which triangulation or thread produced it.
-        let first = (0..n).min_by_key(|&k| poly[k].label).unwrap_or(0);
-        for v in poly[first..].iter().chain(&poly[..first]) {
+        for v in poly {
             self.vertices.push(v.v.abs);
             self.labels.push(v.label);
         }

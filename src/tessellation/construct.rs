@@ -184,6 +184,27 @@ fn circumcenter_dd(s: Point, b: Point, c: Point) -> Option<(Dd, Dd, f64, f64)> {
     Some((cx, cy, ex, ey))
 }
 
+/// The intersection of the bisector of `s` and `w` with the vertical line `x = x`: its `y`
+/// relative to `s` in double-double arithmetic, with an error bound (`None` when the bisector
+/// is parallel to the line).
+fn bisector_dd(s: Point, w: Point, x: f64) -> Option<(Dd, f64)> {
+    let (dx, dy) = (Dd::diff(w.x, s.x), Dd::diff(w.y, s.y));
+    if dy.hi == 0.0 {
+        return None;
+    }
+    let t = Dd::diff(x, s.x);
+    let h = dx.mul(dx).add(dy.mul(dy));
+    let half = Dd {
+        hi: 0.5 * h.hi,
+        lo: 0.5 * h.lo,
+    };
+    let n = half.add(dx.mul(t).neg());
+    let y = n.div(dy);
+    let mn = half.hi.abs() + (dx.hi * t.hi).abs();
+    let ey = 1.1 * (64.0 * U * U * mn / dy.hi.abs() + 8.0 * U * U * y.hi.abs());
+    Some((y, ey))
+}
+
 /// The double nearest to `a + b*` when `b = hi + lo` is within `e` of `b*`, if that can be
 /// certified.
 #[inline]
@@ -403,6 +424,21 @@ pub(crate) fn bisector_at(
                 rel: sw(Point::new(ts, ry)),
                 err,
                 abs_err,
+                def,
+            });
+        }
+    }
+    // Correctly rounded: double-double in the frame of `s`, certified, else exact.
+    if let Some((y, ey)) = bisector_dd(s1, sw(w), x) {
+        let ts = x - s1.x;
+        if let Some(ay) = certify_dd(s1.y, y, ey) {
+            counts.double_double += 1;
+            let ry = y.hi + y.lo;
+            return Some(Vertex {
+                abs: sw(Point::new(x, ay)),
+                rel: sw(Point::new(ts, ry)),
+                err: ey + U * ry.abs().max(ts.abs()),
+                abs_err: 0.0,
                 def,
             });
         }
