@@ -62,6 +62,67 @@
 #define VQ_BORDER_X_MIN -4
 
 /**
+ * Estimated peak bytes per pixel of a study (every generator in parallel, the Lloyd density
+ * table, the copies of the image), measured with `getrusage` on textured images and rounded
+ * up (tests/hostile.rs checks it).
+ */
+#define STUDY_BYTES_PER_PIXEL 128
+
+/**
+ * Estimated peak bytes per pixel of SSIM (two float copies, five blurred maps, scratch).
+ */
+#define SSIM_BYTES_PER_PIXEL 96
+
+/**
+ * Bytes per pixel of a Lloyd density table (`(width + 1) * height` entries of 32 bytes).
+ */
+#define DENSITY_BYTES_PER_PIXEL 32
+
+/**
+ * Estimated peak bytes per pixel of the corner and Canny detectors (float maps, scratch).
+ */
+#define DETECTOR_BYTES_PER_PIXEL 48
+
+/**
+ * Estimated peak bytes per pixel of the SIFT keypoint detector (its pyramids are built in row
+ * bands; 13 bytes a pixel measured).
+ */
+#define KEYPOINT_BYTES_PER_PIXEL 32
+
+/**
+ * Estimated bytes per site of a tessellation and its summaries (the Delaunay triangulation,
+ * the cells' polygons, the per-cell measures).
+ */
+#define TESSELLATION_BYTES_PER_SITE 1024
+
+/**
+ * Largest Lloyd iteration count (`vq_lloyd` `max_iterations`, `vq_centroid_sites` steps, the
+ * study's Lloyd counts).
+ */
+#define MAX_LLOYD_ITERATIONS 100000
+
+/**
+ * Largest thread count of a call (`threads` fields, `vq_sites_set_num_threads`): 256.
+ */
+#define MAX_THREADS 256
+
+/**
+ * Largest Poisson-disk attempt count (candidates tried around each site).
+ */
+#define MAX_POISSON_ATTEMPTS 10000
+
+/**
+ * Default [`Limits::max_memory`]: 2 GiB.
+ */
+#define DEFAULT_MAX_MEMORY (2 << 30)
+
+/**
+ * Default [`Limits::max_pixels`]: `DEFAULT_MAX_MEMORY / STUDY_BYTES_PER_PIXEL` = 2^24, the
+ * pixels of a 4096 x 4096 image: the study of any image the defaults accept fits in 2 GiB.
+ */
+#define DEFAULT_MAX_PIXELS (DEFAULT_MAX_MEMORY / STUDY_BYTES_PER_PIXEL)
+
+/**
  * Position of upsampled pixel 0 in input pixels: the 2x bilinear upsampling puts the centre of
  * upsampled pixel `X` at input coordinate `X / 2 - 1/4`, which OpenCV reports as `X / 2`.
  */
@@ -119,6 +180,11 @@ typedef enum vq_status {
    * An internal error (a bug in the library, e.g. a caught panic).
    */
   VQ_STATUS_INTERNAL = 11,
+  /**
+   * The work exceeds a resource limit (`vq_set_limits`: pixels, estimated memory); the
+   * message names the limit and how to raise it.
+   */
+  VQ_STATUS_LIMIT_EXCEEDED = 12,
 } vq_status;
 
 /**
@@ -194,7 +260,7 @@ typedef struct vq_cell_moments {
  */
 typedef struct vq_lloyd_options {
   /**
-   * Largest number of iterations (at least 1).
+   * Largest number of iterations, 1 to 100000 (others: `VQ_STATUS_INVALID_ARGUMENT`).
    */
   size_t max_iterations;
   /**
@@ -202,7 +268,8 @@ typedef struct vq_lloyd_options {
    */
   double tolerance;
   /**
-   * Worker threads: 0 all cores, 1 the calling thread only, k a pool of k threads.
+   * Worker threads: 0 all cores, 1 the calling thread only, k (at most 256) a pool of k
+   * threads. Above 256: `VQ_STATUS_INVALID_ARGUMENT`.
    */
   size_t threads;
 } vq_lloyd_options;
@@ -249,6 +316,63 @@ typedef struct vq_load_limits {
    */
   uint64_t max_alloc;
 } vq_load_limits;
+
+/**
+ * The library-wide resource limits (`vq_set_limits`): every call that takes an image or a
+ * count estimates the memory it needs before allocating and fails with
+ * `VQ_STATUS_LIMIT_EXCEEDED` (the message names the limit) above them. Grows at its end:
+ * set `struct_size = sizeof(vq_limits)` (`vq_limits_default()` does).
+ *
+ * The estimates: the study 128 bytes per pixel (so the default 2 GiB admit the default
+ * `max_pixels`, 4096 x 4096), SSIM 96, a Lloyd density 32, the corner and Canny detectors 48,
+ * the keypoint detector 32, a tessellation 1024 bytes per site; the decoders check
+ * `max_pixels` from the file's header, before decoding.
+ */
+typedef struct vq_limits {
+  /**
+   * `sizeof(vq_limits)` of the caller's header.
+   */
+  size_t struct_size;
+  /**
+   * Largest image in pixels (`width * height`) any call accepts, 1 to `UINT64_MAX` (no
+   * limit). Default 16777216 (4096^2).
+   */
+  uint64_t max_pixels;
+  /**
+   * Largest estimated memory of one call in bytes, 1 to `UINT64_MAX` (no limit). Default
+   * 2147483648 (2 GiB).
+   */
+  uint64_t max_memory;
+} vq_limits;
+
+/**
+ * Options of `vq_image_load_with_options` and `vq_image_decode`. Grows at its end: start
+ * from `vq_load_options_default()`, which sets `struct_size = sizeof(vq_load_options)`.
+ */
+typedef struct vq_load_options {
+  /**
+   * `sizeof(vq_load_options)` of the caller's header.
+   */
+  size_t struct_size;
+  /**
+   * The decoder's limits (default `vq_load_limits_default()`).
+   */
+  struct vq_load_limits limits;
+  /**
+   * Largest file read, in bytes (default 1 GiB); a larger one is `VQ_STATUS_DECODE` before
+   * it is read.
+   */
+  uint64_t max_file_size;
+  /**
+   * `false` (the default): strict decoding, a truncated or inconsistent file is
+   * `VQ_STATUS_DECODE` with a message saying what is wrong (a JPEG without its end marker or
+   * with less entropy-coded data than its frame needs, a PNG CRC error or missing IEND, a
+   * PNM sample above maxval). `true`: lenient, as the decoders are on their own (missing
+   * JPEG rows filled with gray, CRCs unchecked, samples clamped). Metadata (ICC profiles,
+   * text chunks) is skipped unread in both modes.
+   */
+  bool lenient;
+} vq_load_options;
 
 /**
  * A borrowed 8-bit grayscale image: `height` rows of `width` bytes, row `y` starting at
@@ -970,7 +1094,8 @@ enum vq_status vq_density_total_mass(const struct vq_density *density, double *o
 /**
  * Computes, for each of the `n` sites, the mass, centroid and energy of its Voronoi cell in
  * the density's image domain (equal sites share a cell and get the same values) into
- * `out[0..n]`, on `threads` threads (0: all cores).
+ * `out[0..n]`, on `threads` threads (0: all cores; at most 256, else
+ * `VQ_STATUS_INVALID_ARGUMENT`).
  */
 enum vq_status vq_cell_moments_compute(const struct vq_density *density,
                                        const struct vq_point *sites,
@@ -990,6 +1115,9 @@ struct vq_lloyd_options vq_lloyd_options_default(void);
  * `out_site_count`; the per-iteration figures to `out_steps` (capacity `steps_capacity`,
  * which must be at least `max_iterations`; may be NULL when 0) and their count to
  * `out_step_count`; whether the tolerance was reached to `out_converged` (may be NULL).
+ * `options->max_iterations` is 1 to 100000 and `options->threads` 0 to 256
+ * (`VQ_STATUS_INVALID_ARGUMENT` otherwise); more sites than the memory limit admits (1024
+ * bytes a site, `vq_set_limits`) is `VQ_STATUS_LIMIT_EXCEEDED`.
  */
 enum vq_status vq_lloyd(const struct vq_density *density,
                         const struct vq_point *sites,
@@ -1003,7 +1131,8 @@ enum vq_status vq_lloyd(const struct vq_density *density,
                         bool *out_converged);
 
 /**
- * The centroid sites of a generator: `steps` (>= 1) Lloyd iterations from the `n` sites.
+ * The centroid sites of a generator: `steps` (1 to 100000, else `VQ_STATUS_INVALID_ARGUMENT`)
+ * Lloyd iterations from the `n` sites.
  * Writes one site per distinct input site, in order of first appearance (at most `n`), to
  * `out` and their count to `out_count`.
  */
@@ -1036,16 +1165,60 @@ enum vq_status vq_gray_from_interleaved(const uint8_t *data,
 struct vq_load_limits vq_load_limits_default(void);
 
 /**
+ * The default limits (16777216 pixels, 2 GiB), with `struct_size = sizeof(vq_limits)`.
+ */
+struct vq_limits vq_limits_default(void);
+
+/**
+ * Sets the library-wide limits, for every thread (calls already running keep theirs).
+ * Errors: NULL `limits`; a bad `struct_size` or a zero limit (`VQ_STATUS_INVALID_ARGUMENT`).
+ */
+enum vq_status vq_set_limits(const struct vq_limits *limits);
+
+/**
+ * Reads the limits in force into `*out`, whose `struct_size` the caller sets (the fields of
+ * that version are written). Errors: NULL `out`, a bad `struct_size`.
+ */
+enum vq_status vq_get_limits(struct vq_limits *out);
+
+/**
+ * The default load options (default limits, 1 GiB files, strict), with `struct_size` set.
+ */
+struct vq_load_options vq_load_options_default(void);
+
+/**
  * Loads a PNG, JPEG, PNM, TIFF, BMP or WebP file (the format is read from the bytes) as 8-bit
  * gray (colour converted with OpenCV's weights, 16-bit samples reduced as the docs of
  * `GrayImage::load` say). `limits` may be NULL for `vq_load_limits_default()`; a file
  * exceeding them fails with `VQ_STATUS_DECODE` before its pixels are allocated, as does a
- * truncated or undecodable file; `VQ_STATUS_IO` means the file could not be opened or read.
+ * truncated or undecodable file (strict decoding: see `vq_load_options`); `VQ_STATUS_IO`
+ * means the file could not be opened or read, or is not a regular file (a FIFO or a device is
+ * refused without blocking). `VQ_STATUS_LIMIT_EXCEEDED`: the image has more pixels than the
+ * library-wide `max_pixels` (`vq_set_limits`). On Unix the path is any bytes (UTF-8 or not).
  * Free the image with `vq_image_free`.
  */
 enum vq_status vq_image_load(const char *path,
                              const struct vq_load_limits *limits,
                              struct vq_image **out);
+
+/**
+ * `vq_image_load` with `vq_load_options` (NULL: `vq_load_options_default()`): the limits,
+ * the largest file read and strict or lenient decoding. Errors as `vq_image_load`, and a bad
+ * `options->struct_size` (`VQ_STATUS_INVALID_ARGUMENT`).
+ */
+enum vq_status vq_image_load_with_options(const char *path,
+                                          const struct vq_load_options *options,
+                                          struct vq_image **out);
+
+/**
+ * Decodes an image file held in memory (`len` bytes at `data`) as `vq_image_load` does a
+ * file, with `options` (NULL: the defaults). Every failure of the bytes is
+ * `VQ_STATUS_DECODE`; `VQ_STATUS_LIMIT_EXCEEDED` and `VQ_STATUS_OUT_OF_MEMORY` as for a file.
+ */
+enum vq_status vq_image_decode(const uint8_t *data,
+                               size_t len,
+                               const struct vq_load_options *options,
+                               struct vq_image **out);
 
 /**
  * A view of the image's pixels, valid until the image is freed.
@@ -1144,6 +1317,9 @@ enum vq_status vq_sites_dominant(const uint8_t *data,
 
 /**
  * `n` uniform random sites in `domain` from `seed` (SplitMix64; identical on every platform).
+ * `n` sites take 16 bytes each: above the memory limit (`vq_set_limits`) the call fails with
+ * `VQ_STATUS_LIMIT_EXCEEDED`, and an allocation the system refuses with
+ * `VQ_STATUS_OUT_OF_MEMORY` (never an abort).
  */
 enum vq_status vq_sites_uniform_random(const struct vq_rect *domain,
                                        size_t n,
@@ -1176,7 +1352,11 @@ enum vq_status vq_sites_jittered_grid(const struct vq_rect *domain,
 
 /**
  * Poisson-disk sites (Bridson) at least `radius` apart, `attempts` candidates per active
- * sample (30 is customary), from `seed`.
+ * sample (30 is customary; 1 to 10000, else `VQ_STATUS_INVALID_ARGUMENT`), from `seed`. The
+ * background grid (`ceil(W sqrt2 / radius) x ceil(H sqrt2 / radius)` cells, 24 bytes a cell
+ * with the sites) must fit the memory limit (`vq_set_limits`), else
+ * `VQ_STATUS_LIMIT_EXCEEDED`: this also bounds the time, at most `attempts` candidates per
+ * site.
  */
 enum vq_status vq_sites_poisson_disk(const struct vq_rect *domain,
                                      double radius,
@@ -1308,7 +1488,7 @@ enum vq_status vq_canny_sites(const struct vq_gray_view *image,
 
 /**
  * Sets the number of threads of the site generators (0: all cores, the default; 1: the
- * calling thread only).
+ * calling thread only; values above 256 are capped to 256).
  */
 void vq_sites_set_num_threads(size_t n);
 

@@ -65,27 +65,30 @@ unsafe impl Sync for Table {}
 const HUGE_PAGE: usize = 2 << 20;
 
 impl Table {
-    fn zeroed(len: usize) -> Table {
-        let bytes = len.max(1) * std::mem::size_of::<Entry>();
+    fn zeroed(len: usize) -> Result<Table> {
+        let oom = || crate::limits::alloc_error::<Entry>(len, "the density table");
+        let bytes = len
+            .max(1)
+            .checked_mul(std::mem::size_of::<Entry>())
+            .ok_or_else(oom)?;
         let align = if bytes >= HUGE_PAGE {
             HUGE_PAGE
         } else {
             std::mem::align_of::<Entry>()
         };
-        let layout =
-            std::alloc::Layout::from_size_align(bytes, align).expect("size checked by check_dims");
+        let layout = std::alloc::Layout::from_size_align(bytes, align).map_err(|_| oom())?;
         if align != HUGE_PAGE {
             // SAFETY: the layout has a non-zero size.
             let raw = unsafe { std::alloc::alloc_zeroed(layout) };
             let Some(ptr) = std::ptr::NonNull::new(raw as *mut Entry) else {
-                std::alloc::handle_alloc_error(layout)
+                return Err(oom());
             };
-            return Table { ptr, len, layout };
+            return Ok(Table { ptr, len, layout });
         }
         // SAFETY: the layout has a non-zero size.
         let raw = unsafe { std::alloc::alloc(layout) };
         let Some(ptr) = std::ptr::NonNull::new(raw as *mut Entry) else {
-            std::alloc::handle_alloc_error(layout)
+            return Err(oom());
         };
         #[cfg(target_os = "linux")]
         // SAFETY: advisory only, on memory this table owns, before its pages are touched;
@@ -103,7 +106,7 @@ impl Table {
                 // SAFETY: `start..start + n` lies inside the allocation; chunks are disjoint.
                 unsafe { std::ptr::write_bytes((base + start) as *mut u8, 0, n) };
             });
-        Table { ptr, len, layout }
+        Ok(Table { ptr, len, layout })
     }
 }
 
@@ -131,7 +134,8 @@ impl Drop for Table {
 
 impl Clone for Table {
     fn clone(&self) -> Table {
-        let mut t = Table::zeroed(self.len);
+        let mut t = Table::zeroed(self.len)
+            .unwrap_or_else(|_| std::alloc::handle_alloc_error(std::alloc::Layout::new::<Entry>()));
         t.copy_from_slice(self);
         t
     }
@@ -189,6 +193,12 @@ fn check_dims(width: usize, height: usize) -> Result<usize> {
 /// `stride * (height - 1) + width` elements.
 pub(crate) fn check_view<T>(data: &[T], width: usize, height: usize, stride: usize) -> Result<()> {
     check_dims(width, height)?;
+    crate::limits::check_image(
+        width,
+        height,
+        crate::limits::DENSITY_BYTES_PER_PIXEL,
+        "the density table",
+    )?;
     if stride < width {
         return Err(Error::invalid(format!(
             "stride {stride} is smaller than the width {width}"
@@ -275,12 +285,12 @@ impl Density {
             };
             *l = r.max(floor);
         }
-        Ok(Self::build(width, height, |j, out| {
+        Self::build(width, height, |j, out| {
             let row = &data[j * stride..j * stride + width];
             for (o, &v) in out.iter_mut().zip(row) {
                 *o = lut[v as usize];
             }
-        }))
+        })
     }
 
     /// `rho = max(v, floor)` for the float map `data` (`height` rows of `stride` elements, the
@@ -308,18 +318,18 @@ impl Density {
                 }
             }
         }
-        Ok(Self::build(width, height, |j, out| {
+        Self::build(width, height, |j, out| {
             let row = &data[j * stride..j * stride + width];
             for (o, &v) in out.iter_mut().zip(row) {
                 *o = (v as f64).max(floor);
             }
-        }))
+        })
     }
 
     /// Builds the prefix table; `fill(j, out)` writes the `width` densities of row `j`.
-    fn build(width: usize, height: usize, fill: impl Fn(usize, &mut [f64]) + Sync) -> Self {
+    fn build(width: usize, height: usize, fill: impl Fn(usize, &mut [f64]) + Sync) -> Result<Self> {
         let w1 = width + 1;
-        let mut table = Table::zeroed(w1 * height);
+        let mut table = Table::zeroed(w1 * height)?;
         let (total, max) = table
             .par_chunks_mut(w1)
             .enumerate()
@@ -346,13 +356,13 @@ impl Density {
                 },
             )
             .reduce(|| (0.0, 0.0), |a, b| (a.0 + b.0, a.1.max(b.1)));
-        Density {
+        Ok(Density {
             width,
             height,
             total,
             max,
             kind: Kind::Pixels { table },
-        }
+        })
     }
 
     /// Image width in pixels.
@@ -699,6 +709,7 @@ fn with_threads<T: Send>(threads: usize, f: impl FnOnce(bool) -> T + Send) -> Re
         0 => Ok(f(true)),
         1 => Ok(f(false)),
         k => {
+            crate::limits::check_threads(k, "the cell moments")?;
             let pool = rayon::ThreadPoolBuilder::new()
                 .num_threads(k)
                 .build()
@@ -900,9 +911,19 @@ pub fn lloyd_observed(
     first: Option<&Tessellation>,
     on_step: &mut dyn FnMut(usize, &[Point]),
 ) -> Result<LloydResult> {
-    if options.max_iterations == 0 {
-        return Err(Error::invalid("Lloyd: max_iterations must be at least 1"));
+    if options.max_iterations == 0 || options.max_iterations > crate::limits::MAX_LLOYD_ITERATIONS {
+        return Err(Error::invalid(format!(
+            "Lloyd: max_iterations is {}, expected 1 to {}",
+            options.max_iterations,
+            crate::limits::MAX_LLOYD_ITERATIONS
+        )));
     }
+    crate::limits::check_threads(options.threads, "Lloyd")?;
+    crate::limits::check_count(
+        sites.len(),
+        crate::limits::TESSELLATION_BYTES_PER_SITE,
+        "Lloyd on the sites",
+    )?;
     if !options.tolerance.is_finite() {
         return Err(Error::non_finite(format!(
             "Lloyd: tolerance is {}, not finite",
@@ -1005,8 +1026,11 @@ pub fn hilbert_sorted(sites: &[Point], domain: &Rect) -> Vec<Point> {
 /// The paper's centroid sites of a generator (section 4.4): `steps` Lloyd iterations (at least
 /// 1) from `sites`, one site per distinct input site, in order of first appearance.
 pub fn centroid_sites(sites: &[Point], density: &Density, steps: usize) -> Result<Vec<Point>> {
-    if steps == 0 {
-        return Err(Error::invalid("centroid sites: steps must be at least 1"));
+    if steps == 0 || steps > crate::limits::MAX_LLOYD_ITERATIONS {
+        return Err(Error::invalid(format!(
+            "centroid sites: steps is {steps}, expected 1 to {}",
+            crate::limits::MAX_LLOYD_ITERATIONS
+        )));
     }
     Ok(lloyd(
         sites,

@@ -29,6 +29,9 @@ pub enum ErrorKind {
     Decode,
     /// Memory could not be allocated.
     OutOfMemory,
+    /// The work exceeds a resource limit ([`crate::limits`]: pixels, estimated memory); the
+    /// message names the limit and how to raise it.
+    LimitExceeded,
     /// An internal error: a bug in the library (a caught panic, a broken invariant).
     Internal,
 }
@@ -47,6 +50,7 @@ impl ErrorKind {
             ErrorKind::Io => "io",
             ErrorKind::Decode => "decode",
             ErrorKind::OutOfMemory => "out_of_memory",
+            ErrorKind::LimitExceeded => "limit_exceeded",
             ErrorKind::Internal => "internal",
         }
     }

@@ -23,6 +23,8 @@
 use crate::error::{checked_mul, Error, ErrorKind, Result};
 use std::path::Path;
 
+mod check;
+
 /// A borrowed 8-bit single-channel image: `height` rows of `width` bytes, row `y` starting at
 /// byte `y * stride` of `data`.
 #[derive(Debug, Clone, Copy)]
@@ -118,15 +120,21 @@ impl<'a> GrayView<'a> {
 
     /// A contiguous copy.
     pub fn to_image(&self) -> GrayImage {
-        let mut data = Vec::with_capacity(self.width * self.height);
+        self.try_to_image()
+            .unwrap_or_else(|_| std::alloc::handle_alloc_error(std::alloc::Layout::new::<u8>()))
+    }
+
+    /// A contiguous copy, or [`ErrorKind::OutOfMemory`] when it cannot be allocated.
+    pub fn try_to_image(&self) -> Result<GrayImage> {
+        let mut data = crate::limits::try_with_capacity(self.width * self.height, "image copy")?;
         for y in 0..self.height {
             data.extend_from_slice(self.row(y));
         }
-        GrayImage {
+        Ok(GrayImage {
             data,
             width: self.width,
             height: self.height,
-        }
+        })
     }
 }
 
@@ -163,7 +171,7 @@ impl GrayImage {
     /// A `width x height` image filled with `value`.
     pub fn filled(width: usize, height: usize, value: u8) -> Result<Self> {
         let n = checked_mul(width, height, "image width * height")?;
-        Self::from_vec(vec![value; n], width, height)
+        Self::from_vec(crate::limits::try_vec(n, value, "image")?, width, height)
     }
 
     /// Width in pixels.
@@ -202,66 +210,184 @@ impl GrayImage {
     }
 
     /// Loads a PNG, JPEG, PNM, TIFF, BMP or WebP file as 8-bit gray with the default
-    /// [`LoadLimits`] (see the [module documentation](self) for the conversions).
+    /// [`LoadOptions`] (strict decoding, default [`LoadLimits`]; see the
+    /// [module documentation](self) for the conversions).
     pub fn load(path: impl AsRef<Path>) -> Result<Self> {
-        Self::load_with_limits(path, &LoadLimits::default())
+        Self::load_with_options(path, &LoadOptions::default())
     }
 
     /// Loads a PNG, JPEG, PNM, TIFF, BMP or WebP file as 8-bit gray, its format recognised from
-    /// its first bytes. Gray files are taken as they are (16-bit samples rounded to 8 bits,
-    /// `round(v * 255 / 65535)`); colour files are converted with [`gray_from_interleaved`]
-    /// (OpenCV's weights, alpha ignored). Files exceeding `limits` fail with
-    /// [`ErrorKind::Decode`] before their pixels are allocated; a file that cannot be opened or
-    /// read fails with [`ErrorKind::Io`], one that is not a valid image (truncated ones
-    /// included) with [`ErrorKind::Decode`].
+    /// its first bytes, with strict decoding ([`LoadOptions`] with these `limits`). Gray files
+    /// are taken as they are (16-bit samples rounded to 8 bits, `round(v * 255 / 65535)`);
+    /// colour files are converted with [`gray_from_interleaved`] (OpenCV's weights, alpha
+    /// ignored). Files exceeding `limits` fail with [`ErrorKind::Decode`] before their pixels
+    /// are allocated; a file that cannot be opened or read, or that is not a regular file (a
+    /// FIFO, a device), fails with [`ErrorKind::Io`], one that is not a valid image (truncated
+    /// or inconsistent ones included) with [`ErrorKind::Decode`].
     pub fn load_with_limits(path: impl AsRef<Path>, limits: &LoadLimits) -> Result<Self> {
+        Self::load_with_options(
+            path,
+            &LoadOptions {
+                limits: *limits,
+                ..LoadOptions::default()
+            },
+        )
+    }
+
+    /// Loads an image file with explicit [`LoadOptions`] (limits, strict or lenient decoding).
+    /// The path is refused before it is opened for reading when it is not a regular file (it
+    /// is opened non-blocking and checked with `fstat`, so a FIFO never blocks), and a file
+    /// larger than `options.max_file_size` is refused before it is read.
+    pub fn load_with_options(path: impl AsRef<Path>, options: &LoadOptions) -> Result<Self> {
         let path = path.as_ref();
-        let mut reader = image::ImageReader::open(path)
-            .map_err(|e| {
-                Error::new(
-                    ErrorKind::Io,
-                    format!("cannot open {}: {e}", path.display()),
-                )
-            })?
-            .with_guessed_format()
-            .map_err(|e| {
-                Error::new(
-                    ErrorKind::Io,
-                    format!("cannot read {}: {e}", path.display()),
-                )
-            })?;
-        let mut l = image::Limits::default();
-        l.max_image_width = Some(limits.max_width);
-        l.max_image_height = Some(limits.max_height);
-        l.max_alloc = Some(limits.max_alloc);
-        reader.limits(l);
-        let img = reader.decode().map_err(|e| decode_error(path, limits, e))?;
-        from_dynamic(img, &path.display().to_string())
+        let bytes = read_regular_file(path, options.max_file_size)?;
+        decode_impl(&bytes, &path.display().to_string(), options)
     }
 
     /// Decodes an in-memory PNG, JPEG, PNM, TIFF, BMP or WebP file as 8-bit gray, as
     /// [`GrayImage::load`] does a file (the format is recognised from the bytes; default
-    /// [`LoadLimits`]; every failure is [`ErrorKind::Decode`]).
+    /// [`LoadOptions`]; every failure is [`ErrorKind::Decode`], or
+    /// [`ErrorKind::LimitExceeded`] / [`ErrorKind::OutOfMemory`] for the budget).
     pub fn decode(bytes: &[u8]) -> Result<Self> {
-        let limits = LoadLimits::default();
+        Self::decode_with_options(bytes, &LoadOptions::default())
+    }
+
+    /// [`GrayImage::decode`] with explicit [`LoadOptions`].
+    pub fn decode_with_options(bytes: &[u8], options: &LoadOptions) -> Result<Self> {
+        decode_impl(bytes, "<memory>", options).map_err(|e| match e.kind() {
+            // In memory there is no I/O to fail: every error is the bytes'.
+            ErrorKind::Io => Error::new(ErrorKind::Decode, e.message()),
+            _ => e,
+        })
+    }
+}
+
+/// Reads a whole regular file, refusing FIFOs, devices, directories and sockets before reading
+/// (opened with `O_NONBLOCK`, then `fstat` on the open descriptor: no race with a rename), and
+/// files larger than `max_size` bytes.
+fn read_regular_file(path: &Path, max_size: u64) -> Result<Vec<u8>> {
+    use std::io::Read;
+    let mut opts = std::fs::OpenOptions::new();
+    opts.read(true);
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::OpenOptionsExt;
+        opts.custom_flags(libc::O_NONBLOCK | libc::O_NOCTTY);
+    }
+    let file = opts.open(path).map_err(|e| {
+        Error::new(
+            ErrorKind::Io,
+            format!("cannot open {}: {e}", path.display()),
+        )
+    })?;
+    let meta = file.metadata().map_err(|e| {
+        Error::new(
+            ErrorKind::Io,
+            format!("cannot stat {}: {e}", path.display()),
+        )
+    })?;
+    if !meta.is_file() {
+        let ft = meta.file_type();
+        let what = if ft.is_dir() {
+            "a directory"
+        } else {
+            "not a regular file (a FIFO, socket or device)"
+        };
+        return Err(Error::new(
+            ErrorKind::Io,
+            format!(
+                "{} is {what}: only regular image files are read",
+                path.display()
+            ),
+        ));
+    }
+    if meta.len() > max_size {
+        return Err(Error::new(
+            ErrorKind::Decode,
+            format!(
+                "{}: the file has {} bytes, above the decoding limit max_file_size = {max_size}",
+                path.display(),
+                meta.len()
+            ),
+        ));
+    }
+    let mut bytes = crate::limits::try_with_capacity::<u8>(meta.len() as usize, "image file")?;
+    // `take`: a file growing while it is read stays within the limit.
+    file.take(max_size.saturating_add(1))
+        .read_to_end(&mut bytes)
+        .map_err(|e| {
+            Error::new(
+                ErrorKind::Io,
+                format!("cannot read {}: {e}", path.display()),
+            )
+        })?;
+    if bytes.len() as u64 > max_size {
+        return Err(Error::new(
+            ErrorKind::Decode,
+            format!(
+                "{}: the file grew beyond the decoding limit max_file_size = {max_size} while it was read",
+                path.display()
+            ),
+        ));
+    }
+    Ok(bytes)
+}
+
+/// The decoding of every entry point: the container is checked (strict mode), metadata is
+/// dropped unread, the declared size is checked against the limits, then the pixels decoded.
+fn decode_impl(bytes: &[u8], label: &str, options: &LoadOptions) -> Result<GrayImage> {
+    let limits = &options.limits;
+    let format = image::guess_format(bytes).ok();
+    let cleaned;
+    let bytes: &[u8] = match format {
+        Some(image::ImageFormat::Png) => {
+            cleaned = check::png_critical_chunks(bytes, !options.lenient)
+                .map_err(|m| Error::new(ErrorKind::Decode, format!("{label}: {m}")))?;
+            cleaned.as_deref().unwrap_or(bytes)
+        }
+        Some(image::ImageFormat::Jpeg) if !options.lenient => {
+            check::check_jpeg(bytes)
+                .map_err(|m| Error::new(ErrorKind::Decode, format!("{label}: {m}")))?;
+            bytes
+        }
+        Some(image::ImageFormat::Pnm) if !options.lenient => {
+            check::check_pnm(bytes)
+                .map_err(|m| Error::new(ErrorKind::Decode, format!("{label}: {m}")))?;
+            bytes
+        }
+        _ => bytes,
+    };
+    let make_reader = || -> Result<image::ImageReader<std::io::Cursor<&[u8]>>> {
         let mut reader = image::ImageReader::new(std::io::Cursor::new(bytes))
             .with_guessed_format()
-            .map_err(|e| Error::new(ErrorKind::Decode, format!("cannot read image bytes: {e}")))?;
+            .map_err(|e| Error::new(ErrorKind::Decode, format!("{label}: cannot read: {e}")))?;
         let mut l = image::Limits::default();
         l.max_image_width = Some(limits.max_width);
         l.max_image_height = Some(limits.max_height);
         l.max_alloc = Some(limits.max_alloc);
         reader.limits(l);
-        let img = reader.decode().map_err(|e| {
-            // In memory there is no I/O to fail: every error is the bytes'.
-            let e = decode_error(Path::new("<memory>"), &limits, e);
-            match e.kind() {
-                ErrorKind::Io => Error::new(ErrorKind::Decode, e.message()),
-                _ => e,
-            }
-        })?;
-        from_dynamic(img, "<memory>")
+        Ok(reader)
+    };
+    // The declared size first (headers only): the library-wide pixel limit, before any pixel
+    // is allocated.
+    let (w, h) = make_reader()?
+        .into_dimensions()
+        .map_err(|e| decode_error(label, limits, e))?;
+    if w > limits.max_width || h > limits.max_height || w as u64 * h as u64 > limits.max_alloc {
+        return Err(Error::new(
+            ErrorKind::Decode,
+            format!(
+                "{label}: the declared {w} x {h} image exceeds the decoding limits (max {} x {} \
+                 pixels, {} bytes)",
+                limits.max_width, limits.max_height, limits.max_alloc
+            ),
+        ));
     }
+    crate::limits::check_pixels(w as usize, h as usize, &format!("decoding {label}"))?;
+    let img = make_reader()?
+        .decode()
+        .map_err(|e| decode_error(label, limits, e))?;
+    from_dynamic(img, label)
 }
 
 /// Gray pixels of a decoded image: gray taken as it is, colour converted with OpenCV's weights.
@@ -290,16 +416,13 @@ fn from_dynamic(img: image::DynamicImage, label: &str) -> Result<GrayImage> {
     }
 }
 
-fn decode_error(path: &Path, limits: &LoadLimits, e: image::ImageError) -> Error {
+fn decode_error(label: &str, limits: &LoadLimits, e: image::ImageError) -> Error {
     match e {
         image::ImageError::Limits(l) => Error::new(
             ErrorKind::Decode,
             format!(
-                "{}: exceeds the decoding limits (max {} x {} pixels, {} bytes): {l}",
-                path.display(),
-                limits.max_width,
-                limits.max_height,
-                limits.max_alloc
+                "{label}: exceeds the decoding limits (max {} x {} pixels, {} bytes): {l}",
+                limits.max_width, limits.max_height, limits.max_alloc
             ),
         ),
         // A file that ends too early is a bad image, not a failing disk (the decoders report it
@@ -307,15 +430,13 @@ fn decode_error(path: &Path, limits: &LoadLimits, e: image::ImageError) -> Error
         image::ImageError::IoError(io) if io.kind() == std::io::ErrorKind::UnexpectedEof => {
             Error::new(
                 ErrorKind::Decode,
-                format!("{}: cannot decode: truncated file ({io})", path.display()),
+                format!("{label}: cannot decode: truncated file ({io})"),
             )
         }
-        image::ImageError::IoError(io) => {
-            Error::new(ErrorKind::Io, format!("{}: {io}", path.display()))
-        }
+        image::ImageError::IoError(io) => Error::new(ErrorKind::Io, format!("{label}: {io}")),
         other => Error::new(
             ErrorKind::Decode,
-            format!("{}: cannot decode: {other}", path.display()),
+            format!("{label}: cannot decode: {other}"),
         ),
     }
 }
@@ -338,6 +459,32 @@ impl Default for LoadLimits {
             max_width: 16384,
             max_height: 16384,
             max_alloc: 1 << 30,
+        }
+    }
+}
+
+/// How a file is decoded: the [`LoadLimits`], the largest file read, strict or lenient.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct LoadOptions {
+    /// The decoder's size and allocation limits.
+    pub limits: LoadLimits,
+    /// Largest file read, in bytes (default 1 GiB); a larger one is refused before it is read.
+    pub max_file_size: u64,
+    /// `false` (the default): strict decoding, a truncated or inconsistent file is an
+    /// [`ErrorKind::Decode`] error saying what is wrong (a JPEG without its end marker or with
+    /// less entropy-coded data than its frame needs, a PNG chunk CRC error, a missing IEND,
+    /// a PNM sample above its maxval). `true`: lenient, as the decoders are on their own (a
+    /// truncated JPEG's missing rows filled, CRCs not checked, samples clamped).
+    pub lenient: bool,
+}
+
+impl Default for LoadOptions {
+    /// Default limits, 1 GiB files, strict.
+    fn default() -> Self {
+        LoadOptions {
+            limits: LoadLimits::default(),
+            max_file_size: 1 << 30,
+            lenient: false,
         }
     }
 }
@@ -435,7 +582,7 @@ impl FloatImage {
     pub fn zeros(width: usize, height: usize) -> Result<Self> {
         let n = checked_mul(width, height, "map width * height")?;
         Ok(FloatImage {
-            data: vec![0.0; n],
+            data: crate::limits::try_vec(n, 0.0, "float map")?,
             width,
             height,
         })

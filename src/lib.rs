@@ -26,8 +26,11 @@ pub mod centroidal;
 pub mod error;
 pub mod ffi;
 pub mod filters;
+#[doc(hidden)]
+pub mod fuzz_checks;
 pub mod geometry;
 pub mod image;
+pub mod limits;
 pub mod quality;
 pub mod render;
 pub mod sites;

@@ -14,16 +14,62 @@ use crate::geometry::{polygon_signed_area, Point};
 /// Quality `4 tan(pi/n) A / sum(l_i^2)` of a simple polygon with `n >= 3` vertices, where `A` is
 /// its area (absolute value of the signed area) and `l_i` its edge lengths. Returns 0 for fewer
 /// than three vertices or zero total edge length.
+///
+/// The measure is scale invariant, and so is its computation: a polygon whose squared edge
+/// lengths would overflow or underflow (sides above about 1e150 or below 1e-140) is
+/// translated to its first vertex and scaled by a power of two first, so an equilateral
+/// triangle of side 1e155 or 1e-200 gives 1 as one of side 1 does.
 pub fn polygon_quality(vertices: &[Point]) -> f64 {
     let n = vertices.len();
     if n < 3 {
         return 0.0;
     }
+    let direct = polygon_quality_raw(vertices);
+    if direct.is_finite() && direct > 0.0 && !needs_rescale(vertices.iter().map(|p| [p.x, p.y])) {
+        return direct;
+    }
+    let o = vertices[0];
+    let Some(scale) = rescale_factor(vertices.iter().map(|p| [p.x - o.x, p.y - o.y])) else {
+        return direct;
+    };
+    let scaled: Vec<Point> = vertices
+        .iter()
+        .map(|p| Point::new((p.x - o.x) * scale, (p.y - o.y) * scale))
+        .collect();
+    polygon_quality_raw(&scaled)
+}
+
+fn polygon_quality_raw(vertices: &[Point]) -> f64 {
+    let n = vertices.len();
     let mut sum_l2 = 0.0;
     for i in 0..n {
         sum_l2 += (vertices[(i + 1) % n] - vertices[i]).norm2();
     }
     quality_from_parts(n, polygon_signed_area(vertices).abs(), sum_l2)
+}
+
+/// Whether coordinates (or their differences) are so large or small that squares of lengths
+/// lose range.
+fn needs_rescale<const D: usize>(coords: impl Iterator<Item = [f64; D]>) -> bool {
+    let m = coords
+        .flat_map(|c| c.into_iter())
+        .fold(0.0f64, |m, v| m.max(v.abs()));
+    !(1e-140..=1e150).contains(&m)
+}
+
+/// A power of two bringing the largest absolute value of `coords` near 1 (exact scaling), or
+/// `None` when they are all zero or not finite.
+fn rescale_factor<const D: usize>(coords: impl Iterator<Item = [f64; D]>) -> Option<f64> {
+    let m = coords
+        .flat_map(|c| c.into_iter())
+        .fold(0.0f64, |m, v| m.max(v.abs()));
+    if !(m.is_finite() && m > 0.0) {
+        return None;
+    }
+    let e = m.log2().floor() as i32;
+    // 2^-e in two factors, so that neither overflows nor underflows.
+    let half = -e / 2;
+    Some(2f64.powi(half) * 2f64.powi(-e - half))
 }
 
 /// `4 tan(pi/n) area / sum_l2`, the polygon quality from its parts (0 when degenerate).
@@ -61,7 +107,23 @@ pub fn quad_quality(a: Point, b: Point, c: Point, d: Point) -> f64 {
 /// the six edges. `V` is the signed volume `det(b-a, c-a, d-a) / 6`, so the result is 1 for a
 /// regular tetrahedron, 0 for a flat one and negative when the vertices are negatively
 /// oriented (inverted), as Verdict's `tet_mean_ratio`.
+///
+/// Scale invariant in its computation too: tetrahedra too large or too small for the squares
+/// of their edges (and the cube of `l_rms`) are translated and scaled by a power of two first.
 pub fn tetrahedron_quality(p: [[f64; 3]; 4]) -> f64 {
+    let direct = tetrahedron_quality_raw(p);
+    if direct.is_finite() && direct != 0.0 && !needs_rescale(p.iter().copied()) {
+        return direct;
+    }
+    let o = p[0];
+    let rel = p.map(|v| [v[0] - o[0], v[1] - o[1], v[2] - o[2]]);
+    let Some(s) = rescale_factor(rel.iter().copied()) else {
+        return direct;
+    };
+    tetrahedron_quality_raw(rel.map(|v| [v[0] * s, v[1] * s, v[2] * s]))
+}
+
+fn tetrahedron_quality_raw(p: [[f64; 3]; 4]) -> f64 {
     let sub = |u: [f64; 3], v: [f64; 3]| [u[0] - v[0], u[1] - v[1], u[2] - v[2]];
     let dot = |u: [f64; 3], v: [f64; 3]| u[0] * v[0] + u[1] * v[1] + u[2] * v[2];
     let (e1, e2, e3) = (sub(p[1], p[0]), sub(p[2], p[0]), sub(p[3], p[0]));
@@ -122,7 +184,8 @@ impl QualitySummary {
         let mut icount = 0usize;
         let mut min = f64::INFINITY;
         let mut max = f64::NEG_INFINITY;
-        let mut histogram = vec![0u64; bins];
+        crate::limits::check_count(bins, 8, "the quality histogram's bins")?;
+        let mut histogram = crate::limits::try_vec(bins, 0u64, "the quality histogram's bins")?;
         for (&q, &inside) in qualities.iter().zip(interior) {
             sum += q;
             if inside {
@@ -162,6 +225,33 @@ impl QualitySummary {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn standalone_qualities_are_scale_invariant() {
+        let h = 3f64.sqrt() / 2.0;
+        for s in [1.0, 1e155, 1e-200, 1e300, 1e-300, 3.7e-170] {
+            let q = triangle_quality(
+                Point::new(0.0, 0.0),
+                Point::new(s, 0.0),
+                Point::new(0.5 * s, h * s),
+            );
+            assert!((q - 1.0).abs() < 1e-12, "side {s}: {q}");
+            let q = quad_quality(
+                Point::new(1e3 * s, 0.0),
+                Point::new(1e3 * s + s, 0.0),
+                Point::new(1e3 * s + s, s),
+                Point::new(1e3 * s, s),
+            );
+            assert!((q - 1.0).abs() < 1e-9, "square {s}: {q}");
+            let r = [[s, s, s], [s, -s, -s], [-s, s, -s], [-s, -s, s]];
+            let q = tetrahedron_quality(r);
+            assert!((q.abs() - 1.0).abs() < 1e-12, "tetrahedron {s}: {q}");
+        }
+        // Degenerate ones stay 0.
+        let p = Point::new(1e200, 1e200);
+        assert_eq!(triangle_quality(p, p, p), 0.0);
+        assert_eq!(tetrahedron_quality([[0.0; 3]; 4]), 0.0);
+    }
 
     fn regular(n: usize, r: f64, phase: f64) -> Vec<Point> {
         (0..n)

@@ -137,6 +137,7 @@ pub fn ssim(a: &GrayView<'_>, b: &GrayView<'_>) -> Result<Ssim> {
             "SSIM needs images of at least {WIN_SIZE} x {WIN_SIZE} pixels, got {w} x {h}"
         )));
     }
+    crate::limits::check_image(w, h, crate::limits::SSIM_BYTES_PER_PIXEL, "SSIM")?;
     let n = w * h;
     let mut x = Vec::with_capacity(n);
     let mut y = Vec::with_capacity(n);

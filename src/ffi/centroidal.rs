@@ -35,11 +35,12 @@ pub struct vq_cell_moments {
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct vq_lloyd_options {
-    /// Largest number of iterations (at least 1).
+    /// Largest number of iterations, 1 to 100000 (others: `VQ_STATUS_INVALID_ARGUMENT`).
     pub max_iterations: usize,
     /// Stop once the largest site move is below this many pixels (>= 0).
     pub tolerance: f64,
-    /// Worker threads: 0 all cores, 1 the calling thread only, k a pool of k threads.
+    /// Worker threads: 0 all cores, 1 the calling thread only, k (at most 256) a pool of k
+    /// threads. Above 256: `VQ_STATUS_INVALID_ARGUMENT`.
     pub threads: usize,
 }
 
@@ -162,7 +163,8 @@ pub unsafe extern "C" fn vq_density_total_mass(
 
 /// Computes, for each of the `n` sites, the mass, centroid and energy of its Voronoi cell in
 /// the density's image domain (equal sites share a cell and get the same values) into
-/// `out[0..n]`, on `threads` threads (0: all cores).
+/// `out[0..n]`, on `threads` threads (0: all cores; at most 256, else
+/// `VQ_STATUS_INVALID_ARGUMENT`).
 #[no_mangle]
 pub unsafe extern "C" fn vq_cell_moments_compute(
     density: *const vq_density,
@@ -176,6 +178,7 @@ pub unsafe extern "C" fn vq_cell_moments_compute(
         let d = &borrow(density, "density")?.inner;
         let pts = borrow_points(sites, n, "sites")?;
         let out = borrow_slice_mut(out, n, "out")?;
+        crate::limits::check_threads(threads, "vq_cell_moments_compute")?;
         let t = Tessellation::with_options(
             &pts,
             d.domain(),
@@ -211,6 +214,9 @@ pub extern "C" fn vq_lloyd_options_default() -> vq_lloyd_options {
 /// `out_site_count`; the per-iteration figures to `out_steps` (capacity `steps_capacity`,
 /// which must be at least `max_iterations`; may be NULL when 0) and their count to
 /// `out_step_count`; whether the tolerance was reached to `out_converged` (may be NULL).
+/// `options->max_iterations` is 1 to 100000 and `options->threads` 0 to 256
+/// (`VQ_STATUS_INVALID_ARGUMENT` otherwise); more sites than the memory limit admits (1024
+/// bytes a site, `vq_set_limits`) is `VQ_STATUS_LIMIT_EXCEEDED`.
 #[no_mangle]
 pub unsafe extern "C" fn vq_lloyd(
     density: *const vq_density,
@@ -275,7 +281,8 @@ pub unsafe extern "C" fn vq_lloyd(
     })
 }
 
-/// The centroid sites of a generator: `steps` (>= 1) Lloyd iterations from the `n` sites.
+/// The centroid sites of a generator: `steps` (1 to 100000, else `VQ_STATUS_INVALID_ARGUMENT`)
+/// Lloyd iterations from the `n` sites.
 /// Writes one site per distinct input site, in order of first appearance (at most `n`), to
 /// `out` and their count to `out_count`.
 #[no_mangle]

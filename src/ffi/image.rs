@@ -2,7 +2,8 @@
 
 use super::{borrow, check_out, guard, guard_new, null_error, vq_status, write_out};
 use crate::error::{Error, ErrorKind, Result};
-use crate::image::{gray_rows_into, ChannelOrder, GrayImage, GrayView, LoadLimits};
+use crate::image::{gray_rows_into, ChannelOrder, GrayImage, GrayView, LoadLimits, LoadOptions};
+use crate::limits::Limits;
 use std::ffi::{c_char, CStr};
 
 /// A borrowed 8-bit grayscale image: `height` rows of `width` bytes, row `y` starting at
@@ -171,6 +172,170 @@ pub extern "C" fn vq_load_limits_default() -> vq_load_limits {
     }
 }
 
+/// The library-wide resource limits (`vq_set_limits`): every call that takes an image or a
+/// count estimates the memory it needs before allocating and fails with
+/// `VQ_STATUS_LIMIT_EXCEEDED` (the message names the limit) above them. Grows at its end:
+/// set `struct_size = sizeof(vq_limits)` (`vq_limits_default()` does).
+///
+/// The estimates: the study 128 bytes per pixel (so the default 2 GiB admit the default
+/// `max_pixels`, 4096 x 4096), SSIM 96, a Lloyd density 32, the corner and Canny detectors 48,
+/// the keypoint detector 32, a tessellation 1024 bytes per site; the decoders check
+/// `max_pixels` from the file's header, before decoding.
+#[repr(C)]
+#[derive(Debug, Clone, Copy)]
+pub struct vq_limits {
+    /// `sizeof(vq_limits)` of the caller's header.
+    pub struct_size: usize,
+    /// Largest image in pixels (`width * height`) any call accepts, 1 to `UINT64_MAX` (no
+    /// limit). Default 16777216 (4096^2).
+    pub max_pixels: u64,
+    /// Largest estimated memory of one call in bytes, 1 to `UINT64_MAX` (no limit). Default
+    /// 2147483648 (2 GiB).
+    pub max_memory: u64,
+}
+
+/// The size of the first version of `vq_limits`.
+const LIMITS_V1_SIZE: usize = std::mem::size_of::<vq_limits>();
+
+/// The default limits (16777216 pixels, 2 GiB), with `struct_size = sizeof(vq_limits)`.
+#[no_mangle]
+pub extern "C" fn vq_limits_default() -> vq_limits {
+    let l = Limits::default();
+    vq_limits {
+        struct_size: std::mem::size_of::<vq_limits>(),
+        max_pixels: l.max_pixels,
+        max_memory: l.max_memory,
+    }
+}
+
+fn check_struct_size(size: usize, first: usize, ours: usize, what: &str) -> Result<()> {
+    if size < first || size > ours {
+        return Err(Error::invalid(format!(
+            "`{what}->struct_size` is {size}, expected {first} to {ours} (set it to \
+             sizeof({what}) or start from its _default() function)"
+        )));
+    }
+    Ok(())
+}
+
+/// Sets the library-wide limits, for every thread (calls already running keep theirs).
+/// Errors: NULL `limits`; a bad `struct_size` or a zero limit (`VQ_STATUS_INVALID_ARGUMENT`).
+#[no_mangle]
+pub unsafe extern "C" fn vq_set_limits(limits: *const vq_limits) -> vq_status {
+    guard(|| {
+        let l = borrow(limits, "limits")?;
+        check_struct_size(
+            l.struct_size,
+            LIMITS_V1_SIZE,
+            std::mem::size_of::<vq_limits>(),
+            "vq_limits",
+        )?;
+        crate::limits::set_limits(Limits {
+            max_pixels: l.max_pixels,
+            max_memory: l.max_memory,
+        })
+    })
+}
+
+/// Reads the limits in force into `*out`, whose `struct_size` the caller sets (the fields of
+/// that version are written). Errors: NULL `out`, a bad `struct_size`.
+#[no_mangle]
+pub unsafe extern "C" fn vq_get_limits(out: *mut vq_limits) -> vq_status {
+    guard(|| {
+        check_out(out, "out")?;
+        check_struct_size(
+            (*out).struct_size,
+            LIMITS_V1_SIZE,
+            std::mem::size_of::<vq_limits>(),
+            "vq_limits",
+        )?;
+        let l = crate::limits::limits();
+        (*out).max_pixels = l.max_pixels;
+        (*out).max_memory = l.max_memory;
+        Ok(())
+    })
+}
+
+/// Options of `vq_image_load_with_options` and `vq_image_decode`. Grows at its end: start
+/// from `vq_load_options_default()`, which sets `struct_size = sizeof(vq_load_options)`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy)]
+pub struct vq_load_options {
+    /// `sizeof(vq_load_options)` of the caller's header.
+    pub struct_size: usize,
+    /// The decoder's limits (default `vq_load_limits_default()`).
+    pub limits: vq_load_limits,
+    /// Largest file read, in bytes (default 1 GiB); a larger one is `VQ_STATUS_DECODE` before
+    /// it is read.
+    pub max_file_size: u64,
+    /// `false` (the default): strict decoding, a truncated or inconsistent file is
+    /// `VQ_STATUS_DECODE` with a message saying what is wrong (a JPEG without its end marker or
+    /// with less entropy-coded data than its frame needs, a PNG CRC error or missing IEND, a
+    /// PNM sample above maxval). `true`: lenient, as the decoders are on their own (missing
+    /// JPEG rows filled with gray, CRCs unchecked, samples clamped). Metadata (ICC profiles,
+    /// text chunks) is skipped unread in both modes.
+    pub lenient: bool,
+}
+
+const LOAD_OPTIONS_V1_SIZE: usize = std::mem::size_of::<vq_load_options>();
+
+/// The default load options (default limits, 1 GiB files, strict), with `struct_size` set.
+#[no_mangle]
+pub extern "C" fn vq_load_options_default() -> vq_load_options {
+    let o = LoadOptions::default();
+    vq_load_options {
+        struct_size: std::mem::size_of::<vq_load_options>(),
+        limits: vq_load_limits_default(),
+        max_file_size: o.max_file_size,
+        lenient: o.lenient,
+    }
+}
+
+unsafe fn load_options_of(options: *const vq_load_options) -> Result<LoadOptions> {
+    if options.is_null() {
+        return Ok(LoadOptions::default());
+    }
+    check_struct_size(
+        (*options).struct_size,
+        LOAD_OPTIONS_V1_SIZE,
+        std::mem::size_of::<vq_load_options>(),
+        "vq_load_options",
+    )?;
+    let o = &*options;
+    Ok(LoadOptions {
+        limits: limits_of(&o.limits),
+        max_file_size: o.max_file_size,
+        lenient: o.lenient,
+    })
+}
+
+fn limits_of(l: &vq_load_limits) -> LoadLimits {
+    LoadLimits {
+        max_width: l.max_width,
+        max_height: l.max_height,
+        max_alloc: l.max_alloc,
+    }
+}
+
+/// A path from C: bytes on Unix (any non-NUL bytes, UTF-8 or not), UTF-8 elsewhere.
+unsafe fn path_of(path: *const c_char) -> Result<std::path::PathBuf> {
+    if path.is_null() {
+        return Err(null_error("path"));
+    }
+    let bytes = CStr::from_ptr(path).to_bytes();
+    #[cfg(unix)]
+    {
+        use std::os::unix::ffi::OsStrExt;
+        Ok(std::ffi::OsStr::from_bytes(bytes).into())
+    }
+    #[cfg(not(unix))]
+    {
+        std::str::from_utf8(bytes)
+            .map(Into::into)
+            .map_err(|_| Error::invalid("`path` is not valid UTF-8"))
+    }
+}
+
 /// An owned 8-bit grayscale image (from `vq_image_load`).
 pub struct vq_image {
     inner: GrayImage,
@@ -180,7 +345,10 @@ pub struct vq_image {
 /// gray (colour converted with OpenCV's weights, 16-bit samples reduced as the docs of
 /// `GrayImage::load` say). `limits` may be NULL for `vq_load_limits_default()`; a file
 /// exceeding them fails with `VQ_STATUS_DECODE` before its pixels are allocated, as does a
-/// truncated or undecodable file; `VQ_STATUS_IO` means the file could not be opened or read.
+/// truncated or undecodable file (strict decoding: see `vq_load_options`); `VQ_STATUS_IO`
+/// means the file could not be opened or read, or is not a regular file (a FIFO or a device is
+/// refused without blocking). `VQ_STATUS_LIMIT_EXCEEDED`: the image has more pixels than the
+/// library-wide `max_pixels` (`vq_set_limits`). On Unix the path is any bytes (UTF-8 or not).
 /// Free the image with `vq_image_free`.
 #[no_mangle]
 pub unsafe extern "C" fn vq_image_load(
@@ -189,24 +357,60 @@ pub unsafe extern "C" fn vq_image_load(
     out: *mut *mut vq_image,
 ) -> vq_status {
     guard_new(out, || {
-        if path.is_null() {
-            return Err(null_error("path"));
-        }
-        let path = CStr::from_ptr(path)
-            .to_str()
-            .map_err(|_| Error::invalid("`path` is not valid UTF-8"))?;
+        let path = path_of(path)?;
         let limits = if limits.is_null() {
             LoadLimits::default()
         } else {
-            let l = &*limits;
-            LoadLimits {
-                max_width: l.max_width,
-                max_height: l.max_height,
-                max_alloc: l.max_alloc,
-            }
+            limits_of(&*limits)
         };
         Ok(vq_image {
             inner: GrayImage::load_with_limits(path, &limits)?,
+        })
+    })
+}
+
+/// `vq_image_load` with `vq_load_options` (NULL: `vq_load_options_default()`): the limits,
+/// the largest file read and strict or lenient decoding. Errors as `vq_image_load`, and a bad
+/// `options->struct_size` (`VQ_STATUS_INVALID_ARGUMENT`).
+#[no_mangle]
+pub unsafe extern "C" fn vq_image_load_with_options(
+    path: *const c_char,
+    options: *const vq_load_options,
+    out: *mut *mut vq_image,
+) -> vq_status {
+    guard_new(out, || {
+        let path = path_of(path)?;
+        let options = load_options_of(options)?;
+        Ok(vq_image {
+            inner: GrayImage::load_with_options(path, &options)?,
+        })
+    })
+}
+
+/// Decodes an image file held in memory (`len` bytes at `data`) as `vq_image_load` does a
+/// file, with `options` (NULL: the defaults). Every failure of the bytes is
+/// `VQ_STATUS_DECODE`; `VQ_STATUS_LIMIT_EXCEEDED` and `VQ_STATUS_OUT_OF_MEMORY` as for a file.
+#[no_mangle]
+pub unsafe extern "C" fn vq_image_decode(
+    data: *const u8,
+    len: usize,
+    options: *const vq_load_options,
+    out: *mut *mut vq_image,
+) -> vq_status {
+    guard_new(out, || {
+        let bytes = super::borrow_slice(data, len, "data")?;
+        let options = load_options_of(options)?;
+        if bytes.len() as u64 > options.max_file_size {
+            return Err(Error::new(
+                ErrorKind::Decode,
+                format!(
+                    "{len} bytes, above the decoding limit max_file_size = {}",
+                    options.max_file_size
+                ),
+            ));
+        }
+        Ok(vq_image {
+            inner: GrayImage::decode_with_options(bytes, &options)?,
         })
     })
 }

@@ -73,6 +73,9 @@ pub enum vq_status {
     VQ_STATUS_OUT_OF_MEMORY = 10,
     /// An internal error (a bug in the library, e.g. a caught panic).
     VQ_STATUS_INTERNAL = 11,
+    /// The work exceeds a resource limit (`vq_set_limits`: pixels, estimated memory); the
+    /// message names the limit and how to raise it.
+    VQ_STATUS_LIMIT_EXCEEDED = 12,
 }
 
 impl From<ErrorKind> for vq_status {
@@ -89,6 +92,7 @@ impl From<ErrorKind> for vq_status {
             ErrorKind::Decode => vq_status::VQ_STATUS_DECODE,
             ErrorKind::OutOfMemory => vq_status::VQ_STATUS_OUT_OF_MEMORY,
             ErrorKind::Internal => vq_status::VQ_STATUS_INTERNAL,
+            ErrorKind::LimitExceeded => vq_status::VQ_STATUS_LIMIT_EXCEEDED,
         }
     }
 }
@@ -103,10 +107,56 @@ fn set_last_error(message: &str) {
     LAST_ERROR.with(|e| *e.borrow_mut() = msg);
 }
 
+thread_local! {
+    /// How many `guard` calls are running on this thread.
+    static IN_GUARD: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
+}
+
+/// How many `guard` calls are running in the process (on any thread).
+static ACTIVE_CALLS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+
+/// Installs, once, a panic hook that stays silent for panics the C boundary catches: those of
+/// a thread inside a `vq_*` call, and those of rayon's worker threads while a `vq_*` call
+/// runs (their panic is propagated to the call, which reports it through
+/// `vq_last_error_message`). Every other panic goes to the hook that was installed before
+/// (the host's, or the default one), so a host's own hook is kept, not clobbered; a hook the
+/// host installs later replaces this one, as it would any.
+fn install_quiet_hook() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        let previous = std::panic::take_hook();
+        std::panic::set_hook(Box::new(move |info| {
+            let inside = IN_GUARD.try_with(|c| c.get() > 0).unwrap_or(false)
+                || (rayon::current_thread_index().is_some()
+                    && ACTIVE_CALLS.load(std::sync::atomic::Ordering::Relaxed) > 0);
+            if !inside {
+                previous(info);
+            }
+        }));
+    });
+}
+
+/// Runs `f` under `catch_unwind` with the quiet panic hook (see [`install_quiet_hook`]).
+fn quiet_catch<T>(f: impl FnOnce() -> T) -> std::thread::Result<T> {
+    install_quiet_hook();
+    struct Depth;
+    impl Drop for Depth {
+        fn drop(&mut self) {
+            IN_GUARD.with(|c| c.set(c.get() - 1));
+            ACTIVE_CALLS.fetch_sub(1, std::sync::atomic::Ordering::Relaxed);
+        }
+    }
+    IN_GUARD.with(|c| c.set(c.get() + 1));
+    ACTIVE_CALLS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let _depth = Depth;
+    catch_unwind(AssertUnwindSafe(f))
+}
+
 /// Runs `f`, converting its error or panic into a status and the thread's last error message.
-/// Every exported function that can fail goes through this.
+/// Every exported function that can fail goes through this. A caught panic prints nothing on
+/// the host's stderr: its message goes to `vq_last_error_message`.
 pub(crate) fn guard(f: impl FnOnce() -> Result<(), Error>) -> vq_status {
-    match catch_unwind(AssertUnwindSafe(f)) {
+    match quiet_catch(f) {
         Ok(Ok(())) => vq_status::VQ_STATUS_OK,
         Ok(Err(e)) => {
             set_last_error(e.message());
@@ -144,7 +194,7 @@ pub(crate) unsafe fn guard_new<T>(
 
 /// Runs an infallible accessor, returning `fallback` if it panics (it never should).
 pub(crate) fn guard_value<T>(fallback: T, f: impl FnOnce() -> T) -> T {
-    catch_unwind(AssertUnwindSafe(f)).unwrap_or(fallback)
+    quiet_catch(f).unwrap_or(fallback)
 }
 
 /// Error for a NULL argument named `name`.
@@ -259,7 +309,7 @@ pub extern "C" fn vq_version() -> *const c_char {
 }
 
 /// Every status, in the order of their values (`STATUSES[s as usize] == s`).
-const STATUSES: [vq_status; 12] = [
+const STATUSES: [vq_status; 13] = [
     vq_status::VQ_STATUS_OK,
     vq_status::VQ_STATUS_NULL_POINTER,
     vq_status::VQ_STATUS_INVALID_ARGUMENT,
@@ -272,9 +322,10 @@ const STATUSES: [vq_status; 12] = [
     vq_status::VQ_STATUS_DECODE,
     vq_status::VQ_STATUS_OUT_OF_MEMORY,
     vq_status::VQ_STATUS_INTERNAL,
+    vq_status::VQ_STATUS_LIMIT_EXCEEDED,
 ];
 
-const _: () = assert!(STATUSES.len() == vq_status::VQ_STATUS_INTERNAL as usize + 1);
+const _: () = assert!(STATUSES.len() == vq_status::VQ_STATUS_LIMIT_EXCEEDED as usize + 1);
 
 /// The name of a status (exhaustive: a new status fails to compile here).
 fn status_name(status: vq_status) -> &'static CStr {
@@ -291,6 +342,7 @@ fn status_name(status: vq_status) -> &'static CStr {
         vq_status::VQ_STATUS_DECODE => c"VQ_STATUS_DECODE",
         vq_status::VQ_STATUS_OUT_OF_MEMORY => c"VQ_STATUS_OUT_OF_MEMORY",
         vq_status::VQ_STATUS_INTERNAL => c"VQ_STATUS_INTERNAL",
+        vq_status::VQ_STATUS_LIMIT_EXCEEDED => c"VQ_STATUS_LIMIT_EXCEEDED",
     }
 }
 
@@ -352,7 +404,7 @@ mod tests {
             name(vq_status::VQ_STATUS_INTERNAL as c_int),
             "VQ_STATUS_INTERNAL"
         );
-        for bad in [12, 99, 12345, -1, c_int::MIN, c_int::MAX] {
+        for bad in [13, 99, 12345, -1, c_int::MIN, c_int::MAX] {
             assert_eq!(name(bad), "VQ_STATUS_UNKNOWN", "{bad}");
         }
         // The status of every error kind has its own name.

@@ -98,6 +98,9 @@ pub unsafe extern "C" fn vq_sites_dominant(
 }
 
 /// `n` uniform random sites in `domain` from `seed` (SplitMix64; identical on every platform).
+/// `n` sites take 16 bytes each: above the memory limit (`vq_set_limits`) the call fails with
+/// `VQ_STATUS_LIMIT_EXCEEDED`, and an allocation the system refuses with
+/// `VQ_STATUS_OUT_OF_MEMORY` (never an abort).
 #[no_mangle]
 pub unsafe extern "C" fn vq_sites_uniform_random(
     domain: *const vq_rect,
@@ -150,7 +153,11 @@ pub unsafe extern "C" fn vq_sites_jittered_grid(
 }
 
 /// Poisson-disk sites (Bridson) at least `radius` apart, `attempts` candidates per active
-/// sample (30 is customary), from `seed`.
+/// sample (30 is customary; 1 to 10000, else `VQ_STATUS_INVALID_ARGUMENT`), from `seed`. The
+/// background grid (`ceil(W sqrt2 / radius) x ceil(H sqrt2 / radius)` cells, 24 bytes a cell
+/// with the sites) must fit the memory limit (`vq_set_limits`), else
+/// `VQ_STATUS_LIMIT_EXCEEDED`: this also bounds the time, at most `attempts` candidates per
+/// site.
 #[no_mangle]
 pub unsafe extern "C" fn vq_sites_poisson_disk(
     domain: *const vq_rect,

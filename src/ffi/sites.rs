@@ -268,7 +268,7 @@ pub unsafe extern "C" fn vq_canny_sites(
 }
 
 /// Sets the number of threads of the site generators (0: all cores, the default; 1: the
-/// calling thread only).
+/// calling thread only; values above 256 are capped to 256).
 #[no_mangle]
 pub extern "C" fn vq_sites_set_num_threads(n: usize) {
     sites::set_num_threads(n);

@@ -97,6 +97,12 @@ fn thresholds(p: &CannyParams) -> Result<(i32, i32)> {
 
 /// The Canny edge map (0 or 255), as `cv::Canny`.
 pub fn canny(view: &GrayView<'_>, params: &CannyParams) -> Result<GrayImage> {
+    crate::limits::check_image(
+        view.width(),
+        view.height(),
+        crate::limits::DETECTOR_BYTES_PER_PIXEL,
+        "Canny",
+    )?;
     let mut out = GrayImage::filled(view.width(), view.height(), 0)?;
     let w = view.width();
     canny_into(view, params, out.as_bytes_mut(), w)?;
@@ -111,6 +117,7 @@ pub fn canny_into(
     out_stride: usize,
 ) -> Result<()> {
     let (w, h) = (view.width(), view.height());
+    crate::limits::check_image(w, h, crate::limits::DETECTOR_BYTES_PER_PIXEL, "Canny")?;
     if out_stride < w {
         return Err(Error::invalid(format!(
             "output stride {out_stride} is smaller than the width {w}"

@@ -76,6 +76,12 @@ pub fn corner_response(
     ksize: usize,
     measure: CornerMeasure,
 ) -> Result<FloatImage> {
+    crate::limits::check_image(
+        view.width(),
+        view.height(),
+        crate::limits::DETECTOR_BYTES_PER_PIXEL,
+        "the corner response",
+    )?;
     let mut out = FloatImage::zeros(view.width(), view.height())?;
     let w = view.width();
     corner_response_into(view, block_size, ksize, measure, out.as_mut_slice(), w)?;
@@ -84,7 +90,36 @@ pub fn corner_response(
 
 /// Writes a response map into `out`, row `y` at `out[y * out_stride ..]` (`out_stride >= width`,
 /// `out.len() >= out_stride * (height - 1) + width`).
+///
+/// Errors: a bad block or aperture size, a non-finite Harris `k`, and a response that is not
+/// finite (a Harris `k` so large that `k * trace^2` overflows float32: `VQ_STATUS_NON_FINITE`).
 pub fn corner_response_into(
+    view: &GrayView<'_>,
+    block_size: usize,
+    ksize: usize,
+    measure: CornerMeasure,
+    out: &mut [f32],
+    out_stride: usize,
+) -> Result<()> {
+    response_into_unchecked(view, block_size, ksize, measure, out, out_stride)?;
+    let (w, h) = (view.width(), view.height());
+    for y in 0..h {
+        let row = &out[y * out_stride..y * out_stride + w];
+        if let Some(x) = row.iter().position(|v| !v.is_finite()) {
+            return Err(Error::non_finite(format!(
+                "the corner response at pixel ({x}, {y}) is {}, not finite{}",
+                row[x],
+                match measure {
+                    CornerMeasure::Harris { k } => format!(" (Harris k = {k} is too large)"),
+                    _ => String::new(),
+                }
+            )));
+        }
+    }
+    Ok(())
+}
+
+fn response_into_unchecked(
     view: &GrayView<'_>,
     block_size: usize,
     ksize: usize,

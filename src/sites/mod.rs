@@ -31,9 +31,10 @@ pub use keypoints::{detect_keypoints, keypoint_sites, sites_of_keypoints, Keypoi
 static THREADS: AtomicUsize = AtomicUsize::new(0);
 
 /// Sets how many threads the site generators use; 0 (the default) means rayon's pool size.
-/// 1 runs everything on the calling thread.
+/// 1 runs everything on the calling thread. Values above [`crate::limits::MAX_THREADS`] (256)
+/// are capped to it.
 pub fn set_num_threads(n: usize) {
-    THREADS.store(n, Ordering::Relaxed);
+    THREADS.store(n.min(crate::limits::MAX_THREADS), Ordering::Relaxed);
 }
 
 /// The number of threads the site generators use.

@@ -57,7 +57,9 @@ fn check_count(n: f64, what: &str) -> Result<usize> {
             "{what}: about {n:.3e} sites exceed the maximum of {MAX_SITES}"
         )));
     }
-    Ok(n as usize)
+    let n = n as usize;
+    crate::limits::check_count(n, std::mem::size_of::<Point>() as u64, what)?;
+    Ok(n)
 }
 
 fn check_spacing(spacing: f64, what: &str) -> Result<()> {
@@ -87,13 +89,13 @@ pub fn uniform_random(domain: Rect, n: usize, seed: u64) -> Result<Vec<Point>> {
     }
     check_count(n as f64, "uniform random sites")?;
     let mut rng = SplitMix64::new(seed);
-    Ok((0..n)
-        .map(|_| {
-            let x = rng.uniform(domain.x_min, domain.x_max);
-            let y = rng.uniform(domain.y_min, domain.y_max);
-            Point::new(x, y)
-        })
-        .collect())
+    let mut out = crate::limits::try_with_capacity(n, "uniform random sites")?;
+    out.extend((0..n).map(|_| {
+        let x = rng.uniform(domain.x_min, domain.x_max);
+        let y = rng.uniform(domain.y_min, domain.y_max);
+        Point::new(x, y)
+    }));
+    Ok(out)
 }
 
 /// Number of lattice points with spacing `s` on a side of length `len`, and the margin that
@@ -211,13 +213,21 @@ pub fn jittered_grid(domain: Rect, spacing: f64, jitter: f64, seed: u64) -> Resu
 /// (no trigonometry, so the result is reproducible bit for bit); the first sample is uniform in
 /// the domain. The output is in insertion order.
 ///
-/// Errors: a non-positive or non-finite radius, `attempts == 0`, a radius so small that the
+/// `attempts` is 1 to [`crate::limits::MAX_POISSON_ATTEMPTS`] (10000); the background grid of
+/// `ceil(W sqrt2 / r) x ceil(H sqrt2 / r)` cells and the sites (24 bytes a cell in all) must fit
+/// the memory limit ([`crate::limits`]), which bounds the time too (at most `attempts`
+/// candidates per site).
+///
+/// Errors: a non-positive or non-finite radius, `attempts` out of range, a radius so small that the
 /// sample would exceed the site limit, an invalid domain.
 pub fn poisson_disk(domain: Rect, radius: f64, attempts: usize, seed: u64) -> Result<Vec<Point>> {
     check_domain(&domain)?;
     check_spacing(radius, "Poisson-disk radius")?;
-    if attempts == 0 {
-        return Err(Error::invalid("Poisson-disk: attempts must be positive"));
+    if attempts == 0 || attempts > crate::limits::MAX_POISSON_ATTEMPTS {
+        return Err(Error::invalid(format!(
+            "Poisson-disk: attempts is {attempts}, expected 1 to {}",
+            crate::limits::MAX_POISSON_ATTEMPTS
+        )));
     }
     let (w, h) = (domain.width(), domain.height());
     let cs = radius / std::f64::consts::SQRT_2;
@@ -225,7 +235,9 @@ pub fn poisson_disk(domain: Rect, radius: f64, attempts: usize, seed: u64) -> Re
     let gy = (h / cs).ceil().max(1.0);
     check_count(gx * gy, "Poisson-disk background grid")?;
     let (gx, gy) = (gx as usize, gy as usize);
-    let mut grid = vec![u32::MAX; gx * gy];
+    // The grid (4 bytes a cell) and at most one site per cell (16 bytes, 4 in the active list).
+    crate::limits::check_count(gx * gy, 24, "the Poisson-disk background grid and sites")?;
+    let mut grid = crate::limits::try_vec(gx * gy, u32::MAX, "Poisson-disk background grid")?;
     let cell_of = |p: Point| -> (usize, usize) {
         let i = (((p.x - domain.x_min) / cs) as usize).min(gx - 1);
         let j = (((p.y - domain.y_min) / cs) as usize).min(gy - 1);

@@ -157,6 +157,11 @@ fn summarise(
     r.sites_seconds = sites_seconds;
     let mut tessellation = None;
     if !sites.is_empty() {
+        crate::limits::check_count(
+            sites.len(),
+            crate::limits::TESSELLATION_BYTES_PER_SITE,
+            "the tessellation of the sites",
+        )?;
         let tess = Tessellation::new(sites, domain)?;
         let s = tess.summary(BINS);
         r.cells = tess.cell_count();
@@ -204,7 +209,7 @@ fn density_of(image: &GrayView<'_>, p: &StudyParams) -> Result<Density> {
     if p.lloyd.density == DensityKind::Uniform {
         return Density::uniform(w, h);
     }
-    let img = image.to_image();
+    let img = image.try_to_image()?;
     let data = img.as_bytes();
     let stride = w;
     match p.lloyd.density {
@@ -233,6 +238,12 @@ pub fn study_config(image: &GrayView<'_>, config: &StudyConfig) -> Result<Vec<St
     if config.generators.is_empty() {
         return Err(Error::invalid("no generator chosen"));
     }
+    crate::limits::check_image(
+        image.width(),
+        image.height(),
+        crate::limits::STUDY_BYTES_PER_PIXEL,
+        "the study",
+    )?;
     let domain = Rect::for_image(image.width(), image.height());
     run_grid(config, &config.generators, domain, Some(image), None)
 }
@@ -267,6 +278,12 @@ pub fn study_of_sites(
             size.0, size.1
         )));
     }
+    crate::limits::check_image(
+        size.0,
+        size.1,
+        crate::limits::STUDY_BYTES_PER_PIXEL,
+        "the study",
+    )?;
     let domain = Rect::for_image(size.0, size.1);
     run_grid(config, &[Generator::Given], domain, image, Some(sites))
 }

@@ -492,6 +492,12 @@ unsafe fn row_extrema_avx2(
 /// Errors: bad parameters; an image (after the optional upsampling) smaller than the largest
 /// Gaussian kernel of the first octave; sizes that overflow.
 pub fn detect_keypoints(img: &GrayView<'_>, params: &SiftParams) -> Result<Vec<Keypoint>> {
+    crate::limits::check_image(
+        img.width(),
+        img.height(),
+        crate::limits::KEYPOINT_BYTES_PER_PIXEL,
+        "the keypoint detector",
+    )?;
     detect_with_margin(img, params, REFINE_MARGIN)
 }
 

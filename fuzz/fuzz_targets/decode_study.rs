@@ -1,0 +1,10 @@
+//! Fuzz target `decode_study`: `voronoi_quality::fuzz_checks::check_decode_and_study` (the same check replays the saved
+//! failures in tests/fuzz_regressions.rs).
+#![no_main]
+use libfuzzer_sys::fuzz_target;
+
+fuzz_target!(|data: &[u8]| {
+    if let Err(e) = voronoi_quality::fuzz_checks::check_decode_and_study(data) {
+        panic!("{e}");
+    }
+});
