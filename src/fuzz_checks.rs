@@ -96,7 +96,16 @@ pub fn check_tessellation(data: &[u8]) -> Result<(), String> {
                 cell.site
             ));
         }
-        let mut nb: Vec<usize> = cell.neighbors().collect();
+        // Neighbours across edges of positive length: cocircular sites meet at a point, and a
+        // zero-length edge there is no adjacency.
+        let tiny = 1e-9 * domain.width().max(domain.height());
+        let mut nb: Vec<usize> = cell
+            .edge_labels
+            .iter()
+            .zip(cell.edge_lengths())
+            .filter(|&(&l, len)| l >= 0 && len > tiny)
+            .map(|(&l, _)| l as usize)
+            .collect();
         if nb.iter().any(|&k| k >= n || k == c) {
             return Err(format!("cell {c} has a bad neighbour in {nb:?}"));
         }
@@ -107,7 +116,16 @@ pub fn check_tessellation(data: &[u8]) -> Result<(), String> {
     for (c, nb) in neighbours.iter().enumerate() {
         for &k in nb {
             if neighbours[k].binary_search(&c).is_err() {
-                return Err(format!("cell {c} neighbours {k}, not the converse"));
+                let cell = t.cell(c).expect("in range");
+                let lens: Vec<(i32, f64)> = cell
+                    .edge_labels
+                    .iter()
+                    .copied()
+                    .zip(cell.edge_lengths())
+                    .collect();
+                return Err(format!(
+                    "cell {c} neighbours {k}, not the converse (cell {c}'s edges: {lens:?})"
+                ));
             }
         }
     }

@@ -263,8 +263,15 @@ impl GrayImage {
 }
 
 /// Reads a whole regular file, refusing FIFOs, devices, directories and sockets before reading
-/// (opened with `O_NONBLOCK`, then `fstat` on the open descriptor: no race with a rename), and
-/// files larger than `max_size` bytes.
+/// (opened with `O_NONBLOCK`, then `fstat` on the open descriptor: no race with a rename;
+/// [`ErrorKind::Io`]), and files larger than `max_size` bytes ([`ErrorKind::Decode`], before
+/// reading). [`GrayImage::load_with_options`] reads its file with it; a tool that needs the
+/// bytes too (to hash them) reads them with it and decodes them with
+/// [`GrayImage::decode_with_options`].
+pub fn read_image_file(path: impl AsRef<Path>, max_size: u64) -> Result<Vec<u8>> {
+    read_regular_file(path.as_ref(), max_size)
+}
+
 fn read_regular_file(path: &Path, max_size: u64) -> Result<Vec<u8>> {
     use std::io::Read;
     let mut opts = std::fs::OpenOptions::new();

@@ -229,8 +229,13 @@ mod tests {
         // The defaults are in force in the unit tests (no test changes them).
         let e = check_image(8192, 8192, STUDY_BYTES_PER_PIXEL, "the study").unwrap_err();
         assert_eq!(e.kind(), ErrorKind::LimitExceeded);
-        assert!(e.message().contains("max_memory"), "{e}");
+        assert!(e.message().contains("max_pixels"), "{e}");
         assert!(e.message().contains("8192 x 8192"), "{e}");
+        let e = check_memory(3 << 30, || "the work".into()).unwrap_err();
+        assert!(
+            e.message().contains("max_memory") && e.message().contains("3.00 GiB"),
+            "{e}"
+        );
         let e = check_pixels(20000, 20000, "x").unwrap_err();
         assert!(e.message().contains("max_pixels = 16777216"), "{e}");
         assert_eq!(DEFAULT_MAX_PIXELS, 4096 * 4096);

@@ -374,6 +374,44 @@ mod tests {
     }
 
     #[test]
+    fn caught_panics_are_silent() {
+        if std::env::var_os("VQ_QUIET_PANIC_CHILD").is_some() {
+            let st = guard(|| panic!("boom-inside"));
+            assert_eq!(st, vq_status::VQ_STATUS_INTERNAL);
+            let msg = unsafe { CStr::from_ptr(vq_last_error_message()) };
+            assert!(msg.to_str().unwrap().contains("boom-inside"));
+            // A panic on one of rayon's workers during a call: propagated, silent.
+            let st = guard(|| {
+                rayon::scope(|s| s.spawn(|_| panic!("boom-worker")));
+                Ok(())
+            });
+            assert_eq!(st, vq_status::VQ_STATUS_INTERNAL);
+            let msg = unsafe { CStr::from_ptr(vq_last_error_message()) };
+            assert!(msg.to_str().unwrap().contains("boom-worker"));
+            // Outside a call, the hook installed before (here the default one) still prints.
+            let _ = std::panic::catch_unwind(|| panic!("loud-outside"));
+            return;
+        }
+        let out = std::process::Command::new(std::env::current_exe().unwrap())
+            .args([
+                "--exact",
+                "ffi::tests::caught_panics_are_silent",
+                "--nocapture",
+                "--test-threads=1",
+            ])
+            .env("VQ_QUIET_PANIC_CHILD", "1")
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(out.status.success(), "{err}");
+        assert!(
+            !err.contains("boom-inside") && !err.contains("boom-worker"),
+            "a caught panic printed: {err}"
+        );
+        assert!(err.contains("loud-outside"), "{err}");
+    }
+
+    #[test]
     fn errors_set_the_message_per_thread() {
         let st = guard(|| Err(Error::invalid("bad width")));
         assert_eq!(st, vq_status::VQ_STATUS_INVALID_ARGUMENT);
