@@ -84,10 +84,10 @@ pub fn check_tessellation(data: &[u8]) -> Result<(), String> {
     }
     let mut neighbours: Vec<Vec<usize>> = Vec::with_capacity(n);
     for (c, cell) in t.cells().enumerate() {
-        if !(cell.area > 0.0) {
+        if cell.area.is_nan() || cell.area <= 0.0 {
             return Err(format!("cell {c} has area {}", cell.area));
         }
-        if !(cell.quality > 0.0 && cell.quality <= 1.0 + 1e-12) {
+        if !(cell.quality > 0.0 && cell.quality <= 1.0 + 1e-12) || cell.quality.is_nan() {
             return Err(format!("cell {c} has quality {}", cell.quality));
         }
         if !contains(cell.vertices, cell.site) {

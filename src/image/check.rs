@@ -249,10 +249,8 @@ pub(crate) fn check_jpeg(b: &[u8]) -> Check<()> {
                     arithmetic: m >= 0xC9,
                 });
             }
-            0xDD => {
-                if seg.len() >= 2 {
-                    restart_interval = u16::from_be_bytes([seg[0], seg[1]]) as usize;
-                }
+            0xDD if seg.len() >= 2 => {
+                restart_interval = u16::from_be_bytes([seg[0], seg[1]]) as usize;
             }
             0xDA => {
                 let Some(f) = frame.as_ref() else {
