@@ -183,7 +183,7 @@ static void test_quality_functions(void) {
 static void test_bad_enum_values(void) {
     CHECK(strcmp(vq_status_name(VQ_STATUS_INTERNAL), "VQ_STATUS_INTERNAL") == 0);
     CHECK(strcmp(vq_status_name((vq_status)12345), "VQ_STATUS_UNKNOWN") == 0);
-    CHECK(strcmp(vq_status_name(12), "VQ_STATUS_UNKNOWN") == 0);
+    CHECK(strcmp(vq_status_name(VQ_STATUS_LIMIT_EXCEEDED + 1), "VQ_STATUS_UNKNOWN") == 0);
     CHECK(strcmp(vq_status_name(-1), "VQ_STATUS_UNKNOWN") == 0);
 
     /* One red and one blue pixel, BGR and RGB. */
