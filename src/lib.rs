@@ -19,7 +19,7 @@
 //! assert_eq!(t.cell_count(), 3);
 //! let total: f64 = t.areas().iter().sum();
 //! assert!((total - 25.0).abs() < 1e-12);
-//! println!("q_all = {}", t.summary(10).mean);
+//! println!("q_all = {}", t.summary(10).unwrap().mean);
 //! ```
 
 pub mod centroidal;

@@ -10,6 +10,7 @@ fn q_all(sites: &[Point], w: usize, h: usize) -> f64 {
     Tessellation::new(sites, Rect::for_image(w, h))
         .unwrap()
         .summary(10)
+        .unwrap()
         .mean
 }
 

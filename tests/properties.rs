@@ -239,7 +239,7 @@ fn square_lattice_interior_cells_are_exact_squares() {
         }
     }
     assert_eq!(interior, 38 * 28);
-    let s = t.summary(10);
+    let s = t.summary(10).unwrap();
     assert_eq!(s.interior_mean, 1.0);
 }
 

@@ -43,6 +43,7 @@ fn class_name(kind: ErrorKind) -> &'static str {
         ErrorKind::Io => "IoError",
         ErrorKind::Decode => "DecodeError",
         ErrorKind::OutOfMemory => "OutOfMemoryError",
+        ErrorKind::LimitExceeded => "LimitExceededError",
         ErrorKind::Internal => "InternalError",
     }
 }
@@ -506,7 +507,7 @@ impl PyTessellation {
             return Err(invalid("bins must be at least 1"));
         }
         let t = self.inner.clone();
-        let s = py.allow_threads(move || t.summary(bins));
+        let s = py.allow_threads(move || t.summary(bins)).map_err(py_err)?;
         let d = PyDict::new(py);
         d.set_item("count", s.count)?;
         d.set_item("q_all", s.mean)?;

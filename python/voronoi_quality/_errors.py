@@ -70,6 +70,13 @@ class OutOfMemoryError(VoronoiQualityError, MemoryError):
     kind = "out_of_memory"
 
 
+class LimitExceededError(VoronoiQualityError, MemoryError):
+    """The work would exceed a resource limit (pixels or memory); the message names the limit
+    and how to raise it."""
+
+    kind = "limit_exceeded"
+
+
 class InternalError(VoronoiQualityError):
     """A bug in the library (a caught panic, a broken invariant)."""
 
@@ -89,6 +96,7 @@ BY_KIND = {
         IoError,
         DecodeError,
         OutOfMemoryError,
+        LimitExceededError,
         InternalError,
     )
 }

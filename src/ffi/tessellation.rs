@@ -557,7 +557,7 @@ pub unsafe extern "C" fn vq_tessellation_summary(
         let t = tess(t)?;
         check_out(out, "out")?;
         let hist = borrow_slice_mut(histogram, bins, "histogram")?;
-        let s = t.summary(bins);
+        let s = t.summary(bins)?;
         hist.copy_from_slice(&s.histogram);
         write_out(out, (&s).into(), "out")
     })

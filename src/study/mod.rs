@@ -101,7 +101,7 @@ mod tests {
             let t = st.tessellation.as_ref().unwrap();
             assert_eq!(t.cell_count(), st.row.cells);
             assert_eq!(t.input_count(), st.row.sites);
-            assert_eq!(t.summary(10).histogram, st.row.histogram);
+            assert_eq!(t.summary(10).unwrap().histogram, st.row.histogram);
             assert!((t.mean_quality() - st.row.q_all).abs() < 1e-12);
             assert_eq!(t.domain(), Rect::for_image(181, 241));
         }

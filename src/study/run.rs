@@ -163,7 +163,7 @@ fn summarise(
             "the tessellation of the sites",
         )?;
         let tess = Tessellation::new(sites, domain)?;
-        let s = tess.summary(BINS);
+        let s = tess.summary(BINS)?;
         r.cells = tess.cell_count();
         r.q_all = s.mean;
         r.interior_q_all = if s.interior_count > 0 {

@@ -367,10 +367,11 @@ impl Tessellation {
     }
 
     /// Quality summary (`q_all` and the rest) with a histogram of `bins` bins over `[0, 1]`.
-    pub fn summary(&self, bins: usize) -> QualitySummary {
+    ///
+    /// Errors: `bins` beyond the memory limit ([`crate::limits`]) or unallocatable.
+    pub fn summary(&self, bins: usize) -> Result<QualitySummary> {
         let interior: Vec<bool> = self.on_border.iter().map(|&b| !b).collect();
         QualitySummary::from_qualities(&self.quality, &interior, bins)
-            .expect("a tessellation has at least one cell")
     }
 
     /// The paper's `q_all`: the mean cell quality.

@@ -249,7 +249,7 @@ pub fn run(a: TessellateArgs) -> Result<(), String> {
     )
     .map_err(|e| e.to_string())?;
     let ms = t0.elapsed().as_secs_f64() * 1e3;
-    let s = t.summary(a.bins);
+    let s = t.summary(a.bins).map_err(|e| e.to_string())?;
     println!(
         "domain        [{}, {}] x [{}, {}]",
         rect.x_min, rect.x_max, rect.y_min, rect.y_max
