@@ -5,7 +5,10 @@
 #      (a) a pkg-config consumer (shared, and static with Libs.private only),
 #      (b) a CMake consumer (find_package + the shared and static imported targets, C and the
 #          C++ wrapper), and the CMake version check rejecting an incompatible request,
-#      (c) the examples (examples/*.c, *.cpp), run on tests/data;
+#      (c) the examples (examples/*.c, *.cpp), run on tests/data,
+#      (d) the installed vq: its version, exit statuses in --help, the man pages (rendered by
+#          man -l, no groff warnings), the bash completion (sourced and asked to complete), the
+#          zsh and fish ones (syntax, when those shells are installed);
 #   3. the installed headers on their own and included twice, as C99 and C++17, with
 #      -Wall -Wextra -Wpedantic -Werror (the C++ wrapper with and without OpenCV).
 # Needs a release build (scripts/test.sh builds first), cc, c++, pkg-config, cmake, readelf,
@@ -29,7 +32,8 @@ major=${version%%.*}
 step "DESTDIR install (PREFIX=/opt/vq, LIBDIR=/opt/vq/lib64)"
 DESTDIR=$tmp/stage PREFIX=/opt/vq LIBDIR=/opt/vq/lib64 VQ_SKIP_BUILD=1 "$ROOT/scripts/install.sh"
 s=$tmp/stage/opt/vq
-expected="include/voronoi_quality.h
+expected="bin/vq
+include/voronoi_quality.h
 include/voronoi_quality.hpp
 lib64/cmake/voronoi_quality/voronoi_qualityConfig.cmake
 lib64/cmake/voronoi_quality/voronoi_qualityConfigVersion.cmake
@@ -37,7 +41,14 @@ lib64/libvoronoi_quality.a
 lib64/libvoronoi_quality.so
 lib64/libvoronoi_quality.so.$major
 lib64/libvoronoi_quality.so.$version
-lib64/pkgconfig/voronoi_quality.pc"
+lib64/pkgconfig/voronoi_quality.pc
+share/bash-completion/completions/vq
+share/fish/vendor_completions.d/vq.fish
+share/man/man1/vq-compare.1
+share/man/man1/vq-study.1
+share/man/man1/vq-tessellate.1
+share/man/man1/vq.1
+share/zsh/site-functions/_vq"
 got=$(cd "$s" && find . -type f -o -type l | sed 's|^\./||' | LC_ALL=C sort)
 [ "$got" = "$expected" ] || fail "installed files differ:"$'\n'"$got"$'\n'"expected:"$'\n'"$expected"
 [ "$(find "$tmp/stage" -mindepth 1 -maxdepth 1)" = "$tmp/stage/opt" ] || fail "files outside PREFIX"
@@ -183,7 +194,7 @@ echo "find_package(voronoi_quality $((major + 1)).0) rejected, as it should be"
 step "(c) examples against the installed prefix"
 ex=$tmp/examples
 mkdir -p "$ex/out"
-for f in tessellate image_quality; do
+for f in tessellate image_quality quickstart study; do
   # shellcheck disable=SC2046
   "$CC" -std=c99 "${WARN[@]}" "$ROOT/examples/$f.c" -o "$ex/$f" \
     $(pkg-config --cflags --libs voronoi_quality) -Wl,-rpath,"$prefix/lib"
@@ -192,6 +203,18 @@ done
 "$CXX" -std=c++17 "${WARN[@]}" "$ROOT/examples/opencv_pipeline.cpp" -o "$ex/opencv_pipeline" \
   $(pkg-config --cflags voronoi_quality) $(pkg-config --cflags opencv4 | sed 's/-I/-isystem /g') \
   $(pkg-config --libs voronoi_quality opencv4) -Wl,-rpath,"$prefix/lib"
+
+# shellcheck disable=SC2046
+"$CXX" -std=c++17 "${WARN[@]}" "$ROOT/examples/opencv_quickstart.cpp" -o "$ex/opencv_quickstart" \
+  $(pkg-config --cflags voronoi_quality) $(pkg-config --cflags opencv4 | sed 's/-I/-isystem /g') \
+  $(pkg-config --libs voronoi_quality opencv4) -Wl,-rpath,"$prefix/lib"
+for f in "$ROOT"/examples/*.c "$ROOT"/examples/*.cpp; do
+  [ -x "$ex/$(basename "${f%.*}")" ] || fail "$f is not built against the installed prefix here"
+done
+# The README's examples (tests/examples.rs checks their output against the build tree).
+"$ex/quickstart" | grep -q "^q_all = .* over 5 cells$" || fail "quickstart"
+[ "$(cd "$ROOT" && "$ex/study" | wc -l)" = 8 ] || fail "study: not 8 rows"
+(cd "$ROOT" && "$ex/opencv_quickstart") | grep -q "^181x241: " || fail "opencv_quickstart"
 
 # tessellate: a 10 x 8 lattice on pixel centres is all unit squares (q_all = 1); random sites not.
 lattice=$(for j in $(seq 0 7); do for i in $(seq 0 9); do echo "$i $j"; done; done | "$ex/tessellate" 10 8)
@@ -242,6 +265,38 @@ EOF
 "$CXX" -std=c++17 "$ex/mesh_check.cpp" -o "$ex/mesh_check" $(pkg-config --cflags --libs opencv4)
 mesh_check=$("$ex/mesh_check" "$img" "$ex/out/mesh.png") || fail "mesh.png does not show the mesh"
 echo "mesh.png: $mesh_check changed channel values"
+
+# ---- 2 (d). vq, its man pages and completions -------------------------------------------------
+step "(d) vq, man pages, completions"
+[ "$("$prefix/bin/vq" --version)" = "vq $version" ] || fail "vq --version: $("$prefix/bin/vq" --version)"
+"$prefix/bin/vq" --help | grep -q "^Exit status: 0 success; 1 some work failed" || fail "no exit statuses in vq --help"
+man1=$prefix/share/man/man1
+for page in vq vq-study vq-tessellate vq-compare; do
+  # Valid roff: groff reports no warning (-ww) and man renders the NAME section.
+  warnings=$(groff -man -Tutf8 -ww -z "$man1/$page.1" 2>&1) || fail "groff $page.1"
+  [ -z "$warnings" ] || fail "groff warnings in $page.1: $warnings"
+  MANWIDTH=100 man -l "$man1/$page.1" 2>/dev/null | grep -q "^NAME" || fail "man -l $page.1 renders no NAME"
+done
+MANWIDTH=100 man -l "$man1/vq-study.1" 2>/dev/null | grep -q -- "--no-pictures" || fail "vq-study.1 lacks --no-pictures"
+MANWIDTH=100 man -l "$man1/vq.1" 2>/dev/null | grep -q "vq-study(1)" || fail "vq.1 does not point at vq-study(1)"
+if grep -rq "generate" "$man1" "$prefix/share/bash-completion" "$prefix/share/zsh" "$prefix/share/fish"; then
+  fail "the man pages or completions list the internal 'vq generate'"
+fi
+bash_completion=$prefix/share/bash-completion/completions/vq
+# shellcheck disable=SC2016
+got=$(bash -c 'source "$1" && complete -p vq >/dev/null && COMP_WORDS=(vq st) COMP_CWORD=1 && _vq vq st vq &&
+  printf "%s\n" "${COMPREPLY[@]}" && COMP_WORDS=(vq study --no-p) COMP_CWORD=2 && _vq vq --no-p study &&
+  printf "%s\n" "${COMPREPLY[@]}"' _ "$bash_completion") || fail "the bash completion does not source"
+[ "$got" = $'study\n--no-pictures' ] || fail "bash completion of 'vq st' and 'vq study --no-p': $got"
+for shell in zsh fish; do
+  case $shell in zsh) f=$prefix/share/zsh/site-functions/_vq ;; fish) f=$prefix/share/fish/vendor_completions.d/vq.fish ;; esac
+  if command -v "$shell" >/dev/null 2>&1; then
+    "$shell" -n "$f" || fail "$shell completion syntax"
+  else
+    echo "($shell is not installed: $f not syntax-checked)"
+  fi
+done
+echo "vq $version with $(find "$man1" -name 'vq*.1' | wc -l) man pages and 3 completions"
 
 # ---- 3. the installed headers alone and twice, C99 and C++17, strict warnings ---------------
 step "headers: alone and included twice, C99 and C++17, ${WARN[*]}"

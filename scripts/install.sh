@@ -1,15 +1,21 @@
 #!/usr/bin/env bash
-# Builds the library (release) and installs it for C and C++ users:
+# Builds the library and the `vq` tool (release) and installs them:
 #
 #   scripts/install.sh                                # into /usr/local
 #   PREFIX=$HOME/.local scripts/install.sh
 #   DESTDIR=/tmp/stage PREFIX=/usr LIBDIR=/usr/lib/x86_64-linux-gnu scripts/install.sh
 #
-# Variables: PREFIX (default /usr/local), LIBDIR (default $PREFIX/lib), INCLUDEDIR (default
-# $PREFIX/include), DESTDIR (staging root prepended to every installed path; the installed files
-# still name PREFIX), VQ_SKIP_BUILD=1 (install an existing target/release build).
+# Variables: PREFIX (default /usr/local), BINDIR (default $PREFIX/bin), LIBDIR (default
+# $PREFIX/lib), INCLUDEDIR (default $PREFIX/include), DATADIR (default $PREFIX/share), MANDIR
+# (default $DATADIR/man), DESTDIR (staging root prepended to every installed path; the installed
+# files still name PREFIX), VQ_SKIP_BUILD=1 (install an existing target/release build).
 #
 # Installs:
+#   $BINDIR/vq, its man pages $MANDIR/man1/vq.1, vq-study.1, vq-tessellate.1, vq-compare.1
+#   (clap_mangen), and its completions (clap_complete): bash
+#   $DATADIR/bash-completion/completions/vq, zsh $DATADIR/zsh/site-functions/_vq, fish
+#   $DATADIR/fish/vendor_completions.d/vq.fish (the folders each shell searches under /usr and
+#   /usr/local; under another PREFIX, source or add them yourself);
 #   $LIBDIR/libvoronoi_quality.so.X.Y.Z (soname libvoronoi_quality.so.X, set by build.rs),
 #   the symlinks libvoronoi_quality.so.X and libvoronoi_quality.so, libvoronoi_quality.a,
 #   $INCLUDEDIR/voronoi_quality.h and voronoi_quality.hpp,
@@ -23,8 +29,11 @@ cd "$(dirname "$0")/.."
 PREFIX=${PREFIX:-/usr/local}
 LIBDIR=${LIBDIR:-$PREFIX/lib}
 INCLUDEDIR=${INCLUDEDIR:-$PREFIX/include}
+BINDIR=${BINDIR:-$PREFIX/bin}
+DATADIR=${DATADIR:-$PREFIX/share}
+MANDIR=${MANDIR:-$DATADIR/man}
 DESTDIR=${DESTDIR:-}
-for d in PREFIX LIBDIR INCLUDEDIR; do
+for d in PREFIX LIBDIR INCLUDEDIR BINDIR DATADIR MANDIR; do
   case ${!d} in
     /*) ;;
     *) echo "install.sh: $d must be an absolute path (got '${!d}')" >&2; exit 2 ;;
@@ -48,11 +57,11 @@ soname=lib$name.so.$major
 static_libs=(gcc_s util rt pthread m dl)
 
 if [ "${VQ_SKIP_BUILD:-0}" != 1 ]; then
-  echo "== cargo build --release --lib"
-  cargo build --release --lib
+  echo "== cargo build --release --lib --bin vq"
+  cargo build --release --lib --bin vq
 fi
 build=target/release
-for f in "$build/lib$name.so" "$build/lib$name.a" include/$name.h include/$name.hpp; do
+for f in "$build/lib$name.so" "$build/lib$name.a" "$build/vq" include/$name.h include/$name.hpp; do
   [ -f "$f" ] || { echo "install.sh: missing $f (build first)" >&2; exit 1; }
 done
 if command -v readelf >/dev/null 2>&1; then
@@ -72,6 +81,19 @@ ln -sfn "$real" "$lib/$soname"
 ln -sfn "$soname" "$lib/lib$name.so"
 install -m 0644 "$build/lib$name.a" "$lib/lib$name.a"
 install -m 0644 include/$name.h include/$name.hpp "$inc/"
+
+# vq, its man pages and completions (written by `vq generate`, from vq's own clap definition).
+gen=$(mktemp -d "${TMPDIR:-/tmp}/vq_generate.XXXXXX")
+trap 'rm -rf "$gen"' EXIT
+"$build/vq" generate man "$gen/man"
+for sh in bash zsh fish; do "$build/vq" generate completions "$sh" "$gen/completions"; done
+install -d "$DESTDIR$BINDIR" "$DESTDIR$MANDIR/man1" "$DESTDIR$DATADIR/bash-completion/completions" \
+  "$DESTDIR$DATADIR/zsh/site-functions" "$DESTDIR$DATADIR/fish/vendor_completions.d"
+install -m 0755 "$build/vq" "$DESTDIR$BINDIR/vq"
+install -m 0644 "$gen"/man/*.1 "$DESTDIR$MANDIR/man1/"
+install -m 0644 "$gen/completions/vq.bash" "$DESTDIR$DATADIR/bash-completion/completions/vq"
+install -m 0644 "$gen/completions/_vq" "$DESTDIR$DATADIR/zsh/site-functions/_vq"
+install -m 0644 "$gen/completions/vq.fish" "$DESTDIR$DATADIR/fish/vendor_completions.d/vq.fish"
 
 # pkg-config: paths under PREFIX are written relative to ${prefix}.
 under_prefix() {
@@ -176,4 +198,4 @@ if(NOT CMAKE_SIZEOF_VOID_P STREQUAL "" AND NOT CMAKE_SIZEOF_VOID_P STREQUAL "$pt
 endif()
 EOF
 
-echo "installed voronoi_quality $version into ${DESTDIR}${PREFIX} (lib: $LIBDIR, include: $INCLUDEDIR)"
+echo "installed voronoi_quality $version into ${DESTDIR}${PREFIX} (vq: $BINDIR, lib: $LIBDIR, include: $INCLUDEDIR, man: $MANDIR)"

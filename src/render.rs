@@ -26,7 +26,7 @@ use crate::tessellation::Tessellation;
 use ab_glyph::{Font, FontRef, OutlineCurve};
 use plotters::coord::Shift;
 use plotters::prelude::*;
-use plotters::style::text_anchor::{HPos, VPos};
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 use plotters::style::FontTransform;
 use plotters_backend::{
     BackendColor, BackendCoord, BackendStyle, BackendTextStyle, DrawingErrorKind,
@@ -47,6 +47,8 @@ const MAX_AUTO_SCALE: u32 = 64;
 const MAX_SIDE: u64 = 1 << 15;
 /// The font of the histograms (DejaVu Sans, assets/DejaVuSans-LICENSE.txt).
 static FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
+/// Pixels between the q_all line of a histogram and its label.
+const LABEL_GAP: i32 = 6;
 /// The font family name the histograms use (registered with plotters on first use).
 const FAMILY: &str = "sans-serif";
 
@@ -189,11 +191,17 @@ pub struct Backdrop {
 }
 
 impl Backdrop {
-    /// `image` at scale factor `scale` (0 chooses [`auto_scale`]). Fails when the picture would
-    /// be wider or higher than 32768 pixels.
+    /// `image` at scale factor `scale` (0 chooses [`auto_scale`], lowered so that neither side
+    /// of the picture exceeds 32768 pixels: a 14 x 4096 strip is drawn at scale 8, not 37).
+    /// Fails when the picture would be wider or higher than 32768 pixels.
     pub fn new(image: &GrayView<'_>, scale: u32) -> Result<Self> {
         let (w, h) = (image.width(), image.height());
-        let scale = if scale == 0 { auto_scale(w) } else { scale };
+        let scale = if scale == 0 {
+            let fits = (MAX_SIDE / (w.max(h).max(1) as u64)).max(1) as u32;
+            auto_scale(w).min(fits)
+        } else {
+            scale
+        };
         let (ow, oh) = (w as u64 * scale as u64, h as u64 * scale as u64);
         if ow > MAX_SIDE || oh > MAX_SIDE {
             return Err(Error::invalid(format!(
@@ -616,12 +624,19 @@ fn draw_histogram<DB: DrawingBackend>(
             );
             PathElement::new(vec![(q, a), (q, b)], ShapeStyle::from(&RED).stroke_width(2))
         }))?;
+        // The label beside the top of the line, on the side with more room, anchored at its
+        // end nearest the line: whatever font draws it (an SVG viewer's may be wider than the
+        // bundled one), it grows away from the line and never crosses it.
         let label = format!("q_all = {:.3}", spec.q_all);
-        let style = font(16).color(&RED);
-        let (tw, _) = upper.estimate_text_size(&label, &style)?;
         let (px, py) = chart.backend_coord(&(q, y_max));
-        let x = if q > 0.5 { px - tw as i32 - 6 } else { px + 6 };
-        upper.draw(&Text::new(label, (x, py + 4), style))?;
+        let (bx, by) = upper.get_base_pixel();
+        let (x, h_pos) = if q > 0.5 {
+            (px - bx - LABEL_GAP, HPos::Right)
+        } else {
+            (px - bx + LABEL_GAP, HPos::Left)
+        };
+        let style = font(16).color(&RED).pos(Pos::new(h_pos, VPos::Top));
+        upper.draw(&Text::new(label, (x, py - by + 4), style))?;
     }
     // The colour bar: the x axis of the histogram, q from 0 to 1.
     let mut bar = ChartBuilder::on(&lower)
@@ -1216,6 +1231,69 @@ mod tests {
             b64,
             base64(&encode_png(img.as_bytes(), 12, 9, image::ExtendedColorType::L8).unwrap())
         );
+    }
+
+    #[test]
+    fn histogram_label_never_touches_the_q_all_line() {
+        // q_all on both sides of 0.5, near the ends, and on a bin edge.
+        for q_all in [0.02, 0.3, 0.5, 0.501, 0.55, 0.62, 0.7, 0.9, 0.99] {
+            let counts = [0, 1, 3, 8, 20, 30, 25, 9, 3, 1];
+            let spec = HistogramSpec {
+                counts: &counts,
+                q_all,
+                title: "label",
+                size: (640, 480),
+            };
+            let p = histogram(&spec).unwrap();
+            let red = |x: u32, y: u32| {
+                let [r, g, b] = p.pixel(x, y).unwrap();
+                r > 150 && g < 110 && b < 110
+            };
+            // The label is the red text in the top rows of the chart; the line the red column
+            // that reaches below them (the bars do not reach up there: y_max is 1.12 x peak).
+            let (band, below) = (40..64, 100..380);
+            let line: Vec<u32> = (0..640)
+                .filter(|&x| below.clone().filter(|&y| red(x, y)).count() > 20)
+                .collect();
+            assert!(
+                !line.is_empty() && line.len() <= 4,
+                "q_all {q_all}: line {line:?}"
+            );
+            let (l0, l1) = (line[0], *line.last().unwrap());
+            let label: Vec<u32> = (0..640)
+                .filter(|x| !line.contains(x))
+                .filter(|&x| band.clone().any(|y| red(x, y)))
+                .collect();
+            assert!(
+                label.len() > 40,
+                "q_all {q_all}: no label ({} columns)",
+                label.len()
+            );
+            let (a, b) = (label[0], *label.last().unwrap());
+            if q_all > 0.5 {
+                assert!(
+                    b + 3 < l0,
+                    "q_all {q_all}: label {a}..={b} touches the line {l0}"
+                );
+            } else {
+                assert!(
+                    a > l1 + 3,
+                    "q_all {q_all}: label {a}..={b} touches the line {l1}"
+                );
+            }
+            // In the SVG the label is anchored at its end nearest the line, so a wider viewer
+            // font makes it grow away from the line.
+            let svg = histogram_svg(&spec).unwrap().text;
+            let text = svg
+                .lines()
+                .find(|l| l.contains("q_all ="))
+                .expect("the label");
+            let anchor = if q_all > 0.5 { "end" } else { "start" };
+            assert!(
+                text.contains(&format!("text-anchor=\"{anchor}\"")),
+                "{text}"
+            );
+        }
     }
 
     #[test]

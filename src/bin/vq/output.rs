@@ -29,6 +29,8 @@ pub struct ImageFiles {
     pub rows: Vec<Written>,
     /// Every file written, relative to DIR.
     pub written: Vec<String>,
+    /// Why the image has no pictures although they were asked for (too large to draw).
+    pub picture_note: Option<String>,
 }
 
 /// `[A-Za-z0-9._-]` only, never empty or starting with a dot.
@@ -108,6 +110,82 @@ fn variant(r: &StudyRow) -> String {
     }
 }
 
+/// Checks, before any work, that `path` can be written as the output file of option `opt`
+/// (e.g. `--cells`): its folder exists, it is not a folder, and a file can be created there or
+/// the existing file opened for writing (nothing is left behind or truncated).
+pub fn check_output_file(path: &Path, opt: &str) -> Result<(), String> {
+    let shown = path.display();
+    if path.is_dir() {
+        return Err(format!(
+            "{opt} {shown}: is a folder; {opt} names a file (e.g. {opt} {})",
+            path.join("out.png").display()
+        ));
+    }
+    let parent = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    if let Some(f) = file_ancestor(parent) {
+        return Err(format!(
+            "{opt} {shown}: {} is a file, not a folder",
+            f.display()
+        ));
+    }
+    if !parent.is_dir() {
+        return Err(format!(
+            "{opt} {shown}: the folder {} does not exist (create it first)",
+            parent.display()
+        ));
+    }
+    let probe = if path.exists() {
+        std::fs::OpenOptions::new()
+            .write(true)
+            .open(path)
+            .map(|_| ())
+    } else {
+        std::fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(path)
+            .and_then(|_| std::fs::remove_file(path))
+    };
+    probe.map_err(|e| format!("{opt} {shown}: cannot be written: {e}"))
+}
+
+/// The first existing ancestor of `dir` (itself included) that is not a folder.
+fn file_ancestor(dir: &Path) -> Option<&Path> {
+    dir.ancestors()
+        .filter(|a| !a.as_os_str().is_empty())
+        .find(|a| a.exists())
+        .filter(|a| !a.is_dir())
+}
+
+/// Creates the output folder `dir` of `what` (e.g. `--out`) when missing and checks that a file
+/// can be written in it, before any work.
+pub fn check_output_dir(dir: &Path, what: &str) -> Result<(), String> {
+    let shown = dir.display();
+    if dir.exists() && !dir.is_dir() {
+        return Err(format!(
+            "{what} {shown}: is a file, not a folder: {what} names the folder the results are \
+             written to (a new or empty one); choose another name or remove the file"
+        ));
+    }
+    if let Some(f) = file_ancestor(dir) {
+        return Err(format!(
+            "{what} {shown}: {} is a file, not a folder",
+            f.display()
+        ));
+    }
+    std::fs::create_dir_all(dir).map_err(|e| format!("{what} {shown}: cannot be created: {e}"))?;
+    let probe = dir.join(format!(".vq-write-check-{}", std::process::id()));
+    std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(&probe)
+        .and_then(|_| std::fs::remove_file(&probe))
+        .map_err(|e| format!("{what} {shown}: the folder cannot be written: {e}"))
+}
+
 fn write(path: &Path, bytes: &[u8]) -> Result<(), String> {
     std::fs::write(path, bytes).map_err(|e| format!("{}: {e}", path.display()))
 }
@@ -154,9 +232,18 @@ pub fn write_image(
 ) -> Result<ImageFiles, String> {
     let sub = dir.join(folder);
     std::fs::create_dir_all(&sub).map_err(|e| format!("{}: {e}", sub.display()))?;
+    // No backdrop (and so no picture size limit) without pictures; an image too large to draw
+    // keeps its CSVs and gets a note instead of pictures.
+    let mut picture_note = None;
     let backdrop = match image {
-        Some(im) => Some(Backdrop::new(im, 0).map_err(|e| format!("{name}: {e}"))?),
-        None => None,
+        Some(im) if pictures => match Backdrop::new(im, 0) {
+            Ok(b) => Some(b),
+            Err(e) => {
+                picture_note = Some(format!("no pictures: {e}"));
+                None
+            }
+        },
+        _ => None,
     };
     // The base of each row; the first row of each computation writes the files.
     let mut bases: std::collections::HashMap<String, String> = std::collections::HashMap::new();
@@ -242,6 +329,7 @@ pub fn write_image(
         scale: backdrop.as_ref().map_or(1, |b| b.scale()),
         rows,
         written,
+        picture_note,
     })
 }
 
@@ -337,6 +425,9 @@ pub fn index_html(
             s = im.scale
         )
         .unwrap();
+        if let Some(n) = &im.picture_note {
+            writeln!(h, "<p class=\"err\">{}</p>", esc(n)).unwrap();
+        }
         let steps: Vec<usize> = {
             let mut v: Vec<usize> = im.rows.iter().map(|w| w.row.centroidal_steps).collect();
             v.sort();

@@ -6,6 +6,7 @@
 //! completes, and the exit status is 1 (`--fail-fast` stops at the first error instead).
 
 use super::output;
+use super::Failure;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
@@ -23,9 +24,11 @@ use voronoi_quality::Error;
 
 #[derive(Args)]
 #[command(
-    after_help = "Exit status: 0 when every image and generator ran, 1 when some image or \
-generator failed (their rows have an `error`, listed in errors.csv), 2 for a usage error \
-(unknown parameter, bad value, unreadable --config, --out refused)."
+    after_help = "Exit status: 0 every image and generator ran; 1 some image or generator \
+failed (their rows have an `error`, listed in errors.csv; the rest of the batch completes), or a \
+result could not be written; 2 usage error (unknown option, parameter or generator, bad value, \
+unreadable --config or --sites, an --out that is a file, not empty, or cannot be written), found \
+before any work starts."
 )]
 pub struct StudyArgs {
     /// Images (PNG, JPEG, PNM, TIFF, BMP, WebP; colour is converted to gray) or directories of
@@ -93,7 +96,8 @@ pub struct StudyArgs {
     #[arg(long, requires = "out")]
     force: bool,
     /// With --out: write the summaries, index.html and the cells CSVs but no pictures (for large
-    /// batches: the pictures of a 512x512 image take about 40 MB).
+    /// batches: the pictures of a 512x512 image take 22 to 25 MB; without them there is no
+    /// picture size limit).
     #[arg(long, requires = "out")]
     no_pictures: bool,
     /// Stop at the first image or generator that fails (exit status 1) instead of recording
@@ -120,9 +124,7 @@ const EXTENSIONS: [&str; 12] = [
     "png", "jpg", "jpeg", "pgm", "ppm", "pnm", "pbm", "pam", "tif", "tiff", "bmp", "webp",
 ];
 
-/// Exit statuses.
-const EXIT_FAILED: u8 = 1;
-const EXIT_USAGE: u8 = 2;
+use super::{EXIT_FAILED, EXIT_USAGE};
 
 enum Source {
     Bundled,
@@ -323,12 +325,6 @@ fn progress_bar(images: usize) -> ProgressBar {
 /// Prepares `--out`: creates it, or with --force deletes the previous run's files (as its
 /// run.json lists them). A non-empty folder is refused otherwise.
 fn prepare_out(dir: &Path, force: bool) -> Result<(), String> {
-    if dir.exists() && !dir.is_dir() {
-        return Err(format!(
-            "--out {}: exists and is not a directory",
-            dir.display()
-        ));
-    }
     if dir.is_dir() {
         let non_empty = std::fs::read_dir(dir)
             .map_err(|e| format!("--out {}: {e}", dir.display()))?
@@ -345,7 +341,8 @@ fn prepare_out(dir: &Path, force: bool) -> Result<(), String> {
             clear_previous_run(dir)?;
         }
     }
-    std::fs::create_dir_all(dir).map_err(|e| format!("--out {}: {e}", dir.display()))
+    // A file, a file on the way, a folder that cannot be created or written: refused here.
+    output::check_output_dir(dir, "--out")
 }
 
 fn clear_previous_run(dir: &Path) -> Result<(), String> {
@@ -559,6 +556,11 @@ pub fn run(a: StudyArgs) -> u8 {
     let mut results: Vec<ImageResult> = results.into_iter().flatten().collect();
     let files: Vec<output::ImageFiles> =
         results.iter_mut().filter_map(|r| r.files.take()).collect();
+    for f in &files {
+        if let Some(n) = &f.picture_note {
+            eprintln!("vq: {}: {n} (its CSVs are written)", f.name);
+        }
+    }
     let wall = t_all.elapsed().as_secs_f64();
     let rows: Vec<&StudyRow> = results.iter().flat_map(|r| &r.rows).collect();
     let owned: Vec<StudyRow> = rows.iter().map(|r| (*r).clone()).collect();
@@ -977,20 +979,16 @@ pub struct CompareArgs {
     map: Option<PathBuf>,
 }
 
-pub fn compare(a: CompareArgs) -> Result<(), String> {
-    // Refuse a map path that cannot be written before any work.
+/// `vq compare`: a `--map` that cannot be written is refused (status 2) before any work; an
+/// image that cannot be read, or of another size, fails it (status 1).
+pub fn compare(a: CompareArgs) -> Result<(), Failure> {
     if let Some(map) = &a.map {
-        let dir = map.parent().filter(|d| !d.as_os_str().is_empty());
-        if let Some(d) = dir {
-            if !d.is_dir() {
-                return Err(format!(
-                    "--map {}: the folder {} does not exist",
-                    map.display(),
-                    d.display()
-                ));
-            }
-        }
+        output::check_output_file(map, "--map").map_err(Failure::Usage)?;
     }
+    compare_images(a).map_err(Failure::Failed)
+}
+
+fn compare_images(a: CompareArgs) -> Result<(), String> {
     let ia = GrayImage::load(&a.a).map_err(|e| e.to_string())?;
     let ib = GrayImage::load(&a.b).map_err(|e| e.to_string())?;
     let s = ssim(&ia.view(), &ib.view()).map_err(|e| e.to_string())?;

@@ -1,5 +1,6 @@
 //! `vq tessellate`: sites from a CSV file or uniform random sites, tessellated in a rectangle.
 
+use super::Failure;
 use clap::Args;
 use std::io::{BufRead, BufWriter, Write};
 use std::path::PathBuf;
@@ -204,9 +205,13 @@ fn quote(t: &str) -> String {
     }
 }
 
-pub fn run(a: TessellateArgs) -> Result<(), String> {
+/// `vq tessellate`: the arguments, the sites file and the `--cells` path are checked before
+/// any work (status 2); a tessellation that fails or a cells file that cannot be written is
+/// status 1.
+pub fn run(a: TessellateArgs) -> Result<(), Failure> {
+    let usage = |m: String| Failure::Usage(m);
     if a.sites.is_none() && a.random.is_none() {
-        return Err("give a sites file or --random N".into());
+        return Err(usage("give a sites file or --random N".into()));
     }
     let rect = match (a.image_size, a.rect) {
         (Some((w, h)), _) => Rect::for_image(w, h),
@@ -216,16 +221,19 @@ pub fn run(a: TessellateArgs) -> Result<(), String> {
             Rect::new(x0, y0, x1, y1)
         }
         (None, None) => {
-            return Err(
+            return Err(usage(
                 "give the domain: --image-size WxH or --rect X0,Y0,X1,Y1 (sites read \
                         from a file have no default domain)"
                     .into(),
-            )
+            ))
         }
     };
-    rect.validate().map_err(|e| e.to_string())?;
+    rect.validate().map_err(|e| usage(e.to_string()))?;
+    if let Some(path) = &a.cells {
+        super::output::check_output_file(path, "--cells").map_err(usage)?;
+    }
     let sites = match (&a.sites, a.random) {
-        (Some(p), None) => read_sites(p)?,
+        (Some(p), None) => read_sites(p).map_err(usage)?,
         (None, Some(n)) => {
             let mut g = SplitMix64(a.seed);
             (0..n)
@@ -236,11 +244,11 @@ pub fn run(a: TessellateArgs) -> Result<(), String> {
                 })
                 .collect()
         }
-        _ => return Err("give a sites file or --random N".into()),
+        _ => return Err(usage("give a sites file or --random N".into())),
     };
     let t0 = Instant::now();
     let t = Tessellation::with_options(&sites, rect, &TessellationOptions { threads: a.threads })
-        .map_err(|e| e.to_string())?;
+        .map_err(|e| Failure::Failed(e.to_string()))?;
     let ms = t0.elapsed().as_secs_f64() * 1e3;
     let s = t.summary(a.bins);
     println!(
@@ -276,9 +284,9 @@ pub fn run(a: TessellateArgs) -> Result<(), String> {
         }
     }
     if let Some(path) = &a.cells {
-        let f = std::fs::File::create(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        let io = |e: std::io::Error| Failure::Failed(format!("{}: {e}", path.display()));
+        let f = std::fs::File::create(path).map_err(io)?;
         let mut w = BufWriter::new(f);
-        let io = |e: std::io::Error| format!("{}: {e}", path.display());
         write_cells(Some(&t), &mut w).map_err(io)?;
         w.flush().map_err(io)?;
         println!("cells written to {}", path.display());
