@@ -1285,8 +1285,8 @@ mod tests {
             // font makes it grow away from the line.
             let svg = histogram_svg(&spec).unwrap().text;
             let text = svg
-                .lines()
-                .find(|l| l.contains("q_all ="))
+                .split("<text")
+                .find(|t| t.contains("q_all ="))
                 .expect("the label");
             let anchor = if q_all > 0.5 { "end" } else { "start" };
             assert!(

@@ -80,7 +80,7 @@ fn readme_quotes_every_example_verbatim() {
 
 /// A build folder, the library folder and the flags for an example, or `None` (with a note)
 /// when a peer is missing and not required.
-fn prepare(file: &str) -> Option<(PathBuf, PathBuf, (Vec<String>, Vec<String>))> {
+fn prepare(file: &str) -> Option<(PathBuf, PathBuf, Flags)> {
     let lib = lib_dir();
     let stem = Path::new(file).file_stem().unwrap().to_string_lossy();
     let dir = build_dir(&format!("example_{stem}"), &lib);
@@ -137,10 +137,8 @@ fn every_example_compiles() {
     let mut n = 0;
     for e in std::fs::read_dir(Path::new(ROOT).join("examples")).unwrap() {
         let name = e.unwrap().file_name().to_string_lossy().into_owned();
-        if name.ends_with(".c") || name.ends_with(".cpp") {
-            if build(&name).is_some() {
-                n += 1;
-            }
+        if (name.ends_with(".c") || name.ends_with(".cpp")) && build(&name).is_some() {
+            n += 1;
         }
     }
     note(&format!("{n} examples compiled"));

@@ -9,6 +9,9 @@ use std::process::{Command, Output};
 
 pub const ROOT: &str = env!("CARGO_MANIFEST_DIR");
 
+/// Compiler flags and linker flags.
+pub type Flags = (Vec<String>, Vec<String>);
+
 /// Writes straight to the terminal's stderr: the test harness captures `println!`, and a skip
 /// or a note must be seen even when the test passes.
 pub fn note(msg: &str) {
@@ -153,7 +156,7 @@ pub fn compile(
     exe: &Path,
     build: &Path,
     lib: &Path,
-    flags: &(Vec<String>, Vec<String>),
+    flags: &Flags,
 ) -> Result<(), String> {
     let cpp = src.extension().is_some_and(|e| e == "cpp");
     let mut cmd = compiler(cpp).to_command();
@@ -275,7 +278,7 @@ pub fn headers_found(headers: &[&str], dir: &Path) -> bool {
 }
 
 /// Why a peer is unusable, or its compiler and linker flags.
-pub fn peer_flags(p: Peer, dir: &Path) -> Result<(Vec<String>, Vec<String>), String> {
+pub fn peer_flags(p: Peer, dir: &Path) -> Result<Flags, String> {
     match p {
         Peer::OpenCv => {
             let cflags = pkg_config(&["--cflags", "opencv4"]);
