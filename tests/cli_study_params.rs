@@ -455,7 +455,10 @@ fn out_is_refused_when_not_empty_and_force_clears_only_the_previous_run() {
     assert!(e.contains("run.json"), "{e}");
     assert!(other.join("thesis.tex").is_file());
     let e = fails(2, &["study", &face, "--out", s(&other.join("thesis.tex"))]);
-    assert!(e.contains("not a directory"), "{e}");
+    assert!(
+        e.contains("is a file, not a folder") && e.contains("choose another name"),
+        "{e}"
+    );
     std::fs::remove_dir_all(&dir).ok();
 }
 
