@@ -1,4 +1,4 @@
-//! Points, rectangles, exact predicates and convex polygon clipping.
+//! Points, rectangles and exact predicates.
 //!
 //! # Pixel coordinate convention
 //!
@@ -13,8 +13,8 @@
 //!
 //! Combinatorial decisions (is a point left of a line, are four points co-circular) are taken by
 //! Shewchuk's adaptive exact predicates ([`orient2d`], [`incircle`]) on the input coordinates.
-//! Constructions (circumcentres, intersection points, areas) are floating point, computed in a
-//! frame local to each site so that large offsets (1e9) cost no precision.
+//! The tessellation's constructions (Voronoi vertices) are within 2 ulps of the exact ones and
+//! its areas are computed relative to each cell's site (see `tessellation::construct`).
 
 use crate::error::{Error, ErrorKind, Result};
 

@@ -9,6 +9,9 @@
 //! neighbours. With the default tolerance, lattices given in decimals must give the cells of the
 //! exact (decimal) lattice.
 
+// The reproducers' coordinates are quoted as the issue gives them (17 digits).
+#![allow(clippy::excessive_precision)]
+
 use num_bigint::BigInt;
 use num_rational::BigRational;
 use num_traits::{Signed, ToPrimitive, Zero};
@@ -198,8 +201,8 @@ fn check_exact(sites: &[Point], d: Rect) -> f64 {
     let mut worst: f64 = 0.0;
     let mut total = 0.0;
     let mut seen = vec![false; t.cell_count()];
-    for i in 0..sites.len() {
-        let c = t.input_cells()[i] as usize;
+    for (i, &c) in t.input_cells().iter().enumerate() {
+        let c = c as usize;
         if std::mem::replace(&mut seen[c], true) {
             continue;
         }
@@ -408,7 +411,9 @@ fn f4_near_duplicates_keep_the_areas() {
 /// symmetric and the areas sum to the rectangle.
 #[test]
 fn decimal_lattices_with_holes_match_the_exact_lattice() {
-    let cases: [(f64, f64, (i64, i64), (i64, i64)); 5] = [
+    // (spacing x, spacing y, the same as exact fractions).
+    type Case = (f64, f64, (i64, i64), (i64, i64));
+    let cases: [Case; 5] = [
         (0.1, 0.1, (1, 10), (1, 10)),
         (0.1, 0.15, (1, 10), (15, 100)),
         (1.0, 0.1, (1, 1), (1, 10)),
@@ -548,4 +553,33 @@ proptest! {
         }
         check_exact(&v, d);
     }
+}
+
+/// The default edge tolerance leaves the study's integer pixel sites alone: on the test images,
+/// with every generator, no edge is collapsed, and the cells are those of the exact diagram
+/// (tolerance 0), bit for bit.
+#[test]
+fn default_tolerance_does_not_touch_pixel_sites() {
+    use voronoi_quality::image::GrayImage;
+    use voronoi_quality::study::{Generator, StudyParams};
+    let params = StudyParams::default();
+    let mut tessellations = 0;
+    for name in ["camera.png", "coins.png", "text.png"] {
+        let img =
+            GrayImage::load(format!("{}/tests/data/{name}", env!("CARGO_MANIFEST_DIR"))).unwrap();
+        let d = Rect::for_image(img.width(), img.height());
+        for g in Generator::ALL {
+            let sites = g.sites_with(&img.view(), &params).unwrap();
+            if sites.is_empty() {
+                continue;
+            }
+            let t = Tessellation::new(&sites, d).unwrap();
+            assert_eq!(t.construction_stats().collapsed_edges, 0, "{name} {g:?}");
+            let e = Tessellation::with_options(&sites, d, &opts(0.0)).unwrap();
+            assert_eq!(t.vertices(), e.vertices(), "{name} {g:?}");
+            assert_eq!(t.qualities(), e.qualities(), "{name} {g:?}");
+            tessellations += 1;
+        }
+    }
+    println!("{tessellations} tessellations of pixel sites: nothing collapsed");
 }

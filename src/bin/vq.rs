@@ -20,6 +20,33 @@ found before any work starts).";
 struct Cli {
     #[command(subcommand)]
     command: Command,
+    /// Largest image accepted, in pixels (width x height; the decoders check it from the file's
+    /// header, before decoding). Default 16777216 (4096^2: a study of it stays within the
+    /// default memory budget).
+    #[arg(long, global = true, value_name = "PIXELS")]
+    max_pixels: Option<u64>,
+    /// Largest estimated peak memory of one piece of work (a study of one image, an SSIM, a
+    /// tessellation), e.g. 2G, 512M or a number of bytes; work beyond it is refused before it
+    /// starts, with the limit named. Default 2G.
+    #[arg(long, global = true, value_name = "BYTES", value_parser = parse_bytes)]
+    max_memory: Option<u64>,
+}
+
+/// `--max-memory`: bytes, with an optional K, M or G suffix (powers of 1024).
+fn parse_bytes(s: &str) -> Result<u64, String> {
+    let t = s.trim();
+    let (num, mul) = match t.chars().last() {
+        Some('k' | 'K') => (&t[..t.len() - 1], 1u64 << 10),
+        Some('m' | 'M') => (&t[..t.len() - 1], 1 << 20),
+        Some('g' | 'G') => (&t[..t.len() - 1], 1 << 30),
+        _ => (t, 1),
+    };
+    let v: u64 = num
+        .parse()
+        .map_err(|_| format!("'{s}' is not a size (bytes, or a number with K, M or G)"))?;
+    v.checked_mul(mul)
+        .filter(|&b| b > 0)
+        .ok_or_else(|| format!("'{s}' is not a positive size that fits in 64 bits"))
 }
 
 #[derive(Subcommand)]
@@ -119,7 +146,16 @@ fn main() -> ExitCode {
         let g = GenerateCli::parse_from(std::env::args_os().skip(1));
         generate(g.what)
     } else {
-        match Cli::parse().command {
+        let cli = Cli::parse();
+        let d = voronoi_quality::limits::limits();
+        if let Err(e) = voronoi_quality::limits::set_limits(voronoi_quality::limits::Limits {
+            max_pixels: cli.max_pixels.unwrap_or(d.max_pixels),
+            max_memory: cli.max_memory.unwrap_or(d.max_memory),
+        }) {
+            eprintln!("vq: {}", e.message());
+            return ExitCode::from(2);
+        }
+        match cli.command {
             Command::Tessellate(a) => tessellate::run(a),
             Command::Study(a) => return ExitCode::from(study::run(a)),
             Command::Compare(a) => study::compare(a),

@@ -71,7 +71,7 @@ impl CellChunk {
         // against the area (a thin cell: near-duplicate sites, ulp-spaced grids), the area is
         // recomputed exactly from the exact vertices.
         let bound = 0.5 * m.bound + (n as f64) * f64::EPSILON * area.abs();
-        if !(bound <= 1e-13 * area.abs()) {
+        if bound.is_nan() || bound > 1e-13 * area.abs() {
             if let Some(a) = exact_area(site, poly) {
                 area = a;
                 self.stats.exact_areas += 1;

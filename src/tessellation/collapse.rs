@@ -63,9 +63,9 @@ fn collapsible(s: Point, a: &PVertex, b: &PVertex, tol: f64) -> bool {
     defining_sites(a, &mut pts);
     defining_sites(b, &mut pts);
     let lim = PROTECT * tol;
-    for i in 0..pts.len() {
-        for j in i + 1..pts.len() {
-            let d = pts[j] - pts[i];
+    for (i, &a) in pts.iter().enumerate() {
+        for &b in &pts[i + 1..] {
+            let d = b - a;
             if d != Point::default() && d.x.hypot(d.y) < lim {
                 return false;
             }
@@ -165,10 +165,10 @@ pub(super) fn unify_merged_vertices(vertices: &mut [Point], merged: &[(Point, Po
     }
     let less = |p: Point, q: Point| p.x.total_cmp(&q.x).then(p.y.total_cmp(&q.y)).is_lt();
     let mut rep: Vec<Point> = pts.clone();
-    for i in 0..pts.len() {
+    for (i, &p) in pts.iter().enumerate() {
         let r = find(&mut parent, i);
-        if less(pts[i], rep[r]) {
-            rep[r] = pts[i];
+        if less(p, rep[r]) {
+            rep[r] = p;
         }
     }
     for v in vertices.iter_mut() {

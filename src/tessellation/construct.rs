@@ -173,7 +173,7 @@ fn circumcenter_dd(s: Point, b: Point, c: Point) -> Option<(Dd, Dd, f64, f64)> {
     let my = ux.hi.abs() * v2.hi + vx.hi.abs() * u2.hi;
     let ad = d.hi.abs();
     let rd = 64.0 * U * U * md / ad;
-    if !(rd < 1e-6) {
+    if rd.is_nan() || rd >= 1e-6 {
         return None;
     }
     let cx = nx.div(d);
@@ -235,7 +235,7 @@ fn circum_fast(o: Point, p: Point, q: Point) -> Option<(f64, f64, f64, f64)> {
     let inv = 1.0 / d;
     let ainv = inv.abs();
     let rd = 5.0 * U * md * ainv;
-    if !(rd < 1e-3) {
+    if rd.is_nan() || rd >= 1e-3 {
         return None;
     }
     let u2 = ux * ux + uy * uy;
@@ -541,6 +541,8 @@ pub(crate) fn cmp_bisector(s: Point, w: Point, v: &Vertex) -> Ordering {
 }
 
 #[cfg(test)]
+// The reproducers' coordinates are quoted as the issue gives them (17 digits).
+#[allow(clippy::excessive_precision)]
 mod tests {
     use super::*;
 

@@ -241,12 +241,12 @@ struct Loaded {
 fn load(src: &Source, hash: bool) -> Loaded {
     let bytes = match src {
         Source::Bundled => Ok(DEFAULT_IMAGE.to_vec()),
-        Source::File(p) => std::fs::read(p).map_err(|e| {
-            Error::new(
-                voronoi_quality::ErrorKind::Io,
-                format!("{}: {e}", p.display()),
-            )
-        }),
+        // Regular files only (a FIFO or a device is refused before it is opened for reading),
+        // within the decoder's file-size limit.
+        Source::File(p) => voronoi_quality::image::read_image_file(
+            p,
+            voronoi_quality::image::LoadOptions::default().max_file_size,
+        ),
     };
     match bytes {
         Err(e) => Loaded {

@@ -262,7 +262,9 @@ pub fn run(a: TessellateArgs) -> Result<(), Failure> {
     )
     .map_err(|e| Failure::Failed(e.to_string()))?;
     let ms = t0.elapsed().as_secs_f64() * 1e3;
-    let s = t.summary(a.bins).map_err(|e| Failure::Failed(e.to_string()))?;
+    let s = t
+        .summary(a.bins)
+        .map_err(|e| Failure::Failed(e.to_string()))?;
     println!(
         "domain        [{}, {}] x [{}, {}]",
         rect.x_min, rect.x_max, rect.y_min, rect.y_max
