@@ -17,7 +17,7 @@
 //!    co-circular (exact in-circle test) are dual to zero-length Voronoi edges and are dropped,
 //!    so every interior cell of a square lattice is an exact square with four vertices.
 //! 5. Every vertex is correctly rounded: the double nearest to the exact vertex of the double
-//!    inputs ([`construct`]: floating point with a forward error bound, exact rational
+//!    inputs (`construct.rs`: floating point with a forward error bound, exact rational
 //!    arithmetic where the bound cannot certify the rounding). So a vertex has one value in
 //!    every cell that uses it, and every topological decision (is a vertex inside the domain,
 //!    on which side of a line) is exact. Area, perimeter and quality are computed from the
