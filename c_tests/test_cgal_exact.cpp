@@ -23,6 +23,7 @@
 #include <vector>
 
 #include "voronoi_quality.h"
+#include "vq_checkf.hpp"
 
 typedef CGAL::Exact_predicates_exact_constructions_kernel K;
 typedef K::FT FT;
@@ -30,17 +31,6 @@ typedef CGAL::Triangulation_vertex_base_with_info_2<unsigned, K> Vb;
 typedef CGAL::Triangulation_data_structure_2<Vb> Tds;
 typedef CGAL::Delaunay_triangulation_2<K, Tds> DT;
 
-static int g_failures = 0;
-
-#define CHECK(cond, ...)                                       \
-    do {                                                       \
-        if (!(cond)) {                                         \
-            std::printf("  FAIL %s:%d: ", __FILE__, __LINE__); \
-            std::printf(__VA_ARGS__);                          \
-            std::printf("\n");                                 \
-            g_failures++;                                      \
-        }                                                      \
-    } while (0)
 
 struct EP {
     FT x, y;

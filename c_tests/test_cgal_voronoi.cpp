@@ -17,6 +17,7 @@
 #include <CGAL/Triangulation_vertex_base_with_info_2.h>
 
 #include "vq_cgal_common.hpp"
+#include "vq_checkf.hpp"
 
 #include <cstdio>
 #include <cstdlib>
@@ -31,17 +32,6 @@ typedef K::Point_2 Point;
 
 using namespace vqc;
 
-static int g_failures = 0;
-
-#define CHECK(cond, ...)                                   \
-    do {                                                   \
-        if (!(cond)) {                                     \
-            std::printf("  FAIL %s:%d: ", __FILE__, __LINE__); \
-            std::printf(__VA_ARGS__);                      \
-            std::printf("\n");                             \
-            g_failures++;                                  \
-        }                                                  \
-    } while (0)
 
 struct RefCells {
     std::vector<vq_point> site;        // distinct sites
