@@ -25,10 +25,13 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <filesystem>
 #include <functional>
 #include <string>
 #include <type_traits>
 #include <vector>
+
+#include <unistd.h>
 
 static int failures = 0;
 static int checks = 0;
@@ -307,7 +310,10 @@ static void test_colour(const cv::Mat &bgr) {
     CHECK(same_mat(vq::canny(bgr), vq::canny(ref)));
     CHECK(same_mat(vq::corner_harris(bgra), vq::corner_harris(ref)));
     // The file loader converts colour the same way.
-    const std::string file = "c_tests/build/test_cpp_wrapper_colour.png";
+    // Written where any checkout can write (a clean one has no build folder).
+    const std::string file = (std::filesystem::temp_directory_path() /
+                              ("vq_cpp_wrapper_colour_" + std::to_string(getpid()) + ".png"))
+                                 .string();
     CHECK(cv::imwrite(file, bgr));
     vq::image img = vq::image::load(file);
     CHECK(img.width() == (size_t)bgr.cols && img.height() == (size_t)bgr.rows);
@@ -315,6 +321,7 @@ static void test_colour(const cv::Mat &bgr) {
     vq::image moved = std::move(img);
     CHECK(img.get() == nullptr && moved.width() == (size_t)bgr.cols);
     expect_error("moved-from image", VQ_STATUS_NULL_POINTER, "", [&] { (void)img.view(); });
+    std::remove(file.c_str());
 }
 
 static bool same_row(const vq_study_row &a, const vq_study_row &b) {
