@@ -7,6 +7,9 @@
 //! The header's version macros (`VQ_VERSION_*`) come from `CARGO_PKG_VERSION_*`, so the header
 //! depends only on the sources and Cargo.toml. On Linux the shared library gets the soname
 //! `libvoronoi_quality.so.<major>` (see scripts/install.sh).
+//!
+//! It also compiles `src/image/jpeg.c`, the JPEG decoding shim, against the headers of the
+//! libjpeg that `mozjpeg-sys` builds (`DEP_JPEG_INCLUDE`).
 
 use std::path::PathBuf;
 
@@ -20,6 +23,7 @@ fn main() {
         let major = env("CARGO_PKG_VERSION_MAJOR");
         println!("cargo:rustc-cdylib-link-arg=-Wl,-soname,libvoronoi_quality.so.{major}");
     }
+    build_jpeg_shim();
     let crate_dir = PathBuf::from(std::env::var("CARGO_MANIFEST_DIR").unwrap());
     let out_dir = PathBuf::from(std::env::var("OUT_DIR").unwrap());
     let mut config = cbindgen::Config::from_file(crate_dir.join("cbindgen.toml"))
@@ -37,6 +41,23 @@ fn main() {
         std::fs::create_dir_all(target.parent().unwrap()).unwrap();
         std::fs::copy(&generated, &target).expect("include/voronoi_quality.h is writable");
     }
+}
+
+/// `src/image/jpeg.c`, linked into the library (its symbols stay private to the shared
+/// library: only the `vq_` functions are exported).
+fn build_jpeg_shim() {
+    println!("cargo:rerun-if-changed=src/image/jpeg.c");
+    let include = env("DEP_JPEG_INCLUDE");
+    let mut build = cc::Build::new();
+    build
+        .file("src/image/jpeg.c")
+        .warnings(true)
+        .extra_warnings(true)
+        .flag_if_supported("-fvisibility=hidden");
+    for dir in std::env::split_paths(&include) {
+        build.include(dir);
+    }
+    build.compile("vq_jpeg_shim");
 }
 
 fn env(name: &str) -> String {

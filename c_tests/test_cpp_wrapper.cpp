@@ -318,6 +318,15 @@ static void test_colour(const cv::Mat &bgr) {
     vq::image img = vq::image::load(file);
     CHECK(img.width() == (size_t)bgr.cols && img.height() == (size_t)bgr.rows);
     CHECK(same_mat(vq::as_mat(img.view()), ref));
+    // A JPEG through libjpeg, as cv::imread decodes it (under valgrind with this test).
+    const std::string jpg = (std::filesystem::temp_directory_path() /
+                             ("vq_cpp_wrapper_colour_" + std::to_string(getpid()) + ".jpg"))
+                                .string();
+    CHECK(cv::imwrite(jpg, bgr));
+    cv::Mat jref;
+    cv::cvtColor(cv::imread(jpg), jref, cv::COLOR_BGR2GRAY);
+    CHECK(same_mat(vq::as_mat(vq::image::load(jpg).view()), jref));
+    std::remove(jpg.c_str());
     vq::image moved = std::move(img);
     CHECK(img.get() == nullptr && moved.width() == (size_t)bgr.cols);
     expect_error("moved-from image", VQ_STATUS_NULL_POINTER, "", [&] { (void)img.view(); });

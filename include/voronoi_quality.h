@@ -375,9 +375,22 @@ typedef struct vq_load_options {
    * with less entropy-coded data than its frame needs, a PNG CRC error or missing IEND, a
    * PNM sample above maxval). `true`: lenient, as the decoders are on their own (missing
    * JPEG rows filled with gray, CRCs unchecked, samples clamped). Metadata (ICC profiles,
-   * text chunks) is skipped unread in both modes.
+   * text chunks) is skipped unread in both modes. Strict mode also makes libjpeg's warnings
+   * (corrupt entropy-coded data) errors.
    */
   bool lenient;
+  /**
+   * `false` (the default): a JPEG file's EXIF orientation is applied, as `cv::imread`
+   * applies it; `true`: the pixels are kept in stored order (OpenCV's
+   * `IMREAD_IGNORE_ORIENTATION`). Read only when `struct_size` covers `max_scans` (a caller
+   * built with an older header gets the default).
+   */
+  bool ignore_orientation;
+  /**
+   * Largest number of scans of a progressive JPEG (default 500); a file with more is
+   * `VQ_STATUS_DECODE`. Read when `struct_size` covers it.
+   */
+  uint64_t max_scans;
 } vq_load_options;
 
 /**

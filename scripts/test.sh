@@ -10,7 +10,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-packages=(libcgal-dev libgmp-dev libmpfr-dev libopencv-dev libvlfeat-dev pkg-config valgrind cmake python3-skimage)
+packages=(libcgal-dev libgmp-dev libmpfr-dev libopencv-dev libvlfeat-dev libjpeg62-turbo-dev libpng-dev pkg-config valgrind cmake python3-skimage)
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

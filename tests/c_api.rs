@@ -54,6 +54,7 @@ c_tests! {
     cgal_voronoi_cpp => "test_cgal_voronoi.cpp",
     cpp_wrapper_cpp => "test_cpp_wrapper.cpp",
     opencv_corners_edges_cpp => "test_opencv_corners_edges.cpp",
+    opencv_imread_cpp => "test_opencv_imread.cpp",
     opencv_keypoints_cpp => "test_opencv_keypoints.cpp",
     opencv_ssim_cpp => "test_opencv_ssim.cpp",
     vlfeat_keypoints_cpp => "test_vlfeat_keypoints.cpp",
@@ -63,6 +64,12 @@ c_tests! {
 /// `VQ_VALGRIND_ALL=1`); the library code they call is run under valgrind by the other tests.
 /// Measured on the 2-core CI machine (valgrind 3.19, OpenCV 4.6), natively / under valgrind.
 const NATIVE: &[(&str, &str)] = &[
+    (
+        "test_opencv_imread.cpp",
+        "465 files decoded by OpenCV and by the library: 9.4 s natively (valgrind slows the \
+         OpenCV comparisons 50 to 800 times); test_cpp_wrapper.cpp decodes a JPEG and a PNG \
+         under valgrind",
+    ),
     (
         "test_opencv_keypoints.cpp",
         "OpenCV's SIFT: 0.7 s natively, 600 s under valgrind",

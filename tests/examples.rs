@@ -80,10 +80,10 @@ fn readme_quotes_every_example_verbatim() {
 
 /// A build folder, the library folder and the flags for an example, or `None` (with a note)
 /// when a peer is missing and not required.
-fn prepare(file: &str) -> Option<(PathBuf, PathBuf, Flags)> {
+fn prepare(file: &str, tag: &str) -> Option<(PathBuf, PathBuf, Flags)> {
     let lib = lib_dir();
     let stem = Path::new(file).file_stem().unwrap().to_string_lossy();
-    let dir = build_dir(&format!("example_{stem}"), &lib);
+    let dir = build_dir(&format!("{tag}_{stem}"), &lib);
     let peers = peers_in(&Path::new(ROOT).join("examples"), file);
     match flags_of(&peers, &dir) {
         Ok(f) => Some((dir, lib, f)),
@@ -99,7 +99,14 @@ fn prepare(file: &str) -> Option<(PathBuf, PathBuf, Flags)> {
 
 /// Builds `examples/<file>`; its executable, or `None` when skipped.
 fn build(file: &str) -> Option<PathBuf> {
-    let (dir, lib, flags) = prepare(file)?;
+    build_as(file, "example")
+}
+
+/// [`build`] into a folder of its own per `tag`: nextest runs the tests in parallel processes,
+/// and a test that rebuilt the executable another one is running would fail ("Text file
+/// busy").
+fn build_as(file: &str, tag: &str) -> Option<PathBuf> {
+    let (dir, lib, flags) = prepare(file, tag)?;
     let stem = Path::new(file)
         .file_stem()
         .unwrap()
@@ -137,7 +144,9 @@ fn every_example_compiles() {
     let mut n = 0;
     for e in std::fs::read_dir(Path::new(ROOT).join("examples")).unwrap() {
         let name = e.unwrap().file_name().to_string_lossy().into_owned();
-        if (name.ends_with(".c") || name.ends_with(".cpp")) && build(&name).is_some() {
+        if (name.ends_with(".c") || name.ends_with(".cpp"))
+            && build_as(&name, "compile_only").is_some()
+        {
             n += 1;
         }
     }

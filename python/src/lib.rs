@@ -291,10 +291,28 @@ fn gray_array(py: Python<'_>, g: GrayImage) -> PyResult<Bound<'_, PyArray2<u8>>>
     Ok(a.into_pyarray(py))
 }
 
-/// Loads an image file (PNG, JPEG, PNM, TIFF, BMP, WebP) as an (H, W) uint8 gray array.
+/// Loads an image file (PNG, JPEG, PNM, TIFF, BMP, WebP) as an (H, W) uint8 gray array: the
+/// pixels of OpenCV 4.6's `cv2.cvtColor(cv2.imread(path), cv2.COLOR_BGR2GRAY)` (JPEG through
+/// libjpeg-turbo's decoder with its EXIF orientation applied, 16-bit samples reduced to their
+/// high byte). `lenient=True` decodes truncated or corrupt files as OpenCV does instead of
+/// raising `DecodeError`; `ignore_orientation=True` keeps a JPEG's stored orientation
+/// (`cv2.IMREAD_IGNORE_ORIENTATION`).
 #[pyfunction]
-fn load_image(py: Python<'_>, path: std::path::PathBuf) -> PyResult<Bound<'_, PyArray2<u8>>> {
-    let g = py.allow_threads(|| GrayImage::load(&path)).py()?;
+#[pyo3(signature = (path, *, lenient = false, ignore_orientation = false))]
+fn load_image(
+    py: Python<'_>,
+    path: std::path::PathBuf,
+    lenient: bool,
+    ignore_orientation: bool,
+) -> PyResult<Bound<'_, PyArray2<u8>>> {
+    let options = voronoi_quality::image::LoadOptions {
+        lenient,
+        ignore_orientation,
+        ..Default::default()
+    };
+    let g = py
+        .allow_threads(|| GrayImage::load_with_options(&path, &options))
+        .py()?;
     gray_array(py, g)
 }
 

@@ -129,3 +129,44 @@ def test_rgb_flag():
     np.testing.assert_array_equal(
         vq.good_features_to_track(rgb, rgb=True), vq.good_features_to_track(bgr)
     )
+
+
+@pytest.mark.parametrize("quality", [30, 75, 95])
+@pytest.mark.parametrize("progressive", [0, 1])
+def test_files_decode_as_cv2_imread(tmp_path, quality, progressive):
+    """JPEG (libjpeg-turbo's decoder on both sides) and 16-bit PNG (high byte) files written by
+    cv2 load to the pixels of cvtColor(imread(path), BGR2GRAY): 0 differing pixels."""
+    differing = 0
+    for src in IMAGES:
+        bgr = cv2.imread(str(src), cv2.IMREAD_COLOR)
+        for crop in (bgr, bgr[3:40, 5:42]):
+            p = tmp_path / f"{src.stem}_{crop.shape[0]}.jpg"
+            assert cv2.imwrite(
+                str(p),
+                crop,
+                [cv2.IMWRITE_JPEG_QUALITY, quality, cv2.IMWRITE_JPEG_PROGRESSIVE, progressive],
+            )
+            ref = cv2.cvtColor(cv2.imread(str(p)), cv2.COLOR_BGR2GRAY)
+            differing += int(np.count_nonzero(vq.load_image(p) != ref))
+            wide = crop.astype(np.uint16) * 256 + np.uint16(quality)
+            p16 = tmp_path / f"{src.stem}_{crop.shape[0]}_16.png"
+            assert cv2.imwrite(str(p16), wide)
+            ref = cv2.cvtColor(cv2.imread(str(p16)), cv2.COLOR_BGR2GRAY)
+            differing += int(np.count_nonzero(vq.load_image(p16) != ref))
+    print(f"q{quality} progressive={progressive}: {differing} differing pixels")
+    assert differing == 0
+
+
+def test_lenient_and_ignore_orientation_options(tmp_path):
+    bgr = cv2.imread(str(IMAGES[0]), cv2.IMREAD_COLOR)
+    p = tmp_path / "a.jpg"
+    assert cv2.imwrite(str(p), bgr)
+    data = p.read_bytes()
+    cut = tmp_path / "cut.jpg"
+    cut.write_bytes(data[: len(data) * 3 // 4])
+    with pytest.raises(vq.DecodeError):
+        vq.load_image(cut)
+    ref = cv2.cvtColor(cv2.imread(str(cut)), cv2.COLOR_BGR2GRAY)
+    assert np.array_equal(vq.load_image(cut, lenient=True), ref)
+    # No EXIF here: both settings give the stored image.
+    assert np.array_equal(vq.load_image(p, ignore_orientation=True), vq.load_image(p))

@@ -273,11 +273,25 @@ pub struct vq_load_options {
     /// with less entropy-coded data than its frame needs, a PNG CRC error or missing IEND, a
     /// PNM sample above maxval). `true`: lenient, as the decoders are on their own (missing
     /// JPEG rows filled with gray, CRCs unchecked, samples clamped). Metadata (ICC profiles,
-    /// text chunks) is skipped unread in both modes.
+    /// text chunks) is skipped unread in both modes. Strict mode also makes libjpeg's warnings
+    /// (corrupt entropy-coded data) errors.
     pub lenient: bool,
+    /// `false` (the default): a JPEG file's EXIF orientation is applied, as `cv::imread`
+    /// applies it; `true`: the pixels are kept in stored order (OpenCV's
+    /// `IMREAD_IGNORE_ORIENTATION`). Read only when `struct_size` covers `max_scans` (a caller
+    /// built with an older header gets the default).
+    pub ignore_orientation: bool,
+    /// Largest number of scans of a progressive JPEG (default 500); a file with more is
+    /// `VQ_STATUS_DECODE`. Read when `struct_size` covers it.
+    pub max_scans: u64,
 }
 
-const LOAD_OPTIONS_V1_SIZE: usize = std::mem::size_of::<vq_load_options>();
+/// `sizeof(vq_load_options)` of the first layout (up to `lenient`).
+const LOAD_OPTIONS_V1_SIZE: usize = (std::mem::offset_of!(vq_load_options, lenient) + 1)
+    .next_multiple_of(std::mem::align_of::<vq_load_options>());
+/// The size that covers `ignore_orientation` and `max_scans`.
+const LOAD_OPTIONS_V2_SIZE: usize =
+    std::mem::offset_of!(vq_load_options, max_scans) + std::mem::size_of::<u64>();
 
 /// The default load options (default limits, 1 GiB files, strict), with `struct_size` set.
 #[no_mangle]
@@ -288,6 +302,8 @@ pub extern "C" fn vq_load_options_default() -> vq_load_options {
         limits: vq_load_limits_default(),
         max_file_size: o.max_file_size,
         lenient: o.lenient,
+        ignore_orientation: o.ignore_orientation,
+        max_scans: u64::from(o.max_scans),
     }
 }
 
@@ -302,11 +318,26 @@ unsafe fn load_options_of(options: *const vq_load_options) -> Result<LoadOptions
         "vq_load_options",
     )?;
     let o = &*options;
-    Ok(LoadOptions {
+    let mut out = LoadOptions {
         limits: limits_of(&o.limits),
         max_file_size: o.max_file_size,
         lenient: o.lenient,
-    })
+        ..LoadOptions::default()
+    };
+    // Fields of the second layout only when the caller's struct has them (the first layout's
+    // padding may hold anything).
+    if o.struct_size >= LOAD_OPTIONS_V2_SIZE {
+        out.ignore_orientation = o.ignore_orientation;
+        if o.max_scans == 0 || o.max_scans > u64::from(u32::MAX) {
+            return Err(Error::invalid(format!(
+                "`vq_load_options->max_scans` is {}, must be 1 to {}",
+                o.max_scans,
+                u32::MAX
+            )));
+        }
+        out.max_scans = o.max_scans as u32;
+    }
+    Ok(out)
 }
 
 fn limits_of(l: &vq_load_limits) -> LoadLimits {
@@ -342,8 +373,11 @@ pub struct vq_image {
 }
 
 /// Loads a PNG, JPEG, PNM, TIFF, BMP or WebP file (the format is read from the bytes) as 8-bit
-/// gray (colour converted with OpenCV's weights, 16-bit samples reduced as the docs of
-/// `GrayImage::load` say). `limits` may be NULL for `vq_load_limits_default()`; a file
+/// gray: the pixels OpenCV 4.6 gives, `cvtColor(imread(path), COLOR_BGR2GRAY)` (for gray files
+/// the same as `imread(path, IMREAD_GRAYSCALE)`), bit for bit for JPEG (libjpeg-turbo's
+/// decoder, EXIF orientation applied), PNG (16-bit samples reduced to their high byte), PBM,
+/// PGM and PPM (OpenCV's conventions: binary samples not scaled to maxval), and lossless 8-bit
+/// TIFF, BMP and WebP; lossy WebP and 16-bit TIFF may differ. `limits` may be NULL for `vq_load_limits_default()`; a file
 /// exceeding them fails with `VQ_STATUS_DECODE` before its pixels are allocated, as does a
 /// truncated or undecodable file (strict decoding: see `vq_load_options`); `VQ_STATUS_IO`
 /// means the file could not be opened or read, or is not a regular file (a FIFO or a device is

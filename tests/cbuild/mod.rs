@@ -38,20 +38,33 @@ pub fn discovered() -> Vec<String> {
     v
 }
 
-/// A library the tests can be built against: OpenCV, CGAL or VLFeat.
+/// A library the tests can be built against: OpenCV, CGAL, VLFeat, or the codecs OpenCV reads
+/// files with (libjpeg, libpng: the file-decoding test writes its corpus with them).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
 pub enum Peer {
     OpenCv,
     Cgal,
     VlFeat,
+    LibJpeg,
+    LibPng,
 }
 
 impl Peer {
+    pub const ALL: [Peer; 5] = [
+        Peer::OpenCv,
+        Peer::Cgal,
+        Peer::VlFeat,
+        Peer::LibJpeg,
+        Peer::LibPng,
+    ];
+
     pub fn name(self) -> &'static str {
         match self {
             Peer::OpenCv => "OpenCV 4 (pkg-config opencv4)",
             Peer::Cgal => "CGAL with GMP and MPFR",
             Peer::VlFeat => "VLFeat",
+            Peer::LibJpeg => "libjpeg (libjpeg-turbo)",
+            Peer::LibPng => "libpng (pkg-config libpng)",
         }
     }
 
@@ -60,6 +73,8 @@ impl Peer {
             Peer::OpenCv => "libopencv-dev",
             Peer::Cgal => "libcgal-dev libgmp-dev libmpfr-dev",
             Peer::VlFeat => "libvlfeat-dev",
+            Peer::LibJpeg => "libjpeg62-turbo-dev",
+            Peer::LibPng => "libpng-dev",
         }
     }
 
@@ -69,6 +84,8 @@ impl Peer {
             Peer::OpenCv => "opencv2/",
             Peer::Cgal => "CGAL/",
             Peer::VlFeat => "vl/",
+            Peer::LibJpeg => "jpeglib.h",
+            Peer::LibPng => "png.h",
         }
     }
 }
@@ -109,7 +126,7 @@ pub fn peers_in(dir: &Path, file: &str) -> BTreeSet<Peer> {
             continue;
         };
         for inc in includes(&text) {
-            for p in [Peer::OpenCv, Peer::Cgal, Peer::VlFeat] {
+            for p in Peer::ALL {
                 if inc.starts_with(p.include_prefix()) {
                     peers.insert(p);
                 }
@@ -300,6 +317,21 @@ pub fn peer_flags(p: Peer, dir: &Path) -> Result<Flags, String> {
                 Ok((vec![], vec!["-lvl".into()]))
             } else {
                 Err("the header vl/sift.h is not found".into())
+            }
+        }
+        Peer::LibJpeg => {
+            if headers_found(&["stdio.h", "jpeglib.h"], dir) {
+                Ok((vec![], vec!["-ljpeg".into()]))
+            } else {
+                Err("the header jpeglib.h is not found".into())
+            }
+        }
+        Peer::LibPng => {
+            let cflags = pkg_config(&["--cflags", "libpng"]);
+            let libs = pkg_config(&["--libs", "libpng"]);
+            match (cflags, libs) {
+                (Some(c), Some(l)) => Ok((c, l)),
+                _ => Err("`pkg-config --cflags --libs libpng` fails".into()),
             }
         }
     }
