@@ -11,7 +11,9 @@
  *    (CV_8UC1 used in place with step[0] as the stride, so an ROI costs no copy; CV_8UC3 BGR /
  *    CV_8UC4 BGRA converted with vq_gray_from_interleaved; anything else throws) and returning
  *    maps as cv::Mat written directly by the library are declared as well. Including this header
- *    again after OpenCV adds them.
+ *    again after OpenCV adds them. On an ROI only its own pixels are read: the results are
+ *    OpenCV's on roi.clone(), not those of cv::cornerHarris / goodFeaturesToTrack / Canny on the
+ *    ROI itself, which read the parent's pixels beyond it for their borders.
  *
  * The C header voronoi_quality.h stays the reference for the semantics of every function.
  */

@@ -8,7 +8,10 @@ use std::ffi::{c_char, CStr};
 
 /// A borrowed 8-bit grayscale image: `height` rows of `width` bytes, row `y` starting at
 /// `data + y * stride`. A `cv::Mat` of type `CV_8UC1`, or an ROI of one, is described without a
-/// copy by `{ m.data, m.cols, m.rows, m.step }`.
+/// copy by `{ m.data, m.cols, m.rows, m.step }`. Only the view's pixels are read: on an ROI
+/// every function behaves as OpenCV does on `roi.clone()`, whereas OpenCV's filters
+/// (`cornerHarris`, `goodFeaturesToTrack`, `Canny`) on the ROI itself read the parent's pixels
+/// beyond it for their borders.
 #[repr(C)]
 #[derive(Debug, Clone, Copy)]
 pub struct vq_gray_view {

@@ -36,7 +36,8 @@ pub extern "C" fn vq_corner_params_default() -> vq_corner_params {
 pub struct vq_gftt_params {
     /// At most this many corners, strongest first; 0 for no limit. Default 0.
     pub max_corners: usize,
-    /// Relative threshold on the response, in (0, 1]. Default 0.01.
+    /// Relative threshold on the response, > 0 (values above 1 keep no corner, as in OpenCV,
+    /// which accepts them too). Default 0.01.
     pub quality_level: f64,
     /// Minimum distance between corners, pixels. Default 1.
     pub min_distance: f64,

@@ -484,7 +484,9 @@ fn response_row(cfg: &Config, vsum: &[f64], vlen: usize, y: usize, dst: &mut [f3
 pub struct GfttParams {
     /// At most this many corners (the strongest); 0 means no limit.
     pub max_corners: usize,
-    /// Corners weaker than `quality_level * max response` are dropped; in (0, 1].
+    /// Corners weaker than `quality_level * max response` are dropped; > 0 (above 1 no corner
+    /// is kept, as in OpenCV, which accepts such values too; the study's parameter is checked
+    /// to (0, 1]).
     pub quality_level: f64,
     /// Minimum Euclidean distance between returned corners, in pixels (>= 0).
     pub min_distance: f64,
