@@ -390,6 +390,14 @@ impl Density {
         self.max
     }
 
+    /// The bytes of the density's prefix table (0 for the uniform density, which has none).
+    pub fn table_bytes(&self) -> usize {
+        match &self.kind {
+            Kind::Uniform => 0,
+            Kind::Pixels { table } => std::mem::size_of_val::<[Entry]>(table),
+        }
+    }
+
     /// Whether this is the uniform density.
     pub fn is_uniform(&self) -> bool {
         matches!(self.kind, Kind::Uniform)
