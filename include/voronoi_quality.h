@@ -74,9 +74,16 @@
 #define SSIM_BYTES_PER_PIXEL 96
 
 /**
- * Bytes per pixel of a Lloyd density table (`(width + 1) * height` entries of 32 bytes).
+ * Bytes per pixel of a Lloyd density table (`(width + 1) * height` entries of 8 bytes: a
+ * 32-bit row prefix and a 32-bit column prefix of the fixed-point densities).
  */
-#define DENSITY_BYTES_PER_PIXEL 32
+#define DENSITY_BYTES_PER_PIXEL 8
+
+/**
+ * Longest side, in pixels, of a Lloyd density (2^24 - 1): the table's 32-bit row and column
+ * sums then hold at least 256 levels per pixel, so that 8-bit images are exact.
+ */
+#define MAX_DENSITY_SIDE 16777215
 
 /**
  * Estimated peak bytes per pixel of the corner and Canny detectors (float maps, scratch).

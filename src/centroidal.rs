@@ -15,18 +15,44 @@
 //! weigh `floor`, brighter ones keep their value, so black regions still pull sites while the
 //! contrast above the floor is preserved. `floor = 0` means no floor.
 //!
+//! # Fixed-point quantisation
+//!
+//! The pixel densities are stored as integers `q = round(rho * s)` in the fixed-point scale
+//! `s = 2^e` ([`Density::quantum`] is `1 / s`), where `e` is the largest integer with
+//! `max(rho) * s <= Q`, `Q = floor((2^32 - 1) / max(W, H))`: every row and column of `q` then
+//! sums to less than 2^32. The integrals are those of the density `q / s`:
+//! * 8-bit images with an integer floor (the study's default `floor = 1`) are **exact**: their
+//!   values are integers and `s >= 1` (for a 4096-pixel side `s = 2^12`);
+//! * any other density (a fractional floor, float maps) is rounded to the nearest multiple of
+//!   `1 / s`: every pixel is off by at most `1 / (2 s) <= max(rho) / Q`, that is at most
+//!   `max(rho) * max(W, H) / 2^32` (2.4e-7 of the largest pixel for a 4096-pixel side, about the
+//!   precision of an `f32`). Pixels below `1 / (2 s)` become 0.
+//!
+//! Sides longer than 2^24 - 1 pixels are refused ([`MAX_DENSITY_SIDE`]: `Q` would drop below
+//! 256, and 8-bit images would no longer be exact).
+//!
 //! # Exact integration
 //!
 //! For a cell `V` (a convex polygon) the moments `m = ∫ rho`, `∫ rho x`, `∫ rho y`,
 //! `∫ rho x²`, `∫ rho y²` are integrated exactly (up to floating-point rounding; no sampling)
-//! by Green's theorem: `∫∫_V g = ∮_{∂V} G dy` with `G(x, y) = ∫_{x_min}^{x} g(s, y) ds`.
-//! Every edge of the cell is cut at the pixel grid lines into pieces that each lie inside one
-//! pixel `(i, j)`. On such a piece `G` is the sum over the whole pixels left of column `i` in row
-//! `j`, which a per-row prefix table (cumulative sums of `rho`, `i rho` and `i² rho`, built once
-//! per density) gives in O(1), plus the exact integral over the partial pixel from `i - 0.5` to the
-//! edge, a polynomial in `y` of degree at most 3 integrated in closed form. The cost of a cell is
-//! therefore O(its perimeter in pixels), independent of its area, and one Lloyd iteration never
-//! passes over the image (the table is built once per [`Density`]).
+//! by Green's theorem, in two forms: `∫∫_V g = ∮_{∂V} G dy` with `G(x, y) = ∫_{x_min}^{x} g(s, y)
+//! ds` for `g = rho (1, y, y²)`, and `∫∫_V g = -∮_{∂V} H dx` with `H(x, y) = ∫_{y_min}^{y} g(x, t)
+//! dt` for `g = rho (x, x²)`: the weight of each form is a power of the coordinate along which
+//! its antiderivative runs only, so each needs the sums of `rho` alone. Every edge of the cell is
+//! cut at the pixel grid lines into pieces that each lie inside one pixel `(i, j)`. On such a
+//! piece `G` is the sum of `q` over the pixels left of column `i` in row `j` and `H` the sum over
+//! the pixels above row `j` in column `i`, which the prefix table gives in O(1), plus the exact
+//! integral over the partial pixel, a polynomial of degree at most 3 along the piece integrated
+//! in closed form. The cost of a cell is therefore O(its perimeter in pixels), independent of
+//! its area, and one Lloyd iteration never passes over the image (the table is built once per
+//! [`Density`]).
+//!
+//! The **table** holds, for every pixel, the row prefix `Σ_{k<i} q(k, j)` and the column prefix
+//! `Σ_{l<j} q(i, l)` as two `u32` (the pixel's own `q` is the difference of two row prefixes):
+//! 8 bytes per pixel, `(W + 1) x H` entries ([`crate::limits::DENSITY_BYTES_PER_PIXEL`]; it was
+//! 32 with four `f64` prefix sums of `rho`, `i rho`, `i² rho` and `rho`). The prefix sums are
+//! exact integers (no line sum exceeds `u32`), built in parallel in bands of rows, so the table
+//! and every result are the same bits for every thread count.
 //!
 //! The energy of a cell about its site `z` is `E = ∫_V rho |x - z|²`; the total energy
 //! `E(z, V) = Σ E_i` does not increase from one Lloyd iteration to the next (Theorems 3.1, 3.2).
@@ -36,17 +62,20 @@ use crate::geometry::{Point, Rect};
 use crate::tessellation::{Tessellation, TessellationOptions};
 use rayon::prelude::*;
 
-/// Per-row prefix entry for column `i`: sums over the pixels `k < i` of the row of `rho`,
-/// `k rho` and `k² rho`, and `rho` of pixel `i` itself (0 past the last column).
-#[derive(Debug, Clone, Copy, Default)]
-#[repr(C, align(32))]
+/// Prefix entry of pixel `(i, j)`: `row = Σ_{k<i} q(k, j)`, `col = Σ_{l<j} q(i, l)` (the
+/// quantised densities `q`). Entry `(W, j)` holds the row total and `col = 0`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+#[repr(C, align(8))]
 struct Entry {
-    c0: f64,
-    c1: f64,
-    c2: f64,
-    rho: f64,
+    row: u32,
+    col: u32,
 }
 
+use crate::limits::MAX_DENSITY_SIDE;
+
+/// Rows per band of the parallel table construction (the column prefixes are summed per band,
+/// then offset by the totals of the bands above).
+const BAND_ROWS: usize = 32;
 /// The prefix table: zeroed memory from the allocator (no first pass over it; the pages are
 /// touched by the parallel fill). Large tables are aligned to 2 MiB and, on Linux, advised to
 /// use transparent huge pages: the integration jumps from row to row, and with 4 KiB pages
@@ -161,6 +190,8 @@ enum Kind {
 pub struct Density {
     width: usize,
     height: usize,
+    /// The fixed-point scale `s = 2^e` of the table (1 for the uniform density).
+    scale: f64,
     total: f64,
     max: f64,
     kind: Kind,
@@ -180,19 +211,36 @@ fn check_dims(width: usize, height: usize) -> Result<usize> {
         )));
     }
     let n = checked_mul(width, height, "image width * height")?;
-    // The table has (width + 1) * height entries of 32 bytes.
+    // The table has (width + 1) * height entries of 8 bytes.
     checked_mul(
         checked_mul(width + 1, height, "density table size")?,
-        32,
+        std::mem::size_of::<Entry>(),
         "density table bytes",
     )?;
     Ok(n)
+}
+
+/// Refuses image sides whose 32-bit line sums could not hold 256 levels per pixel.
+fn check_side(width: usize, height: usize) -> Result<()> {
+    let side = width.max(height);
+    if side > MAX_DENSITY_SIDE {
+        return Err(Error::new(
+            crate::error::ErrorKind::LimitExceeded,
+            format!(
+                "the density table of a {width} x {height} image: a side of {side} pixels exceeds \
+                 the maximum of {MAX_DENSITY_SIDE} (2^24 - 1; the table's 32-bit row and column \
+                 sums would not hold 256 levels per pixel)"
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// Checks a borrowed raster view: `stride >= width`, and `data` holds
 /// `stride * (height - 1) + width` elements.
 pub(crate) fn check_view<T>(data: &[T], width: usize, height: usize, stride: usize) -> Result<()> {
     check_dims(width, height)?;
+    check_side(width, height)?;
     crate::limits::check_image(
         width,
         height,
@@ -231,6 +279,36 @@ fn check_floor(floor: f64) -> Result<()> {
     Ok(())
 }
 
+/// `2^e` for `-1022 <= e <= 1023`, exactly.
+fn pow2(e: i32) -> f64 {
+    f64::from_bits(((e + 1023) as u64) << 52)
+}
+
+/// The fixed-point scale `s = 2^e` of a density whose largest pixel is `max` on an image with
+/// longest side `side`: the largest `e` with `max * 2^e <= q_max(side)` (1 when `max == 0`).
+fn fixed_point_scale(max: f64, side: usize) -> f64 {
+    let q = q_max(side) as f64;
+    if max <= 0.0 {
+        return 1.0;
+    }
+    // `max` is a finite positive double, `q` in [256, 2^32): the exponent is in about
+    // [-1000, 1100] before clamping; start from the logarithm and correct its rounding.
+    let mut e = ((q / max).log2().floor() as i32).clamp(-1022, 1023);
+    while e > -1022 && max * pow2(e) > q {
+        e -= 1;
+    }
+    while e < 1023 && max * pow2(e + 1) <= q {
+        e += 1;
+    }
+    pow2(e)
+}
+
+/// The largest quantised pixel value of an image with longest side `side`:
+/// `floor((2^32 - 1) / side)`, so that a row or column of `side` such values fits in a `u32`.
+fn q_max(side: usize) -> u32 {
+    (u32::MAX as usize / side.max(1)) as u32
+}
+
 impl Density {
     /// The uniform density `rho = 1` on the domain of a `width x height` image.
     pub fn uniform(width: usize, height: usize) -> Result<Self> {
@@ -238,6 +316,7 @@ impl Density {
         Ok(Density {
             width,
             height,
+            scale: 1.0,
             total: n as f64,
             max: 1.0,
             kind: Kind::Uniform,
@@ -245,7 +324,8 @@ impl Density {
     }
 
     /// `rho = max(I, floor)` for the 8-bit image `data` (`height` rows of `stride` bytes, the
-    /// first `width` of each used).
+    /// first `width` of each used). Exact with an integer `floor`; see the
+    /// [quantisation](self#fixed-point-quantisation) otherwise.
     pub fn intensity(
         data: &[u8],
         width: usize,
@@ -285,16 +365,33 @@ impl Density {
             };
             *l = r.max(floor);
         }
-        Self::build(width, height, |j, out| {
+        // The largest density: that of the extreme intensity present.
+        let (lo, hi) = (0..height)
+            .into_par_iter()
+            .map(|j| {
+                let row = &data[j * stride..j * stride + width];
+                row.iter()
+                    .fold((255u8, 0u8), |(lo, hi), &v| (lo.min(v), hi.max(v)))
+            })
+            .reduce(|| (255, 0), |a, b| (a.0.min(b.0), a.1.max(b.1)));
+        let max = lut[lo as usize].max(lut[hi as usize]);
+        let s = fixed_point_scale(max, width.max(height));
+        let mut qlut = [0u32; 256];
+        for (q, &l) in qlut.iter_mut().zip(&lut) {
+            *q = quantise(l, s, q_max(width.max(height)));
+        }
+        Self::build(width, height, s, |j, out| {
             let row = &data[j * stride..j * stride + width];
             for (o, &v) in out.iter_mut().zip(row) {
-                *o = lut[v as usize];
+                *o = qlut[v as usize];
             }
         })
     }
 
     /// `rho = max(v, floor)` for the float map `data` (`height` rows of `stride` elements, the
-    /// first `width` of each used). Values must be finite and non-negative.
+    /// first `width` of each used). Values must be finite and non-negative. Stored in fixed
+    /// point: each pixel is rounded to a multiple of [`Density::quantum`] (see the
+    /// [quantisation](self#fixed-point-quantisation)).
     pub fn from_f32(
         data: &[f32],
         width: usize,
@@ -318,49 +415,86 @@ impl Density {
                 }
             }
         }
-        Self::build(width, height, |j, out| {
+        let vmax = (0..height)
+            .into_par_iter()
+            .map(|j| {
+                data[j * stride..j * stride + width]
+                    .iter()
+                    .fold(0.0f32, |m, &v| m.max(v))
+            })
+            .reduce(|| 0.0, f32::max);
+        let s = fixed_point_scale((vmax as f64).max(floor), width.max(height));
+        let qm = q_max(width.max(height));
+        Self::build(width, height, s, |j, out| {
             let row = &data[j * stride..j * stride + width];
             for (o, &v) in out.iter_mut().zip(row) {
-                *o = (v as f64).max(floor);
+                *o = quantise((v as f64).max(floor), s, qm);
             }
         })
     }
 
-    /// Builds the prefix table; `fill(j, out)` writes the `width` densities of row `j`.
-    fn build(width: usize, height: usize, fill: impl Fn(usize, &mut [f64]) + Sync) -> Result<Self> {
+    /// Builds the prefix table; `fill(j, out)` writes the `width` quantised densities of row
+    /// `j` (each at most `q_max(max(width, height))`, so no line sum overflows a `u32`).
+    fn build(
+        width: usize,
+        height: usize,
+        scale: f64,
+        fill: impl Fn(usize, &mut [u32]) + Sync,
+    ) -> Result<Self> {
         let w1 = width + 1;
         let mut table = Table::zeroed(w1 * height)?;
-        let (total, max) = table
-            .par_chunks_mut(w1)
+        // Pass 1, per band of rows: the row prefixes, the column prefixes within the band, and
+        // the band's column totals, row totals and largest value.
+        let bands: Vec<(Vec<u32>, u64, u32)> = table
+            .par_chunks_mut(w1 * BAND_ROWS)
             .enumerate()
-            .map_init(
-                || vec![0.0f64; width],
-                |rho, (j, row)| {
-                    fill(j, rho);
-                    let (mut c0, mut c1, mut c2, mut mx) = (0.0, 0.0, 0.0, 0.0f64);
-                    for (i, (e, &r)) in row.iter_mut().zip(rho.iter()).enumerate() {
-                        *e = Entry { c0, c1, c2, rho: r };
-                        let fi = i as f64;
-                        c0 += r;
-                        c1 += r * fi;
-                        c2 += r * fi * fi;
-                        mx = mx.max(r);
+            .map(|(b, band)| {
+                let mut q = vec![0u32; width];
+                let mut col = vec![0u32; width];
+                let (mut total, mut mx) = (0u64, 0u32);
+                for (r, row) in band.chunks_exact_mut(w1).enumerate() {
+                    fill(b * BAND_ROWS + r, &mut q);
+                    let mut acc = 0u32;
+                    for ((e, &v), c) in row.iter_mut().zip(&q).zip(col.iter_mut()) {
+                        *e = Entry { row: acc, col: *c };
+                        acc += v;
+                        *c += v;
+                        mx = mx.max(v);
                     }
-                    row[width] = Entry {
-                        c0,
-                        c1,
-                        c2,
-                        rho: 0.0,
-                    };
-                    (c0, mx)
-                },
-            )
-            .reduce(|| (0.0, 0.0), |a, b| (a.0 + b.0, a.1.max(b.1)));
+                    row[width] = Entry { row: acc, col: 0 };
+                    total += acc as u64;
+                }
+                (col, total, mx)
+            })
+            .collect();
+        // Pass 2: offset the column prefixes of each band by the totals of the bands above.
+        let mut offsets: Vec<Vec<u32>> = Vec::with_capacity(bands.len());
+        let mut above = vec![0u32; width];
+        for (col, _, _) in &bands {
+            offsets.push(above.clone());
+            for (a, &c) in above.iter_mut().zip(col) {
+                *a += c;
+            }
+        }
+        table
+            .par_chunks_mut(w1 * BAND_ROWS)
+            .zip(&offsets)
+            .skip(1)
+            .for_each(|(band, off)| {
+                for row in band.chunks_exact_mut(w1) {
+                    for (e, &o) in row.iter_mut().zip(off) {
+                        e.col += o;
+                    }
+                }
+            });
+        let total: u64 = bands.iter().map(|b| b.1).sum();
+        let mx = bands.iter().map(|b| b.2).max().unwrap_or(0);
         Ok(Density {
             width,
             height,
-            total,
-            max,
+            scale,
+            total: total as f64 / scale,
+            max: mx as f64 / scale,
             kind: Kind::Pixels { table },
         })
     }
@@ -390,6 +524,13 @@ impl Density {
         self.max
     }
 
+    /// The step of the fixed-point densities, `1 / s` (a power of two; see the
+    /// [quantisation](self#fixed-point-quantisation)): every pixel density is a multiple of
+    /// it. 1 for the uniform density.
+    pub fn quantum(&self) -> f64 {
+        1.0 / self.scale
+    }
+
     /// The bytes of the density's prefix table (0 for the uniform density, which has none).
     pub fn table_bytes(&self) -> usize {
         match &self.kind {
@@ -403,14 +544,18 @@ impl Density {
         matches!(self.kind, Kind::Uniform)
     }
 
-    /// The density of pixel `(i, j)` (column, row), or `None` outside the image.
+    /// The density of pixel `(i, j)` (column, row), or `None` outside the image: the stored
+    /// fixed-point value.
     pub fn pixel(&self, i: usize, j: usize) -> Option<f64> {
         if i >= self.width || j >= self.height {
             return None;
         }
         Some(match &self.kind {
             Kind::Uniform => 1.0,
-            Kind::Pixels { table } => table[j * (self.width + 1) + i].rho,
+            Kind::Pixels { table } => {
+                let k = j * (self.width + 1) + i;
+                table[k + 1].row.wrapping_sub(table[k].row) as f64 / self.scale
+            }
         })
     }
 
@@ -419,9 +564,33 @@ impl Density {
     pub fn polygon_moments(&self, poly: &[Point], z: Point) -> CellMoments {
         match &self.kind {
             Kind::Uniform => uniform_moments(poly, z),
-            Kind::Pixels { table } => pixel_moments(table, self.width, self.height, poly, z),
+            Kind::Pixels { table } => pixel_moments(&self.view(table), poly, z),
         }
     }
+
+    fn view<'a>(&self, table: &'a Table) -> TableView<'a> {
+        TableView {
+            table,
+            width: self.width,
+            height: self.height,
+            inv_scale: 1.0 / self.scale,
+        }
+    }
+}
+
+/// `round(v * s)` for `0 <= v * s <= q_max` (ties up), clamped to `q_max` against rounding.
+#[inline(always)]
+fn quantise(v: f64, s: f64, q_max: u32) -> u32 {
+    ((v * s + 0.5) as u32).min(q_max)
+}
+
+/// The table with the image size and `1 / s`, for the integration.
+#[derive(Clone, Copy)]
+struct TableView<'a> {
+    table: &'a [Entry],
+    width: usize,
+    height: usize,
+    inv_scale: f64,
 }
 
 /// Mass, centroid and energy of one cell.
@@ -481,11 +650,11 @@ fn clamp_to_bbox(p: Point, poly: &[Point]) -> Point {
     Point::new(p.x.clamp(x0, x1), p.y.clamp(y0, y1))
 }
 
-/// Moment accumulator: `∫ rho (1, x, y, x², y²)`, the prefix part of the mass kept apart for the
-/// `1/12` term of whole pixels, and the magnitude of the prefix terms (for the zero-mass test).
+/// Moment accumulator, in the units of the quantised densities: `∫ q (1, y, y²)` from the row
+/// prefixes (`∮ G dy`), `∫ q (x, x²)` from the column prefixes (`-∮ H dx`), and the magnitude of
+/// the row prefix terms (for the zero-mass test).
 #[derive(Default, Clone, Copy)]
 struct Acc {
-    m_prefix: f64,
     m: f64,
     mx: f64,
     my: f64,
@@ -498,7 +667,6 @@ impl Acc {
     /// Adds `sign * other` (the magnitude `scale` always adds).
     #[inline]
     fn add(&mut self, o: &Acc, sign: f64) {
-        self.m_prefix += sign * o.m_prefix;
         self.m += sign * o.m;
         self.mx += sign * o.mx;
         self.my += sign * o.my;
@@ -507,176 +675,167 @@ impl Acc {
         self.scale += o.scale;
     }
 
-    /// Adds `∫ G dy` along the piece `(xa, ya) -> (xb, yb)` lying inside pixel `(i, j)`.
+    /// Adds the piece `(xa, ya) -> (xb, yb)` lying inside pixel `(i, j)`, whose row prefix is
+    /// `r0`, column prefix `c0` and density `q`: `∫ G dy` for `(1, y, y²)` and `-∫ H dx` for
+    /// `(x, x²)`.
+    #[allow(clippy::too_many_arguments)]
     #[inline(always)]
-    fn piece(&mut self, e: &Entry, i: usize, xa: f64, ya: f64, xb: f64, yb: f64) {
-        let h = yb - ya;
-        let ym = 0.5 * (ya + yb);
+    fn piece(&mut self, r0: f64, c0: f64, q: f64, i: usize, j: usize, a: Point, b: Point) {
+        let (h, d) = (b.y - a.y, b.x - a.x);
+        let (xm, ym) = (0.5 * (a.x + b.x), 0.5 * (a.y + b.y));
+        let x2 = xm * xm + d * d * (1.0 / 12.0);
         let y2 = ym * ym + h * h * (1.0 / 12.0);
-        // Whole pixels left of column i, over the height of the piece.
-        let c0h = e.c0 * h;
-        self.m_prefix += c0h;
-        self.scale += c0h.abs();
-        self.mx += e.c1 * h;
-        self.my += c0h * ym;
-        self.mxx += e.c2 * h;
-        self.myy += c0h * y2;
-        // The partial pixel from its left side xl to the edge.
-        let r = e.rho;
-        if r != 0.0 {
-            let xl = i as f64 - 0.5;
-            let ua = xa - xl;
-            let ub = xb - xl;
-            let um = 0.5 * (ua + ub);
-            let du = ub - ua;
-            let u2 = (ua * ua + ua * ub + ub * ub) * (1.0 / 3.0);
-            let u3 = (ua + ub) * (ua * ua + ub * ub) * 0.25;
-            let rh = r * h;
-            self.m += rh * um;
-            self.mx += rh * (xl * um + 0.5 * u2);
-            self.mxx += rh * (xl * xl * um + xl * u2 + u3 * (1.0 / 3.0));
-            self.my += rh * (ym * um + h * du * (1.0 / 12.0));
-            self.myy += rh * (um * y2 + ym * h * du * (1.0 / 6.0));
-        }
+        // The partial pixel: from its left side i - 0.5 to the edge along x (row form), from
+        // its top side j - 0.5 along y (column form); `k` is the covariance term of the two
+        // linear coordinates along the piece.
+        let um = xm - (i as f64 - 0.5);
+        let vm = ym - (j as f64 - 0.5);
+        let k = h * d * (1.0 / 12.0);
+        self.m += h * (r0 + q * um);
+        self.my += h * (r0 * ym + q * (ym * um + k));
+        self.myy += h * (r0 * y2 + q * (um * y2 + 2.0 * ym * k));
+        self.mx -= d * (c0 * xm + q * (xm * vm + k));
+        self.mxx -= d * (c0 * x2 + q * (vm * x2 + 2.0 * xm * k));
+        self.scale += (h * r0).abs();
     }
 }
 
 /// Green's-theorem integration of the pixel density over the convex polygon `poly`.
-fn pixel_moments(
-    table: &[Entry],
-    width: usize,
-    height: usize,
-    poly: &[Point],
-    z: Point,
-) -> CellMoments {
+fn pixel_moments(t: &TableView, poly: &[Point], z: Point) -> CellMoments {
     let mut acc = Acc::default();
     let n = poly.len();
     for k in 0..n {
         let q = poly[if k + 1 == n { 0 } else { k + 1 }];
-        edge_integral(table, width, height, poly[k], q, &mut acc);
+        edge_integral(t, poly[k], q, &mut acc);
     }
-    finish(acc, poly, z)
+    finish(acc, poly, z, t.inv_scale)
 }
 
-/// Hints the CPU to load `e` into the cache (no effect on other architectures).
+/// Hints the CPU to load the entry at `p` into the cache (no effect on other architectures).
 #[inline(always)]
-fn prefetch(e: &Entry) {
+fn prefetch(p: *const Entry) {
     #[cfg(target_arch = "x86_64")]
-    // SAFETY: prefetching is a hint that never faults; `e` is a valid reference anyway.
+    // SAFETY: prefetching is a hint that never faults, whatever the address.
     #[allow(unused_unsafe)]
     unsafe {
         use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
-        _mm_prefetch::<_MM_HINT_T0>(e as *const Entry as *const i8);
+        _mm_prefetch::<_MM_HINT_T0>(p as *const i8);
     }
     #[cfg(not(target_arch = "x86_64"))]
-    let _ = e;
+    let _ = p;
 }
 
-/// Adds `∮ G dy` along the edge `p -> q` to `acc`, piece by piece of the pixel grid.
+/// `floor(v)` clamped to `[0, max]` (`max` a non-negative integer below 2^32) as an index: a
+/// clamp and one truncating conversion, no libm call and no saturation fix-ups.
+#[inline(always)]
+fn index(v: f64, max: f64) -> usize {
+    // `f64::max` returns 0 for NaN, so `c` is a number in [0, max].
+    let c = v.max(0.0).min(max);
+    // SAFETY: `c` is finite and in `[0, max] ⊂ [0, 2^32)`, representable as `u32`.
+    unsafe { c.to_int_unchecked::<u32>() as usize }
+}
+
+/// Adds `∮ G dy` and `-∮ H dx` along the edge `p -> q` to `acc`, piece by piece of the pixel
+/// grid.
 #[inline]
-fn edge_integral(table: &[Entry], width: usize, height: usize, p: Point, q: Point, out: &mut Acc) {
+fn edge_integral(t: &TableView, p: Point, q: Point, out: &mut Acc) {
     // Accumulate in a local (kept in registers), then add once.
     let mut acc = Acc::default();
-    edge_walk(table, width, height, p, q, &mut acc);
+    edge_walk(t, p, q, &mut acc);
     out.add(&acc, 1.0);
 }
 
 #[inline(always)]
-fn edge_walk(table: &[Entry], width: usize, height: usize, p: Point, q: Point, acc: &mut Acc) {
-    let w1 = width + 1;
-    let imax = width - 1;
-    let jmax = height - 1;
-    {
-        let (x1, y1, x2, y2) = (p.x, p.y, q.x, q.y);
-        let dy = y2 - y1;
-        if dy == 0.0 {
-            return; // G dy vanishes on horizontal edges
+fn edge_walk(t: &TableView, p: Point, q: Point, acc: &mut Acc) {
+    let table = t.table;
+    let w1 = t.width + 1;
+    let imax = (t.width - 1) as f64;
+    let jmax = (t.height - 1) as f64;
+    let (x1, y1, x2, y2) = (p.x, p.y, q.x, q.y);
+    let dx = x2 - x1;
+    let dy = y2 - y1;
+    if dx == 0.0 && dy == 0.0 {
+        return;
+    }
+    // The walk jumps to a new row of the table at every step in y; request the entry of
+    // every row the edge crosses up front so the misses overlap.
+    if dy != 0.0 {
+        let (ya, yb) = if dy > 0.0 { (y1, y2) } else { (y2, y1) };
+        let ja = index(ya + 0.5, jmax);
+        let jb = index(yb + 0.5, jmax);
+        let slope = dx / dy;
+        for j in ja..=jb {
+            let x = x1 + (j as f64 - y1) * slope;
+            let i = index(x + 0.5, imax);
+            prefetch(table.as_ptr().wrapping_add(j * w1 + i));
         }
-        let dx = x2 - x1;
-        // The walk below is bound by cache misses on the table (one new row per step in y);
-        // request the entry of every row the edge crosses up front so the misses overlap.
-        {
-            let (ya, yb) = if dy > 0.0 { (y1, y2) } else { (y2, y1) };
-            let ja = ((ya + 0.5) as usize).min(jmax);
-            let jb = ((yb + 0.5) as usize).min(jmax);
-            let slope = dx / dy;
-            for j in ja..=jb {
-                let x = x1 + (j as f64 - y1) * slope;
-                let i = ((x + 0.5) as usize).min(imax);
-                prefetch(&table[j * w1 + i]);
-            }
+    }
+    // Next vertical grid line x = k + 0.5 in the direction of travel, and its parameter.
+    let (mut nbx, sx) = if dx > 0.0 {
+        ((x1 + 0.5).floor() + 0.5, 1.0)
+    } else {
+        ((x1 + 0.5).ceil() - 1.5, -1.0)
+    };
+    let (mut nby, sy) = if dy > 0.0 {
+        ((y1 + 0.5).floor() + 0.5, 1.0)
+    } else {
+        ((y1 + 0.5).ceil() - 1.5, -1.0)
+    };
+    let inv_dx = if dx != 0.0 { 1.0 / dx } else { 0.0 };
+    let inv_dy = if dy != 0.0 { 1.0 / dy } else { 0.0 };
+    let mut tx = if dx != 0.0 {
+        (nbx - x1) * inv_dx
+    } else {
+        f64::INFINITY
+    };
+    let mut ty = if dy != 0.0 {
+        (nby - y1) * inv_dy
+    } else {
+        f64::INFINITY
+    };
+    let step_tx = inv_dx.abs();
+    let step_ty = inv_dy.abs();
+    let mut a = p;
+    loop {
+        let (b, last);
+        if tx >= 1.0 && ty >= 1.0 {
+            b = q;
+            last = true;
+        } else if tx < ty {
+            b = Point::new(nbx, y1 + dy * tx);
+            nbx += sx;
+            tx += step_tx;
+            last = false;
+        } else if ty < tx {
+            b = Point::new(x1 + dx * ty, nby);
+            nby += sy;
+            ty += step_ty;
+            last = false;
+        } else {
+            // Through a grid corner.
+            b = Point::new(nbx, nby);
+            nbx += sx;
+            tx += step_tx;
+            nby += sy;
+            ty += step_ty;
+            last = false;
         }
-        // Next vertical grid line x = k + 0.5 in the direction of travel, and its parameter.
-        let (mut nbx, sx) = if dx > 0.0 {
-            ((x1 + 0.5).floor() + 0.5, 1.0)
-        } else {
-            ((x1 + 0.5).ceil() - 1.5, -1.0)
-        };
-        let (mut nby, sy) = if dy > 0.0 {
-            ((y1 + 0.5).floor() + 0.5, 1.0)
-        } else {
-            ((y1 + 0.5).ceil() - 1.5, -1.0)
-        };
-        let inv_dx = if dx != 0.0 { 1.0 / dx } else { 0.0 };
-        let inv_dy = 1.0 / dy;
-        let mut tx = if dx != 0.0 {
-            (nbx - x1) * inv_dx
-        } else {
-            f64::INFINITY
-        };
-        let mut ty = (nby - y1) * inv_dy;
-        let step_tx = inv_dx.abs();
-        let step_ty = inv_dy.abs();
-        let (mut xa, mut ya) = (x1, y1);
-        loop {
-            let (xb, yb, last);
-            if tx >= 1.0 && ty >= 1.0 {
-                xb = x2;
-                yb = y2;
-                last = true;
-            } else if tx < ty {
-                xb = nbx;
-                yb = y1 + dy * tx;
-                nbx += sx;
-                tx += step_tx;
-                last = false;
-            } else if ty < tx {
-                xb = x1 + dx * ty;
-                yb = nby;
-                nby += sy;
-                ty += step_ty;
-                last = false;
-            } else {
-                // Through a grid corner.
-                xb = nbx;
-                yb = nby;
-                nbx += sx;
-                tx += step_tx;
-                nby += sy;
-                ty += step_ty;
-                last = false;
-            }
-            if yb != ya {
-                let xm = 0.5 * (xa + xb);
-                let ym = 0.5 * (ya + yb);
-                // Coordinates are >= -0.5, so truncation is floor (a saturating cast maps any
-                // rounding below -0.5 to 0); no libm call.
-                let i = ((xm + 0.5) as usize).min(imax);
-                let j = ((ym + 0.5) as usize).min(jmax);
-                let e = &table[j * w1 + i];
-                acc.piece(e, i, xa, ya, xb, yb);
-            }
-            if last {
-                break;
-            }
-            xa = xb;
-            ya = yb;
+        // The piece's pixel, from its midpoint (coordinates are >= -0.5).
+        let i = index(0.5 * (a.x + b.x) + 0.5, imax);
+        let j = index(0.5 * (a.y + b.y) + 0.5, jmax);
+        let k = j * w1 + i;
+        let (e0, e1) = (table[k], table[k + 1]);
+        let qv = e1.row.wrapping_sub(e0.row);
+        acc.piece(e0.row as f64, e0.col as f64, qv as f64, i, j, a, b);
+        if last {
+            break;
         }
+        a = b;
     }
 }
 
-fn finish(acc: Acc, poly: &[Point], z: Point) -> CellMoments {
-    let mass = acc.m_prefix + acc.m;
+fn finish(acc: Acc, poly: &[Point], z: Point, inv_scale: f64) -> CellMoments {
+    let mass = acc.m;
     // Rounding noise of the prefix differences is about n * eps * scale.
     if mass.is_nan() || mass <= 1e-11 * acc.scale || mass <= 0.0 {
         return CellMoments {
@@ -685,17 +844,16 @@ fn finish(acc: Acc, poly: &[Point], z: Point) -> CellMoments {
             energy: 0.0,
         };
     }
-    let mxx = acc.mxx + acc.m_prefix * (1.0 / 12.0);
     let cx = acc.mx / mass;
     let cy = acc.my / mass;
     // ∫ rho |x - z|² = ∫ rho |x - c|² + m |c - z|², the first part from the central moments.
-    let central = (mxx - acc.mx * cx) + (acc.myy - acc.my * cy);
+    let central = (acc.mxx - acc.mx * cx) + (acc.myy - acc.my * cy);
     let d = Point::new(cx - z.x, cy - z.y);
     let energy = central.max(0.0) + mass * d.norm2();
     CellMoments {
-        mass,
+        mass: mass * inv_scale,
         centroid: clamp_to_bbox(Point::new(cx, cy), poly),
-        energy,
+        energy: energy * inv_scale,
     }
 }
 
@@ -744,9 +902,7 @@ fn moments_impl(t: &Tessellation, density: &Density, parallel: bool) -> Vec<Cell
                 (0..t.cell_count()).map(one).collect()
             }
         }
-        Kind::Pixels { table } => {
-            shared_edge_moments(t, table, density.width, density.height, parallel)
-        }
+        Kind::Pixels { table } => shared_edge_moments(t, &density.view(table), parallel),
     }
 }
 
@@ -754,13 +910,7 @@ fn moments_impl(t: &Tessellation, density: &Density, parallel: bool) -> Vec<Cell
 /// `c < d` is walked as an edge of `c`, and `d` takes its negation (the same segment traversed
 /// the other way). Border edges belong to their one cell. This halves the work and the memory
 /// traffic, and makes the cells tile the domain exactly in the integration.
-fn shared_edge_moments(
-    t: &Tessellation,
-    table: &[Entry],
-    width: usize,
-    height: usize,
-    parallel: bool,
-) -> Vec<CellMoments> {
+fn shared_edge_moments(t: &Tessellation, tv: &TableView, parallel: bool) -> Vec<CellMoments> {
     let offs = t.offsets();
     let verts = t.vertices();
     let labels = t.edge_labels();
@@ -783,7 +933,7 @@ fn shared_edge_moments(
         let c = cell_of_slot[k] as usize;
         let mut acc = Acc::default();
         if owned(c, k) {
-            edge_integral(table, width, height, verts[k], verts[next(c, k)], &mut acc);
+            edge_integral(tv, verts[k], verts[next(c, k)], &mut acc);
         }
         acc
     };
@@ -813,11 +963,11 @@ fn shared_edge_moments(
                 _ => {
                     // The neighbour does not list this cell exactly once, or the shared edge
                     // is split into several pieces (not expected): walk our own edge.
-                    edge_integral(table, width, height, verts[k], verts[next(c, k)], &mut acc)
+                    edge_integral(tv, verts[k], verts[next(c, k)], &mut acc)
                 }
             }
         }
-        finish(acc, &verts[slot_range(c)], t.sites()[c])
+        finish(acc, &verts[slot_range(c)], t.sites()[c], tv.inv_scale)
     };
     if parallel {
         (0..m)
@@ -911,7 +1061,7 @@ pub fn lloyd(sites: &[Point], density: &Density, options: &LloydOptions) -> Resu
 ///
 /// `first`, when given, must be the tessellation of `sites` in the density's domain (built with
 /// any options: the cells do not depend on them); the first iteration then uses it instead of
-/// building it again, when `sites` has no repeated site. The result is the same.
+/// building it again. The result is the same.
 pub fn lloyd_observed(
     sites: &[Point],
     density: &Density,
@@ -945,38 +1095,80 @@ pub fn lloyd_observed(
         )));
     }
     let domain = density.domain();
+    // One pool for the whole run (not one per tessellation and per moments call); inside it the
+    // tessellation and the moments use the current pool.
+    let pool = match options.threads {
+        0 | 1 => None,
+        k => Some(
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(k)
+                .build()
+                .map_err(|e| Error::internal(format!("cannot start {k} threads: {e}")))?,
+        ),
+    };
+    let parallel = options.threads != 1;
     let topts = TessellationOptions {
-        threads: options.threads,
+        threads: if parallel { 0 } else { 1 },
         ..TessellationOptions::default()
     };
-    // Merge equal sites (first appearance kept). The tessellation numbers its cells along a
-    // Hilbert curve, so the moments visit neighbouring cells (and rows of the density table)
-    // one after the other whatever the order of the sites.
-    let mut cur = dedup_sites(sites, &domain, &topts)?;
+    // Tessellation and moments of `pts` (on the pool); `None` uses `first`.
+    let step = |pts: Option<&[Point]>| -> Result<(Option<Tessellation>, Vec<CellMoments>)> {
+        let run = || -> Result<(Option<Tessellation>, Vec<CellMoments>)> {
+            let built = match pts {
+                Some(p) => Some(Tessellation::with_options(p, domain, &topts)?),
+                None => None,
+            };
+            let t = built.as_ref().or(first).expect("a tessellation");
+            let m = moments_impl(t, density, parallel);
+            Ok((built, m))
+        };
+        match &pool {
+            Some(p) => p.install(run),
+            None => run(),
+        }
+    };
+    // The first iteration tessellates the input sites themselves: equal sites share a cell
+    // (the tessellation groups them), and the distinct sites are kept in order of first
+    // appearance. The tessellation numbers its cells along a Hilbert curve, so the moments
+    // visit neighbouring cells (and rows of the density table) one after the other whatever
+    // the order of the sites.
+    let reuse = first.is_some_and(|f| {
+        f.input_count() == sites.len()
+            && f.domain() == domain
+            && sites.iter().all(|&p| p.is_finite() && domain.contains(p))
+    });
+    let mut cur: Vec<Point> = Vec::new();
     let mut steps = Vec::new();
     let mut converged = false;
     for it in 0..options.max_iterations {
-        let built;
-        let reuse = first.filter(|f| {
-            it == 0
-                && f.input_count() == cur.len()
-                && cur.len() == sites.len()
-                && f.domain() == domain
-        });
-        let t = match reuse {
-            Some(f) => f,
-            None => {
-                built = Tessellation::with_options(&cur, domain, &topts)?;
-                &built
-            }
+        let (built, moments) = if it == 0 {
+            step(if reuse { None } else { Some(sites) })?
+        } else {
+            step(Some(&cur))?
         };
-        let moments = with_threads(options.threads, |par| moments_impl(t, density, par))?;
+        let t = built.as_ref().or(first).expect("a tessellation");
+        // The cell of each site of `cur` (after the first iteration, `cur` is the tessellation's
+        // input).
+        let first_cells;
+        let (from, cells): (&[Point], &[u32]) = if it == 0 {
+            let mut seen = vec![false; t.cell_count()];
+            let mut keep = Vec::with_capacity(t.cell_count());
+            cur = Vec::with_capacity(t.cell_count());
+            for (&z, &c) in sites.iter().zip(t.input_cells()) {
+                if !std::mem::replace(&mut seen[c as usize], true) {
+                    cur.push(z);
+                    keep.push(c);
+                }
+            }
+            first_cells = keep;
+            (&cur, &first_cells)
+        } else {
+            (&cur, t.input_cells())
+        };
         let e: f64 = moments.iter().map(|m| m.energy).sum();
         let mut max_move = 0.0f64;
-        // `cur[k]` moves to the centroid of its cell (cells are numbered by the tessellation,
-        // not in the order of `cur`).
-        let mut next = Vec::with_capacity(cur.len());
-        for (&z, &cell) in cur.iter().zip(t.input_cells()) {
+        let mut next = Vec::with_capacity(from.len());
+        for (&z, &cell) in from.iter().zip(cells) {
             let m = &moments[cell as usize];
             // Clamp into the domain (centroids of convex cells are inside already).
             let c = Point::new(
@@ -1003,24 +1195,6 @@ pub fn lloyd_observed(
         steps,
         converged,
     })
-}
-
-/// The distinct sites in order of first appearance; invalid input gets the tessellation's error
-/// (which names the input index).
-fn dedup_sites(sites: &[Point], domain: &Rect, topts: &TessellationOptions) -> Result<Vec<Point>> {
-    if sites.is_empty() || !sites.iter().all(|&p| p.is_finite() && domain.contains(p)) {
-        // Not reached on valid input; reports the first problem with its input index.
-        Tessellation::with_options(sites, *domain, topts)?;
-        return Err(Error::internal(
-            "site validation disagrees with the tessellation",
-        ));
-    }
-    let mut seen = std::collections::HashSet::with_capacity(sites.len());
-    Ok(sites
-        .iter()
-        .copied()
-        .filter(|p| seen.insert(((p.x + 0.0).to_bits(), (p.y + 0.0).to_bits())))
-        .collect())
 }
 
 /// `sites` reordered along a Hilbert curve over `domain` (the order in which a tessellation
@@ -1139,6 +1313,290 @@ mod tests {
 
     fn rel(a: f64, b: f64) -> f64 {
         (a - b).abs() / a.abs().max(b.abs()).max(1e-300)
+    }
+
+    /// The quantised density of pixel `(i, j)` and the table's prefix entries, independent of
+    /// the integration.
+    fn table_of(d: &Density) -> &[Entry] {
+        match &d.kind {
+            Kind::Pixels { table } => table,
+            Kind::Uniform => panic!("uniform"),
+        }
+    }
+
+    fn random_f32(g: &mut Gen, w: usize, h: usize) -> Vec<f32> {
+        (0..w * h)
+            .map(|_| match g.next() % 4 {
+                0 => 0.0,
+                1 => (g.unit() * 1e-3) as f32,
+                _ => (g.unit() * 7.3).powi(3) as f32,
+            })
+            .collect()
+    }
+
+    #[test]
+    fn density_prefixes_are_the_exact_integer_sums() {
+        let mut g = Gen(31);
+        let (w, h) = (83, 71); // not a multiple of BAND_ROWS
+        let img = random_image(&mut g, w, h);
+        let f = random_f32(&mut g, w, h);
+        for d in [
+            Density::intensity(&img, w, h, w, 3.0).unwrap(),
+            Density::inverted_intensity(&img, w, h, w, 0.0).unwrap(),
+            Density::from_f32(&f, w, h, w, 0.25).unwrap(),
+        ] {
+            let t = table_of(&d);
+            let s = 1.0 / d.quantum();
+            let q = |i: usize, j: usize| -> u128 {
+                let v = d.pixel(i, j).unwrap() * s;
+                assert_eq!(
+                    v,
+                    v.round(),
+                    "pixel ({i}, {j}) is not a multiple of the quantum"
+                );
+                v as u128
+            };
+            let mut total = 0u128;
+            for j in 0..h {
+                for i in 0..=w {
+                    let e = t[j * (w + 1) + i];
+                    let row: u128 = (0..i).map(|k| q(k, j)).sum();
+                    assert_eq!(e.row as u128, row, "row prefix ({i}, {j})");
+                    if i < w {
+                        let col: u128 = (0..j).map(|l| q(i, l)).sum();
+                        assert_eq!(e.col as u128, col, "column prefix ({i}, {j})");
+                        total += q(i, j);
+                    }
+                }
+            }
+            assert_eq!(d.total_mass(), total as f64 / s);
+        }
+    }
+
+    #[test]
+    fn density_quantisation_is_exact_for_bytes_and_bounded_for_floats() {
+        let mut g = Gen(37);
+        let (w, h) = (40, 300);
+        let img = random_image(&mut g, w, h);
+        // 8-bit images with an integer floor: exact.
+        for floor in [0.0, 1.0, 40.0, 255.0, 300.0] {
+            let d = Density::intensity(&img, w, h, w, floor).unwrap();
+            assert!(d.quantum() <= 1.0);
+            for j in 0..h {
+                for i in 0..w {
+                    assert_eq!(d.pixel(i, j), Some((img[j * w + i] as f64).max(floor)));
+                }
+            }
+        }
+        // Fractional floors and floats: within half a quantum, and the quantum is at most
+        // max * side / 2^32.
+        let f = random_f32(&mut g, w, h);
+        type Exact<'a> = Box<dyn Fn(usize) -> f64 + 'a>;
+        let cases: Vec<(Density, Exact)> = vec![
+            (
+                Density::intensity(&img, w, h, w, 0.3).unwrap(),
+                Box::new(|k| (img[k] as f64).max(0.3)),
+            ),
+            (
+                Density::from_f32(&f, w, h, w, 0.0).unwrap(),
+                Box::new(|k| f[k] as f64),
+            ),
+            (
+                Density::from_f32(&f, w, h, w, 1e-4).unwrap(),
+                Box::new(|k| (f[k] as f64).max(1e-4)),
+            ),
+        ];
+        for (d, exact) in cases {
+            let max = (0..w * h).map(&exact).fold(0.0, f64::max);
+            let side = w.max(h) as f64;
+            assert!(d.quantum() <= max * side / 2f64.powi(32) * 2.0 * (1.0 + 1e-12));
+            assert!(d.quantum() * (q_max(w.max(h)) as f64) >= max);
+            for j in 0..h {
+                for i in 0..w {
+                    let err = (d.pixel(i, j).unwrap() - exact(j * w + i)).abs();
+                    assert!(
+                        err <= 0.5 * d.quantum() * (1.0 + 1e-12),
+                        "({i}, {j}): {err}"
+                    );
+                }
+            }
+        }
+        // Huge and tiny scales stay powers of two, and an all-zero density is zero.
+        for v in [1e30f32, 3e-38, 1.5e-45] {
+            let d = Density::from_f32(&[v; 6], 3, 2, 3, 0.0).unwrap();
+            assert_eq!(d.pixel(1, 1), Some(v as f64), "{v}");
+            assert_eq!(d.quantum().log2().fract(), 0.0);
+        }
+        let d = Density::from_f32(&[0.0; 6], 3, 2, 3, 0.0).unwrap();
+        assert_eq!((d.total_mass(), d.max_density()), (0.0, 0.0));
+    }
+
+    #[test]
+    fn density_line_sums_at_the_bound_do_not_overflow() {
+        // Every pixel at the largest value: the rows sum to just below 2^32.
+        let (w, h) = (4099, 3);
+        let d = Density::from_f32(&vec![7.0f32; w * h], w, h, w, 0.0).unwrap();
+        let t = table_of(&d);
+        let s = 1.0 / d.quantum();
+        let q = (7.0 * s) as u64;
+        assert!(q <= q_max(w) as u64 && 2 * q > q_max(w) as u64);
+        for j in 0..h {
+            let total = t[j * (w + 1) + w].row as u64;
+            assert_eq!(total, q * w as u64);
+            assert!(total <= u32::MAX as u64 && total > u32::MAX as u64 / 2);
+        }
+        assert_eq!(d.total_mass(), 7.0 * (w * h) as f64);
+        // The same along the columns.
+        let (w, h) = (2, 5001);
+        let d = Density::from_f32(&vec![1.0f32; w * h], w, h, w, 0.0).unwrap();
+        let t = table_of(&d);
+        let s = 1.0 / d.quantum();
+        let last = t[(h - 1) * (w + 1) + 1].col as u64 + s as u64;
+        assert_eq!(last, s as u64 * h as u64);
+        assert!(last <= u32::MAX as u64);
+        // Sides beyond the bound are refused before anything is allocated.
+        assert!(check_side(MAX_DENSITY_SIDE, 1).is_ok());
+        assert!(q_max(MAX_DENSITY_SIDE) >= 256);
+        let e = check_side(1, MAX_DENSITY_SIDE + 1).unwrap_err();
+        assert_eq!(e.kind(), ErrorKind::LimitExceeded);
+        assert!(e.message().contains("16777215"), "{e}");
+    }
+
+    #[test]
+    fn density_table_does_not_depend_on_the_thread_count() {
+        let mut g = Gen(41);
+        let (w, h) = (57, 203);
+        let img = random_image(&mut g, w, h);
+        let f = random_f32(&mut g, w, h);
+        let build = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| {
+                (
+                    Density::intensity(&img, w, h, w, 2.0).unwrap(),
+                    Density::from_f32(&f, w, h, w, 0.5).unwrap(),
+                )
+            })
+        };
+        let (a, b) = (build(1), build(3));
+        assert_eq!(table_of(&a.0), table_of(&b.0));
+        assert_eq!(table_of(&a.1), table_of(&b.1));
+        assert_eq!(a.1.quantum(), b.1.quantum());
+    }
+
+    /// `∫ (1, x, y, x², y²)` over a polygon (shoelace-type closed forms, about the origin).
+    fn poly_moments(poly: &[Point]) -> [f64; 5] {
+        let n = poly.len();
+        let mut r = [0.0; 5];
+        for k in 0..n {
+            let (p, q) = (poly[k], poly[(k + 1) % n]);
+            let c = p.x * q.y - q.x * p.y;
+            r[0] += c / 2.0;
+            r[1] += (p.x + q.x) * c / 6.0;
+            r[2] += (p.y + q.y) * c / 6.0;
+            r[3] += (p.x * p.x + p.x * q.x + q.x * q.x) * c / 12.0;
+            r[4] += (p.y * p.y + p.y * q.y + q.y * q.y) * c / 12.0;
+        }
+        r
+    }
+
+    /// Sutherland-Hodgman clipping of `poly` to the half-plane `s * (x[axis] - c) <= 0`.
+    fn clip(poly: &[Point], axis: usize, c: f64, s: f64) -> Vec<Point> {
+        let f = |p: &Point| s * (if axis == 0 { p.x } else { p.y } - c);
+        let mut out = Vec::new();
+        for k in 0..poly.len() {
+            let (p, q) = (poly[k], poly[(k + 1) % poly.len()]);
+            let (fp, fq) = (f(&p), f(&q));
+            if fp <= 0.0 {
+                out.push(p);
+            }
+            if (fp < 0.0 && fq > 0.0) || (fp > 0.0 && fq < 0.0) {
+                let t = fp / (fp - fq);
+                out.push(Point::new(p.x + t * (q.x - p.x), p.y + t * (q.y - p.y)));
+            }
+        }
+        out
+    }
+
+    /// Moments of `poly` about `z` under `d` by clipping it to every pixel.
+    fn brute_force(d: &Density, poly: &[Point], z: Point) -> (f64, Point, f64) {
+        let rel: Vec<Point> = poly.iter().map(|&p| p - z).collect();
+        let mut acc = [0.0; 5];
+        for j in 0..d.height() {
+            for i in 0..d.width() {
+                let (cx, cy) = (i as f64 - z.x, j as f64 - z.y);
+                let mut p = clip(&rel, 0, cx + 0.5, 1.0);
+                p = clip(&p, 0, cx - 0.5, -1.0);
+                p = clip(&p, 1, cy + 0.5, 1.0);
+                p = clip(&p, 1, cy - 0.5, -1.0);
+                if p.len() < 3 {
+                    continue;
+                }
+                let r = d.pixel(i, j).unwrap();
+                for (a, m) in acc.iter_mut().zip(poly_moments(&p)) {
+                    *a += r * m;
+                }
+            }
+        }
+        let c = Point::new(z.x + acc[1] / acc[0], z.y + acc[2] / acc[0]);
+        (acc[0], c, acc[3] + acc[4])
+    }
+
+    #[test]
+    fn density_moments_match_brute_force_clipping() {
+        let mut g = Gen(43);
+        for case in 0..6 {
+            let (w, h) = (13 + 7 * case, 29 - 3 * case);
+            let img = random_image(&mut g, w, h);
+            let f = random_f32(&mut g, w, h);
+            let d = match case % 3 {
+                0 => Density::intensity(&img, w, h, w, 1.0).unwrap(),
+                1 => Density::inverted_intensity(&img, w, h, w, 0.0).unwrap(),
+                _ => Density::from_f32(&f, w, h, w, 0.5).unwrap(),
+            };
+            let sites = random_sites(&mut g, 5 + 3 * case, w, h);
+            let t = Tessellation::new(&sites, d.domain()).unwrap();
+            let ms = cell_moments(&t, &d, 1).unwrap();
+            for (c, cell) in t.cells().enumerate() {
+                let (m, cen, e) = brute_force(&d, cell.vertices, cell.site);
+                let got = &ms[c];
+                assert!(
+                    rel(got.mass, m) < 1e-11,
+                    "case {case} cell {c}: {} vs {m}",
+                    got.mass
+                );
+                assert!(
+                    (got.centroid - cen).norm2().sqrt() < 1e-9,
+                    "case {case} cell {c}: {:?} vs {cen:?}",
+                    got.centroid
+                );
+                assert!(
+                    rel(got.energy, e) < 1e-9,
+                    "case {case} cell {c}: {} vs {e}",
+                    got.energy
+                );
+                // The single-polygon path agrees with the shared-edge one.
+                let one = d.polygon_moments(cell.vertices, cell.site);
+                assert!(rel(one.mass, got.mass) < 1e-12);
+                assert!(rel(one.energy, got.energy) < 1e-10);
+            }
+            // A polygon with horizontal and vertical edges on grid lines and through corners.
+            let poly = [
+                Point::new(0.5, 1.5),
+                Point::new(4.5, 1.5),
+                Point::new(4.5, 3.0),
+                Point::new(2.5, 5.5),
+                Point::new(0.5, 4.5),
+            ];
+            let z = Point::new(2.0, 3.0);
+            let (m, cen, e) = brute_force(&d, &poly, z);
+            let got = d.polygon_moments(&poly, z);
+            assert!(rel(got.mass, m) < 1e-12, "{} vs {m}", got.mass);
+            assert!((got.centroid - cen).norm2().sqrt() < 1e-10);
+            assert!(rel(got.energy, e) < 1e-10, "{} vs {e}", got.energy);
+        }
     }
 
     #[test]

@@ -16,11 +16,12 @@
 //! cheaper calls (decoding, tessellation, SSIM), each still bounded by `max_memory`.
 //!
 //! The estimates are peaks measured with `getrusage` (`/usr/bin/time`) on a textured 2048^2
-//! image and a black 4096^2 one, rounded up: the whole study 65 to 89 bytes per pixel (the
-//! Lloyd density table alone is 32), the corner generator 33 with its 228880 sites, the
-//! keypoint generator 13, the edge generator 15. tests/hostile.rs runs the study on the
-//! largest image the defaults accept, in a child process, and checks its peak against
-//! `max_memory`.
+//! image and a black 4096^2 one, rounded up: the whole study 65 to 89 bytes per pixel (with a
+//! Lloyd density table of 32 bytes per pixel then; it is 8 since issue 16, so the study's peak
+//! is lower now and [`STUDY_BYTES_PER_PIXEL`] has more margin), the corner generator 33 with its
+//! 228880 sites, the keypoint generator 13, the edge generator 15. tests/hostile.rs runs the
+//! study on the largest image the defaults accept, in a child process, and checks its peak
+//! against `max_memory`.
 //!
 //! Buffers whose size comes from the caller are allocated with [`try_vec`] (or
 //! `try_reserve`), so that an allocation the system refuses is an [`ErrorKind::OutOfMemory`]
@@ -35,8 +36,12 @@ use std::sync::atomic::{AtomicU64, Ordering};
 pub const STUDY_BYTES_PER_PIXEL: u64 = 128;
 /// Estimated peak bytes per pixel of SSIM (two float copies, five blurred maps, scratch).
 pub const SSIM_BYTES_PER_PIXEL: u64 = 96;
-/// Bytes per pixel of a Lloyd density table (`(width + 1) * height` entries of 32 bytes).
-pub const DENSITY_BYTES_PER_PIXEL: u64 = 32;
+/// Bytes per pixel of a Lloyd density table (`(width + 1) * height` entries of 8 bytes: a
+/// 32-bit row prefix and a 32-bit column prefix of the fixed-point densities).
+pub const DENSITY_BYTES_PER_PIXEL: u64 = 8;
+/// Longest side, in pixels, of a Lloyd density (2^24 - 1): the table's 32-bit row and column
+/// sums then hold at least 256 levels per pixel, so that 8-bit images are exact.
+pub const MAX_DENSITY_SIDE: usize = 16_777_215;
 /// Estimated peak bytes per pixel of the corner and Canny detectors (float maps, scratch).
 pub const DETECTOR_BYTES_PER_PIXEL: u64 = 48;
 // (The corner generator's measured peak is 33 bytes a pixel with its sites.)
