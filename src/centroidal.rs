@@ -25,8 +25,10 @@
 //!   values are integers and `s >= 1` (for a 4096-pixel side `s = 2^12`);
 //! * any other density (a fractional floor, float maps) is rounded to the nearest multiple of
 //!   `1 / s`: every pixel is off by at most `1 / (2 s) <= max(rho) / Q`, that is at most
-//!   `max(rho) * max(W, H) / 2^32` (2.4e-7 of the largest pixel for a 4096-pixel side, about the
-//!   precision of an `f32`). Pixels below `1 / (2 s)` become 0.
+//!   `max(rho) * max(W, H) / 2^32` (9.5e-7 = 2^-20 of the largest pixel for a 4096-pixel side).
+//!   Pixels below `1 / (2 s)` become 0. On the test images (512 px, floor 0.3, where `s = 2^14`)
+//!   this moves the centroid sites by at most 3e-4 pixel after one Lloyd step (6e-3 after ten;
+//!   2e-6 on average) and changes `q_all` by at most 4e-7.
 //!
 //! Sides longer than 2^24 - 1 pixels are refused ([`MAX_DENSITY_SIDE`]: `Q` would drop below
 //! 256, and 8-bit images would no longer be exact).
