@@ -9,6 +9,14 @@
 //
 // Every (data set, implementation) pair runs in its own forked child, which generates the data
 // itself; the parent reads the child's peak RSS from wait4(). Times are medians of 3-5 runs.
+// For each data set it also prints our vq_tessellation_construction_stats (vertices certified
+// by double-double, vertices and areas computed exactly, collapsed edges).
+//
+// Usage: bench_tessellation [NAME [IMPL]]
+//   NAME  runs only the data sets whose name contains it ("lattice", "hex", "uniform 1M", ...)
+//   IMPL  cgal | framed | <threads>: one run of that implementation on the first matching data
+//         set, in this process (no fork), for instruction counts, e.g.
+//         valgrind --tool=callgrind c_tests/build/bench_tessellation "lattice 1000" cgal
 #include <CGAL/Delaunay_triangulation_2.h>
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
 #include <CGAL/Triangulation_vertex_base_with_info_2.h>
@@ -33,7 +41,7 @@ typedef K::Point_2 Point;
 
 using namespace vqc;
 
-enum Kind { UNIFORM, COLLINEAR, COLLINEAR_PLUS_ONE, LATTICE };
+enum Kind { UNIFORM, COLLINEAR, COLLINEAR_PLUS_ONE, LATTICE, HOLED_LATTICE, HEX_LATTICE };
 struct Spec {
     const char* name;
     Kind kind;
@@ -50,6 +58,30 @@ static Dataset make(const Spec& s) {
             return d;
         }
         case LATTICE: return square_lattice((int)s.n, (int)s.n);
+        case HOLED_LATTICE: {
+            // The n x n lattice with 20% of its sites removed (fixed seed): co-circular squares
+            // next to the larger empty circles of the holes.
+            Dataset d = square_lattice((int)s.n, (int)s.n);
+            Rng r(7);
+            std::vector<vq_point> kept;
+            kept.reserve(d.sites.size());
+            for (const vq_point& p : d.sites)
+                if (r.uniform() >= 0.2) kept.push_back(p);
+            d.sites.swap(kept);
+            return d;
+        }
+        case HEX_LATTICE: {
+            // n columns, rows sqrt(3)/2 apart, odd rows shifted by 1/2 (as in
+            // test_cgal_voronoi.cpp): interior cells are hexagons (rounded: not co-circular).
+            Dataset d;
+            const double h = std::sqrt(3.0) / 2.0;
+            int cols = (int)s.n, rows = (int)(s.n / h);
+            d.domain = vq_rect{-0.25, -0.4, cols - 0.25, (rows - 1) * h + 0.4};
+            d.sites.reserve((size_t)rows * cols);
+            for (int j = 0; j < rows; j++)
+                for (int i = 0; i < cols; i++) d.sites.push_back(vq_point{i + 0.5 * (j & 1), j * h});
+            return d;
+        }
     }
     return Dataset();
 }
@@ -59,6 +91,8 @@ struct Result {
     double qsum = 0;
     long base_rss_kb = 0;
     int reps = 0;
+    size_t sites = 0;
+    vq_construction_stats stats{};
 };
 
 static double median(std::vector<double> v) {
@@ -178,7 +212,7 @@ static void cgal_run(const Dataset& ds, bool framed, double& insert_ms, double& 
     for (double x : F.q) qsum += x;
 }
 
-static void ours_run(const Dataset& ds, uint32_t threads, double& ms, double& qsum) {
+static void ours_run(const Dataset& ds, uint32_t threads, double& ms, double& qsum, vq_construction_stats* stats) {
     vq_tessellation_options o = vq_tessellation_options_default();
     o.threads = threads;
     double t0 = now_ms();
@@ -196,17 +230,21 @@ static void ours_run(const Dataset& ds, uint32_t threads, double& ms, double& qs
     qsum = 0;
     for (size_t i = 0; i < m; i++) qsum += qs[i];
     ms = t1 - t0;
+    stats->struct_size = sizeof *stats;
+    vq_tessellation_construction_stats(t, stats);
     vq_tessellation_free(t);
 }
 
 // impl: -1 = CGAL, -2 = CGAL framed, otherwise ours with that many threads.
-static Result child_run(const Spec& s, int impl) {
+static Result child_run(const Spec& s, int impl, int max_reps = 5) {
     Dataset ds = make(s);
     Result r;
+    r.sites = ds.sites.size();
     struct rusage ru;
     getrusage(RUSAGE_SELF, &ru);
     r.base_rss_kb = ru.ru_maxrss;
-    int reps = s.n >= 1000000 || (s.kind == LATTICE && s.n >= 1000) ? 3 : 5;
+    int reps = s.n >= 1000000 || (s.kind >= LATTICE && s.n >= 1000) ? 3 : 5;
+    reps = std::min(reps, max_reps);
     std::vector<double> tot, ins, cel;
     for (int k = 0; k < reps; k++) {
         double a = 0, b = 0, q = 0;
@@ -216,7 +254,7 @@ static Result child_run(const Spec& s, int impl) {
             cel.push_back(b);
             tot.push_back(a + b);
         } else {
-            ours_run(ds, (uint32_t)impl, a, q);
+            ours_run(ds, (uint32_t)impl, a, q, &r.stats);
             tot.push_back(a);
         }
         r.qsum = q;
@@ -263,17 +301,45 @@ static Measured measure(const Spec& s, int impl) {
     return m;
 }
 
-int main() {
+int main(int argc, char** argv) {
+    const char* filter = argc > 1 ? argv[1] : "";
+    const char* only = argc > 2 ? argv[2] : nullptr;
     std::printf("voronoi_quality %s vs CGAL %s; %ld online CPUs; medians of 3-5 runs, each implementation in its own child process\n",
                 vq_version(), CGAL_VERSION_STR, sysconf(_SC_NPROCESSORS_ONLN));
     std::vector<Spec> specs = {
         {"uniform 10k", UNIFORM, 10000},
         {"uniform 100k", UNIFORM, 100000},
+        {"uniform 200k", UNIFORM, 200000},
         {"uniform 1M", UNIFORM, 1000000},
         {"collinear 100k", COLLINEAR, 100000},
         {"collinear 100k + 1 point", COLLINEAR_PLUS_ONE, 100000},
         {"lattice 1000x1000", LATTICE, 1000},
+        {"holed lattice 1000x1000", HOLED_LATTICE, 1000},
+        {"hex lattice 1000x1154", HEX_LATTICE, 1000},
     };
+    {
+        std::vector<Spec> keep;
+        for (const Spec& s : specs)
+            if (std::strstr(s.name, filter)) keep.push_back(s);
+        specs.swap(keep);
+    }
+    if (specs.empty()) {
+        std::fprintf(stderr, "no data set matches \"%s\"\n", filter);
+        return 2;
+    }
+    if (only) {
+        // One run in this process, for valgrind --tool=callgrind.
+        const Spec& s = specs[0];
+        int impl = !std::strcmp(only, "cgal") ? -1 : !std::strcmp(only, "framed") ? -2 : std::atoi(only);
+        Result r = child_run(s, impl, 1);
+        std::printf("%s (%zu sites), %s: %.1f ms, q_all %.9f", s.name, r.sites, only, r.ms, r.qsum / r.sites);
+        if (impl >= 0)
+            std::printf(", double-double vertices %llu, exact vertices %llu, exact areas %llu, collapsed edges %llu",
+                        (unsigned long long)r.stats.double_double_vertices, (unsigned long long)r.stats.exact_vertices,
+                        (unsigned long long)r.stats.exact_areas, (unsigned long long)r.stats.collapsed_edges);
+        std::printf("\n");
+        return 0;
+    }
     std::printf("\n%-26s %8s | %9s %9s %9s | %9s %6s | %9s %6s | %9s %6s | %9s %9s %9s %9s\n", "data set", "sites",
                 "CGAL ins", "CGAL cell", "CGAL ms", "ours 1t", "ratio", "ours 2t", "ratio", "ours 0t", "ratio",
                 "RSS CGAL", "RSS 1t", "RSS 2t", "RSS base");
@@ -283,7 +349,7 @@ int main() {
         Measured o1 = measure(s, 1);
         Measured o2 = measure(s, 2);
         Measured o0 = measure(s, 0);
-        size_t n = s.kind == LATTICE ? s.n * s.n : s.n + (s.kind == COLLINEAR_PLUS_ONE);
+        size_t n = o1.r.sites;
         if (!(c.ok && o1.ok && o2.ok && o0.ok)) {
             std::printf("%-26s %8zu | a child failed (CGAL %d, ours %d %d %d)\n", s.name, n, c.ok, o1.ok, o2.ok, o0.ok);
             continue;
@@ -296,6 +362,10 @@ int main() {
                     "", "", cf.r.insert_ms, cf.r.cells_ms, cf.r.ms, o1.r.ms / cf.r.ms, o2.r.ms / cf.r.ms, cf.peak_kb / 1024.0);
         std::printf("%-26s %8s   q_all CGAL %.9f, CGAL framed %.9f, ours %.9f; runs: CGAL %d, ours %d\n", "", "",
                     c.r.qsum / n, cf.r.qsum / n, o1.r.qsum / n, c.r.reps, o1.r.reps);
+        const vq_construction_stats& st = o1.r.stats;
+        std::printf("%-26s %8s   ours: double-double vertices %llu, exact vertices %llu, exact areas %llu, collapsed edges %llu\n",
+                    "", "", (unsigned long long)st.double_double_vertices, (unsigned long long)st.exact_vertices,
+                    (unsigned long long)st.exact_areas, (unsigned long long)st.collapsed_edges);
     }
     std::printf("\nratio = ours / CGAL (insert + cells). RSS = peak resident set of the child (ru_maxrss via wait4),\n"
                 "including the generated input; RSS base = the child's peak after generating the input, before any run.\n");

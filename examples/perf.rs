@@ -1,10 +1,18 @@
-//! Quick timing of the tessellation: `cargo run --release --example perf -- N THREADS`.
+//! Quick timing of the tessellation:
+//! `cargo run --release --example perf -- N THREADS [KIND [RUNS]]`.
+//!
+//! KIND: `uniform` (default; N random sites in 3840x2160), `lattice` (N x N integer lattice,
+//! pixel-convention domain), `holed` (that lattice with 20% of the sites removed, seeded),
+//! `hex` (hexagonal lattice of about N x N sites, spacing 1). RUNS: default 3 (1 for
+//! instruction counts under callgrind).
 use std::time::Instant;
 use voronoi_quality::{Point, Rect, Tessellation, TessellationOptions};
 fn main() {
     let a: Vec<String> = std::env::args().collect();
     let n: usize = a.get(1).and_then(|s| s.parse().ok()).unwrap_or(1_000_000);
     let threads: usize = a.get(2).and_then(|s| s.parse().ok()).unwrap_or(1);
+    let kind = a.get(3).map(String::as_str).unwrap_or("uniform");
+    let runs: usize = a.get(4).and_then(|s| s.parse().ok()).unwrap_or(3);
     let mut st = 42u64;
     let mut r = || {
         st = st
@@ -12,11 +20,43 @@ fn main() {
             .wrapping_add(1442695040888963407);
         (st >> 11) as f64 / (1u64 << 53) as f64
     };
-    let sites: Vec<Point> = (0..n)
-        .map(|_| Point::new(r() * 3840.0, r() * 2160.0))
-        .collect();
-    let d = Rect::new(0.0, 0.0, 3840.0, 2160.0);
-    for _ in 0..3 {
+    let lattice = |n: usize| -> (Vec<Point>, Rect) {
+        let s = (0..n * n)
+            .map(|k| Point::new((k % n) as f64, (k / n) as f64))
+            .collect();
+        let h = n as f64 - 0.5;
+        (s, Rect::new(-0.5, -0.5, h, h))
+    };
+    let (sites, d): (Vec<Point>, Rect) = match kind {
+        "uniform" => (
+            (0..n)
+                .map(|_| Point::new(r() * 3840.0, r() * 2160.0))
+                .collect(),
+            Rect::new(0.0, 0.0, 3840.0, 2160.0),
+        ),
+        "lattice" => lattice(n),
+        "holed" => {
+            let (s, d) = lattice(n);
+            (s.into_iter().filter(|_| r() >= 0.2).collect(), d)
+        }
+        "hex" => {
+            let h = 3.0f64.sqrt() * 0.5;
+            let rows = (n as f64 / h) as usize;
+            let s = (0..rows * n)
+                .map(|k| {
+                    let (i, j) = (k % n, k / n);
+                    Point::new(i as f64 + 0.5 * (j & 1) as f64, j as f64 * h)
+                })
+                .collect();
+            (
+                s,
+                Rect::new(-0.25, -0.4, n as f64 - 0.25, (rows - 1) as f64 * h + 0.4),
+            )
+        }
+        _ => panic!("unknown kind {kind}: uniform, lattice, holed or hex"),
+    };
+    let m = sites.len();
+    for _ in 0..runs {
         let t0 = Instant::now();
         let t = Tessellation::with_options(
             &sites,
@@ -28,7 +68,7 @@ fn main() {
         )
         .unwrap();
         println!(
-            "{n} sites, {threads} threads: {:.1} ms, q_all {:.9}, {:?}",
+            "{kind} {m} sites, {threads} threads: {:.1} ms, q_all {:.9}, {:?}",
             t0.elapsed().as_secs_f64() * 1e3,
             t.mean_quality(),
             t.construction_stats()
