@@ -201,73 +201,9 @@ pub fn orient2d(a: Point, b: Point, c: Point) -> f64 {
 /// triangle `a, b, c`, negative outside, zero exactly when the four points are co-circular.
 #[inline]
 pub fn incircle(a: Point, b: Point, c: Point, d: Point) -> f64 {
-    // Shewchuk's first stage (as in `robust`): the floating-point determinant with an error
-    // bound.
-    let (adx, ady) = (a.x - d.x, a.y - d.y);
-    let (bdx, bdy) = (b.x - d.x, b.y - d.y);
-    let (cdx, cdy) = (c.x - d.x, c.y - d.y);
-    let (bdxcdy, cdxbdy) = (bdx * cdy, cdx * bdy);
-    let (cdxady, adxcdy) = (cdx * ady, adx * cdy);
-    let (adxbdy, bdxady) = (adx * bdy, bdx * ady);
-    let alift = adx * adx + ady * ady;
-    let blift = bdx * bdx + bdy * bdy;
-    let clift = cdx * cdx + cdy * cdy;
-    let det = alift * (bdxcdy - cdxbdy) + blift * (cdxady - adxcdy) + clift * (adxbdy - bdxady);
-    let permanent = (bdxcdy.abs() + cdxbdy.abs()) * alift
-        + (cdxady.abs() + adxcdy.abs()) * blift
-        + (adxbdy.abs() + bdxady.abs()) * clift;
-    const ICCERRBOUND_A: f64 = (10.0 + 96.0 * EPS) * EPS;
-    const EPS: f64 = f64::EPSILON / 2.0;
-    if det.abs() > ICCERRBOUND_A * permanent {
-        return det;
-    }
-    // Co-circular or nearly so. When every operation above was exact, `det` is the exact
-    // determinant: lattices of small integers or dyadic spacing, where `robust`'s adaptive
-    // stages (and their 9 kB of zeroed scratch) would find the same zero.
-    let diffs = [
-        (a.x, d.x, adx),
-        (a.y, d.y, ady),
-        (b.x, d.x, bdx),
-        (b.y, d.y, bdy),
-        (c.x, d.x, cdx),
-        (c.y, d.y, cdy),
-    ];
-    if small_exact_differences(&diffs) {
-        return det;
-    }
+    // The vendored robust (vendor/robust/PATCHED.md) returns its first stage's determinant
+    // when that was evaluated exactly (co-circular lattice quads), without the adaptive stages.
     robust::incircle(coord(a), coord(b), coord(c), coord(d))
-}
-
-/// Whether every difference `t = p - q` of `diffs` is exact and all of them are integer
-/// multiples of one power of two `g` (the lowest set bit among them) below `2^12 g`, with `g`
-/// far from the ends of the exponent range. Then every product and sum of a polynomial of
-/// degree 4 in them with at most 12 terms of coefficient 1 (the in-circle determinant) is an
-/// integer multiple of `g^4` below `2^52 g^4`, hence exact in double.
-#[inline]
-fn small_exact_differences(diffs: &[(f64, f64, f64); 6]) -> bool {
-    let (mut low, mut top) = (i32::MAX, i32::MIN);
-    for &(p, q, t) in diffs {
-        // Knuth's two-difference: `t` is exact when its tail is 0.
-        let bv = p - t;
-        let av = t + bv;
-        if (p - av) + (bv - q) != 0.0 {
-            return false;
-        }
-        if t == 0.0 {
-            continue;
-        }
-        let bits = t.to_bits();
-        let e = ((bits >> 52) & 0x7ff) as i32;
-        if e == 0 || e == 0x7ff {
-            return false; // subnormal (or not finite)
-        }
-        let m = (bits & ((1u64 << 52) - 1)) | (1u64 << 52);
-        // t = m 2^(e - 1075): lowest set bit 2^(e - 1075 + tz(m)), |t| < 2^(e - 1022).
-        low = low.min(e - 1075 + m.trailing_zeros() as i32);
-        top = top.max(e - 1022);
-    }
-    // All differences 0: four equal points, the determinant is exactly 0.
-    low == i32::MAX || (top - low <= 12 && low >= -250 && top <= 250)
 }
 
 /// Signed area of a polygon (positive when counter-clockwise), by the shoelace formula taken
@@ -300,9 +236,26 @@ mod tests {
     }
 
     #[test]
-    fn incircle_shortcut_agrees_with_robust() {
-        // Small-integer and dyadic points (the exact shortcut), near-lattices and decimals (the
-        // adaptive stages): the same sign as `robust`, zero exactly when co-circular.
+    fn incircle_agrees_with_exact_rationals() {
+        // Small-integer and dyadic points (the vendored robust's exact shortcut), decimals and
+        // near-lattices (its adaptive stages): the sign of the exact determinant, 0 exactly
+        // when co-circular.
+        use num_rational::BigRational;
+        use num_traits::Signed;
+        let q = |v: f64| BigRational::from_float(v).unwrap();
+        let exact_sign = |a: Point, b: Point, c: Point, d: Point| {
+            let (adx, ady) = (q(a.x) - q(d.x), q(a.y) - q(d.y));
+            let (bdx, bdy) = (q(b.x) - q(d.x), q(b.y) - q(d.y));
+            let (cdx, cdy) = (q(c.x) - q(d.x), q(c.y) - q(d.y));
+            let al = &adx * &adx + &ady * &ady;
+            let bl = &bdx * &bdx + &bdy * &bdy;
+            let cl = &cdx * &cdx + &cdy * &cdy;
+            let det = al * (&bdx * &cdy - &cdx * &bdy)
+                + bl * (&cdx * &ady - &adx * &cdy)
+                + cl * (&adx * &bdy - &bdx * &ady);
+            det.is_positive() as i32 - det.is_negative() as i32
+        };
+        let sign = |v: f64| (v > 0.0) as i32 - (v < 0.0) as i32;
         let mut st = 5u64;
         let mut r = move |n: u64| {
             st = st
@@ -310,14 +263,14 @@ mod tests {
                 .wrapping_add(1442695040888963407);
             (st >> 33) % n
         };
-        let sign = |v: f64| (v > 0.0) as i32 - (v < 0.0) as i32;
-        let (mut zeros, mut checked) = (0, 0);
-        for k in 0..40_000 {
-            let (scale, off, jitter) = match k % 5 {
+        let mut zeros = 0;
+        for k in 0..20_000 {
+            let (scale, off, jitter) = match k % 6 {
                 0 => (1.0, 0.0, 0.0),
                 1 => (0.125, 1024.0, 0.0),
                 2 => (1.0, 3e5, 0.0),
                 3 => (0.1, 7.0, 0.0),
+                4 => (4096.0, -1e9, 0.0),
                 _ => (1.0, 0.0, 1e-9),
             };
             let mut pt = || {
@@ -325,21 +278,19 @@ mod tests {
                 Point::new(off + i * scale, off + j * scale + jitter * r(3) as f64)
             };
             let (a, b, c, d) = (pt(), pt(), pt(), pt());
-            let got = incircle(a, b, c, d);
-            let want = robust::incircle(coord(a), coord(b), coord(c), coord(d));
-            assert_eq!(sign(got), sign(want), "{a:?} {b:?} {c:?} {d:?}");
-            zeros += (got == 0.0) as usize;
-            checked += 1;
+            let want = exact_sign(a, b, c, d);
+            assert_eq!(sign(incircle(a, b, c, d)), want, "{a:?} {b:?} {c:?} {d:?}");
+            zeros += (want == 0) as usize;
         }
-        assert!(zeros > checked / 20, "{zeros} co-circular of {checked}");
-        // Beyond 12 bits of spread the shortcut steps aside: still exact.
-        let big = 1.0 + f64::EPSILON;
-        let [p, q, r, s] =
-            [(0., 0.), (8192., 0.), (8192., 8192.), (0., big)].map(|(x, y)| Point::new(x, y));
-        assert_eq!(
-            sign(incircle(p, q, r, s)),
-            sign(robust::incircle(coord(p), coord(q), coord(r), coord(s)))
+        assert!(zeros > 1000, "{zeros} co-circular");
+        // Spread beyond the shortcut's 12 bits, a 1-ulp perturbation: still the exact sign.
+        let (p0, p1) = (Point::new(0.0, 0.0), Point::new(8192.0, 0.0));
+        let (p2, p3) = (
+            Point::new(8192.0, 8192.0),
+            Point::new(0.0, 1.0 + f64::EPSILON),
         );
+        assert_eq!(sign(incircle(p0, p1, p2, p3)), exact_sign(p0, p1, p2, p3));
+        assert_ne!(exact_sign(p0, p1, p2, p3), 0);
     }
 
     #[test]
