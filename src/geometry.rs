@@ -201,6 +201,8 @@ pub fn orient2d(a: Point, b: Point, c: Point) -> f64 {
 /// triangle `a, b, c`, negative outside, zero exactly when the four points are co-circular.
 #[inline]
 pub fn incircle(a: Point, b: Point, c: Point, d: Point) -> f64 {
+    // The vendored robust (vendor/robust/PATCHED.md) returns its first stage's determinant
+    // when that was evaluated exactly (co-circular lattice quads), without the adaptive stages.
     robust::incircle(coord(a), coord(b), coord(c), coord(d))
 }
 
@@ -231,6 +233,64 @@ mod tests {
         assert!(orient2d(Point::new(0., 0.), Point::new(1., 0.), Point::new(0., 1.)) > 0.0);
         let [p, q, r, s] = [(0., 0.), (1., 0.), (1., 1.), (0., 1.)].map(|(x, y)| Point::new(x, y));
         assert_eq!(incircle(p, q, r, s), 0.0);
+    }
+
+    #[test]
+    fn incircle_agrees_with_exact_rationals() {
+        // Small-integer and dyadic points (the vendored robust's exact shortcut), decimals and
+        // near-lattices (its adaptive stages): the sign of the exact determinant, 0 exactly
+        // when co-circular.
+        use num_rational::BigRational;
+        use num_traits::Signed;
+        let q = |v: f64| BigRational::from_float(v).unwrap();
+        let exact_sign = |a: Point, b: Point, c: Point, d: Point| {
+            let (adx, ady) = (q(a.x) - q(d.x), q(a.y) - q(d.y));
+            let (bdx, bdy) = (q(b.x) - q(d.x), q(b.y) - q(d.y));
+            let (cdx, cdy) = (q(c.x) - q(d.x), q(c.y) - q(d.y));
+            let al = &adx * &adx + &ady * &ady;
+            let bl = &bdx * &bdx + &bdy * &bdy;
+            let cl = &cdx * &cdx + &cdy * &cdy;
+            let det = al * (&bdx * &cdy - &cdx * &bdy)
+                + bl * (&cdx * &ady - &adx * &cdy)
+                + cl * (&adx * &bdy - &bdx * &ady);
+            det.is_positive() as i32 - det.is_negative() as i32
+        };
+        let sign = |v: f64| (v > 0.0) as i32 - (v < 0.0) as i32;
+        let mut st = 5u64;
+        let mut r = move |n: u64| {
+            st = st
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (st >> 33) % n
+        };
+        let mut zeros = 0;
+        for k in 0..20_000 {
+            let (scale, off, jitter) = match k % 6 {
+                0 => (1.0, 0.0, 0.0),
+                1 => (0.125, 1024.0, 0.0),
+                2 => (1.0, 3e5, 0.0),
+                3 => (0.1, 7.0, 0.0),
+                4 => (4096.0, -1e9, 0.0),
+                _ => (1.0, 0.0, 1e-9),
+            };
+            let mut pt = || {
+                let (i, j) = (r(9) as f64, r(9) as f64);
+                Point::new(off + i * scale, off + j * scale + jitter * r(3) as f64)
+            };
+            let (a, b, c, d) = (pt(), pt(), pt(), pt());
+            let want = exact_sign(a, b, c, d);
+            assert_eq!(sign(incircle(a, b, c, d)), want, "{a:?} {b:?} {c:?} {d:?}");
+            zeros += (want == 0) as usize;
+        }
+        assert!(zeros > 1000, "{zeros} co-circular");
+        // Spread beyond the shortcut's 12 bits, a 1-ulp perturbation: still the exact sign.
+        let (p0, p1) = (Point::new(0.0, 0.0), Point::new(8192.0, 0.0));
+        let (p2, p3) = (
+            Point::new(8192.0, 8192.0),
+            Point::new(0.0, 1.0 + f64::EPSILON),
+        );
+        assert_eq!(sign(incircle(p0, p1, p2, p3)), exact_sign(p0, p1, p2, p3));
+        assert_ne!(exact_sign(p0, p1, p2, p3), 0);
     }
 
     #[test]
