@@ -403,7 +403,10 @@ typedef struct vq_load_options {
 /**
  * A borrowed 8-bit grayscale image: `height` rows of `width` bytes, row `y` starting at
  * `data + y * stride`. A `cv::Mat` of type `CV_8UC1`, or an ROI of one, is described without a
- * copy by `{ m.data, m.cols, m.rows, m.step }`.
+ * copy by `{ m.data, m.cols, m.rows, m.step }`. Only the view's pixels are read: on an ROI
+ * every function behaves as OpenCV does on `roi.clone()`, whereas OpenCV's filters
+ * (`cornerHarris`, `goodFeaturesToTrack`, `Canny`) on the ROI itself read the parent's pixels
+ * beyond it for their borders.
  */
 typedef struct vq_gray_view {
   /**
@@ -556,7 +559,8 @@ typedef struct vq_gftt_params {
    */
   size_t max_corners;
   /**
-   * Relative threshold on the response, in (0, 1]. Default 0.01.
+   * Relative threshold on the response, > 0 (values above 1 keep no corner, as in OpenCV,
+   * which accepts them too). Default 0.01.
    */
   double quality_level;
   /**
@@ -1255,8 +1259,11 @@ struct vq_load_options vq_load_options_default(void);
 
 /**
  * Loads a PNG, JPEG, PNM, TIFF, BMP or WebP file (the format is read from the bytes) as 8-bit
- * gray (colour converted with OpenCV's weights, 16-bit samples reduced as the docs of
- * `GrayImage::load` say). `limits` may be NULL for `vq_load_limits_default()`; a file
+ * gray: the pixels OpenCV 4.6 gives, `cvtColor(imread(path), COLOR_BGR2GRAY)` (for gray files
+ * the same as `imread(path, IMREAD_GRAYSCALE)`), bit for bit for JPEG (libjpeg-turbo's
+ * decoder, EXIF orientation applied), PNG (16-bit samples reduced to their high byte), PBM,
+ * PGM and PPM (OpenCV's conventions: binary samples not scaled to maxval), and lossless 8-bit
+ * TIFF, BMP and WebP; lossy WebP and 16-bit TIFF may differ. `limits` may be NULL for `vq_load_limits_default()`; a file
  * exceeding them fails with `VQ_STATUS_DECODE` before its pixels are allocated, as does a
  * truncated or undecodable file (strict decoding: see `vq_load_options`); `VQ_STATUS_IO`
  * means the file could not be opened or read, or is not a regular file (a FIFO or a device is
