@@ -12,6 +12,14 @@
 // at X/2 - 1/4 of the input; the library reports the centre (vq_keypoint's documentation), so
 // OpenCV's pt is shifted by -1/4 before comparing. The raw (unshifted) error is printed too.
 //
+// Orientations and n_features: for n in {0, 50, 500, 5000}, cv::SIFT::create(n)->detect against
+// vq_keypoints_detect with n_features = n, keypoint for keypoint (orientation duplicates
+// included): a keypoint matches when the other side has one at the same position (1e-3 px),
+// size (relative 1e-4) and angle (1e-3 degrees, circularly). Bars: recall and precision >= 99%
+// for every n and image. The angle error of the keypoints matched by position and size (the
+// nearest angle) is printed: its maximum over the pairs within 1 degree, and the share within
+// 1e-3 degrees.
+//
 // Also prints q_all of the keypoint-site tessellation of astronaut_face_181x241.png, ours beside
 // OpenCV's. Exits non-zero when a bar is missed.
 
@@ -45,6 +53,96 @@ static std::vector<Kp> opencv_of(const cv::Mat &gray, double shift, size_t *raw_
         if (seen.insert({{k.pt.x, k.pt.y}, k.size}).second)
             out.push_back({k.pt.x + shift, k.pt.y + shift, k.size});
     return out;
+}
+
+// A keypoint with its angle, in our convention.
+struct OKp {
+    double x, y, size, angle;
+};
+
+static std::vector<OKp> opencv_oriented(const cv::Mat &gray, int n, double shift) {
+    std::vector<cv::KeyPoint> kps;
+    cv::SIFT::create(n, 3, 0.04, 10, 1.6)->detect(gray, kps);
+    std::vector<OKp> out;
+    for (const cv::KeyPoint &k : kps) out.push_back({k.pt.x + shift, k.pt.y + shift, k.size, k.angle});
+    return out;
+}
+
+static std::vector<OKp> ours_oriented(const cv::Mat &gray, int n) {
+    vq_gray_view v = view_of(gray);
+    vq_sift_params p = vq_sift_params_default();
+    p.n_features = (size_t)n;
+    vq_keypoints *k = nullptr;
+    check_status(vq_keypoints_detect(&v, &p, &k), "vq_keypoints_detect");
+    std::vector<OKp> out;
+    const vq_keypoint *d = vq_keypoints_data(k);
+    for (size_t i = 0; i < vq_keypoints_count(k); i++) out.push_back({d[i].x, d[i].y, d[i].size, d[i].angle});
+    vq_keypoints_free(k);
+    return out;
+}
+
+static double angle_diff(double a, double b) {
+    double d = std::fabs(a - b);
+    d = std::fmod(d, 360.0);
+    return std::min(d, 360.0 - d);
+}
+
+// Candidates of `b` at p's position and size, by a sort on x.
+struct Oriented_index {
+    std::vector<OKp> s;
+    explicit Oriented_index(std::vector<OKp> v) : s(std::move(v)) {
+        std::sort(s.begin(), s.end(), [](const OKp &a, const OKp &b) { return a.x < b.x; });
+    }
+    // The smallest angle difference to a keypoint at p's position and size (1e30: none).
+    double nearest_angle(const OKp &p) const {
+        auto lo = std::lower_bound(s.begin(), s.end(), p.x - 1e-3, [](const OKp &a, double x) { return a.x < x; });
+        double best = 1e30;
+        for (auto it = lo; it != s.end() && it->x <= p.x + 1e-3; ++it)
+            if (std::fabs(it->y - p.y) <= 1e-3 && std::fabs(it->size - p.size) <= 1e-4 * p.size)
+                best = std::min(best, angle_diff(it->angle, p.angle));
+        return best;
+    }
+};
+
+static void oriented_comparison(const std::vector<std::pair<std::string, cv::Mat>> &imgs, double shift) {
+    std::printf("\norientations and n_features (match: position 1e-3 px, size 1e-4, angle 1e-3 deg)\n");
+    std::printf("%-28s %5s %7s %7s %8s %8s %10s %10s %9s\n", "image", "n", "OpenCV", "ours", "recall", "precis.",
+                "max ang.err", "mean err", "<=1e-3");
+    double worst_recall = 1, worst_precision = 1, worst_angle = 0;
+    for (const auto &im : imgs) {
+        for (int n : {0, 50, 500, 5000}) {
+            std::vector<OKp> cv_kps = opencv_oriented(im.second, n, shift);
+            std::vector<OKp> ours = ours_oriented(im.second, n);
+            Oriented_index ci(cv_kps), oi(ours);
+            size_t rec = 0, prec = 0, pairs = 0, close = 0;
+            double max_err = 0, sum_err = 0;
+            for (const OKp &p : cv_kps) {
+                double d = oi.nearest_angle(p);
+                if (d <= 1e-3) rec++;
+                if (d <= 1.0) {
+                    pairs++;
+                    max_err = std::max(max_err, d);
+                    sum_err += d;
+                    if (d <= 1e-3) close++;
+                }
+            }
+            for (const OKp &p : ours)
+                if (ci.nearest_angle(p) <= 1e-3) prec++;
+            double recall = cv_kps.empty() ? 1.0 : (double)rec / (double)cv_kps.size();
+            double precision = ours.empty() ? 1.0 : (double)prec / (double)ours.size();
+            bool ok = recall >= 0.99 && precision >= 0.99;
+            std::printf("%-28s %5d %7zu %7zu %7.2f%% %7.2f%% %10.2e %10.2e %8.2f%% %s\n", im.first.c_str(), n,
+                        cv_kps.size(), ours.size(), 100 * recall, 100 * precision, max_err,
+                        pairs ? sum_err / (double)pairs : 0.0, pairs ? 100.0 * (double)close / (double)pairs : 100.0,
+                        ok ? "ok" : "FAIL");
+            if (!ok) failures++;
+            worst_recall = std::min(worst_recall, recall);
+            worst_precision = std::min(worst_precision, precision);
+            worst_angle = std::max(worst_angle, max_err);
+        }
+    }
+    std::printf("worst recall %.4f, worst precision %.4f, largest angle error of a position-size pair %.2e deg\n",
+                worst_recall, worst_precision, worst_angle);
 }
 
 static double q_all(const std::vector<vq_point> &sites, int w, int h) {
@@ -101,6 +199,8 @@ int main() {
         if (im.first == "camera.png" && raw != 791)
             std::printf("note: OpenCV gives %zu keypoints on camera.png (the issue says 791)\n", raw);
     }
+
+    oriented_comparison(imgs, shift);
 
     // q_all of the face image's keypoint sites, ours and OpenCV's.
     {

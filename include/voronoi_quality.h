@@ -31,6 +31,12 @@
 #define VQ_VERSION_STRING "0.1.0"
 
 /**
+ * Position of upsampled pixel 0 in input pixels (-1/4): OpenCV's `KeyPoint::pt` is a
+ * keypoint's `(x, y)` minus this when the image is upsampled (see `vq_keypoint`).
+ */
+#define VQ_UPSAMPLE_SHIFT -0.25
+
+/**
  * Number of histogram bins of a study row (over [0, 1], bin `k` is `[k/10, (k+1)/10)`, the last
  * one closed).
  */
@@ -121,12 +127,6 @@
  * pixels of a 4096 x 4096 image: the study of any image the defaults accept fits in 2 GiB.
  */
 #define DEFAULT_MAX_PIXELS (DEFAULT_MAX_MEMORY / STUDY_BYTES_PER_PIXEL)
-
-/**
- * Position of upsampled pixel 0 in input pixels: the 2x bilinear upsampling puts the centre of
- * upsampled pixel `X` at input coordinate `X / 2 - 1/4`, which OpenCV reports as `X / 2`.
- */
-#define UPSAMPLE_SHIFT -0.25
 
 /**
  * The default [`TessellationOptions::edge_tolerance`]: 1e-14 of the domain's diagonal (about
@@ -468,6 +468,18 @@ typedef struct vq_keypoint {
    * Interpolated DoG contrast `|D|` (OpenCV's `KeyPoint::response`).
    */
   double response;
+  /**
+   * Orientation in degrees, [0, 360), OpenCV's `KeyPoint::angle` (a patch brighter towards +x
+   * has angle 0, brighter towards +y, i.e. down, 90). A keypoint with several dominant
+   * gradient directions appears once per direction, as in OpenCV.
+   */
+  double angle;
+  /**
+   * OpenCV's packed `KeyPoint::octave`: `(octave & 255) | layer << 8 | cvRound((xi + 0.5) *
+   * 255) << 16` (`xi` the refined layer offset; the octave byte is 255 for the upsampled
+   * first octave).
+   */
+  int32_t packed_octave;
 } vq_keypoint;
 
 /**
@@ -1283,8 +1295,9 @@ void vq_image_free(struct vq_image *image);
 struct vq_sift_params vq_sift_params_default(void);
 
 /**
- * Detects the DoG keypoints of `image` as OpenCV 4.6's `SIFT::detect` (no orientations, so
- * each location and scale appears once; identical keypoints merged), sorted by x, y, size.
+ * Detects the DoG keypoints of `image` as OpenCV 4.6's `SIFT::detect`, with their orientations
+ * (a keypoint appears once per dominant orientation; identical keypoints merged; `n_features`
+ * counts the keypoints with their repetitions, as OpenCV), sorted by x, y, size, angle.
  * `params` may be NULL for the defaults. On success `*out` receives a new array (possibly
  * empty); on failure it is set to NULL.
  *
@@ -1319,7 +1332,8 @@ enum vq_status vq_keypoints_sites(const struct vq_keypoints *keypoints, struct v
 
 /**
  * Keypoint sites of `image`: `vq_keypoints_detect` then `vq_keypoints_sites` in one call, as
- * a new point array in `*out` (NULL on failure). `params` may be NULL for the defaults.
+ * a new point array in `*out` (NULL on failure). `params` may be NULL for the defaults. The
+ * orientations are computed only when `n_features` needs them.
  */
 enum vq_status vq_keypoint_sites(const struct vq_gray_view *image,
                                  const struct vq_sift_params *params,

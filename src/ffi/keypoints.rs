@@ -6,6 +6,11 @@ use super::{borrow, guard_new, guard_value, vq_status};
 use crate::error::Result;
 use crate::sites::{self, Keypoint, SiftParams};
 
+/// Position of upsampled pixel 0 in input pixels (-1/4): OpenCV's `KeyPoint::pt` is a
+/// keypoint's `(x, y)` minus this when the image is upsampled (see `vq_keypoint`).
+pub const VQ_UPSAMPLE_SHIFT: f64 = -0.25;
+const _: () = assert!(VQ_UPSAMPLE_SHIFT == crate::sites::keypoints::UPSAMPLE_SHIFT);
+
 /// Parameters of the keypoint detector (those of `cv::SIFT::create`, plus the upsampling).
 #[repr(C)]
 #[derive(Debug, Clone, Copy)]
@@ -58,6 +63,14 @@ pub struct vq_keypoint {
     pub layer: i32,
     /// Interpolated DoG contrast `|D|` (OpenCV's `KeyPoint::response`).
     pub response: f64,
+    /// Orientation in degrees, [0, 360), OpenCV's `KeyPoint::angle` (a patch brighter towards +x
+    /// has angle 0, brighter towards +y, i.e. down, 90). A keypoint with several dominant
+    /// gradient directions appears once per direction, as in OpenCV.
+    pub angle: f64,
+    /// OpenCV's packed `KeyPoint::octave`: `(octave & 255) | layer << 8 | cvRound((xi + 0.5) *
+    /// 255) << 16` (`xi` the refined layer offset; the octave byte is 255 for the upsampled
+    /// first octave).
+    pub packed_octave: i32,
 }
 
 impl From<&vq_keypoint> for Keypoint {
@@ -70,6 +83,8 @@ impl From<&vq_keypoint> for Keypoint {
             octave: k.octave,
             layer: k.layer,
             response: k.response,
+            angle: k.angle,
+            packed_octave: k.packed_octave,
         }
     }
 }
@@ -84,6 +99,8 @@ impl From<&Keypoint> for vq_keypoint {
             octave: k.octave,
             layer: k.layer,
             response: k.response,
+            angle: k.angle,
+            packed_octave: k.packed_octave,
         }
     }
 }
@@ -107,6 +124,7 @@ unsafe fn params_of(params: *const vq_sift_params) -> SiftParams {
         edge_threshold: p.edge_threshold,
         sigma: p.sigma,
         upsample: p.upsample,
+        orientations: true,
     }
 }
 
@@ -118,8 +136,9 @@ unsafe fn detect(
     sites::detect_keypoints(&view, &params_of(params))
 }
 
-/// Detects the DoG keypoints of `image` as OpenCV 4.6's `SIFT::detect` (no orientations, so
-/// each location and scale appears once; identical keypoints merged), sorted by x, y, size.
+/// Detects the DoG keypoints of `image` as OpenCV 4.6's `SIFT::detect`, with their orientations
+/// (a keypoint appears once per dominant orientation; identical keypoints merged; `n_features`
+/// counts the keypoints with their repetitions, as OpenCV), sorted by x, y, size, angle.
 /// `params` may be NULL for the defaults. On success `*out` receives a new array (possibly
 /// empty); on failure it is set to NULL.
 ///
@@ -178,7 +197,8 @@ pub unsafe extern "C" fn vq_keypoints_sites(
 }
 
 /// Keypoint sites of `image`: `vq_keypoints_detect` then `vq_keypoints_sites` in one call, as
-/// a new point array in `*out` (NULL on failure). `params` may be NULL for the defaults.
+/// a new point array in `*out` (NULL on failure). `params` may be NULL for the defaults. The
+/// orientations are computed only when `n_features` needs them.
 #[no_mangle]
 pub unsafe extern "C" fn vq_keypoint_sites(
     image: *const vq_gray_view,
@@ -186,7 +206,8 @@ pub unsafe extern "C" fn vq_keypoint_sites(
     out: *mut *mut vq_points,
 ) -> vq_status {
     guard_points(out, || {
-        Ok(sites::sites_of_keypoints(&detect(image, params)?))
+        let view = gray_view(image, "image")?;
+        sites::keypoint_sites(&view, &params_of(params))
     })
 }
 

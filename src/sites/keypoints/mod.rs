@@ -42,9 +42,11 @@ use super::num_threads;
 use crate::error::{checked_mul, Error, Result};
 use crate::filters::{gaussian_kernel_f32, Isa};
 use scale_space::{
-    refine_on_patches, run_band, BandFound, BandMode, BandOut, OctavePlan, Source, REFINE_MARGIN,
+    orient_on_patches, refine_on_patches, run_band, BandFound, BandMode, BandOut, OctavePlan,
+    Source, REFINE_MARGIN,
 };
 
+mod orientation;
 mod scale_space;
 use crate::geometry::Point;
 use crate::image::GrayView;
@@ -75,6 +77,11 @@ pub struct SiftParams {
     pub sigma: f64,
     /// Upsample the image 2x first (OpenCV's first octave -1). Default true.
     pub upsample: bool,
+    /// Assign orientations (OpenCV's `calcOrientationHist`): each keypoint is repeated once per
+    /// dominant gradient direction, as OpenCV's `detect` does, and `n_features` counts the
+    /// repeated list. Without them each location and scale appears once, with angle -1, and
+    /// `n_features` counts that shorter list. Default true.
+    pub orientations: bool,
 }
 
 impl Default for SiftParams {
@@ -87,6 +94,7 @@ impl Default for SiftParams {
             edge_threshold: 10.0,
             sigma: 1.6,
             upsample: true,
+            orientations: true,
         }
     }
 }
@@ -108,6 +116,15 @@ pub struct Keypoint {
     pub layer: i32,
     /// `|D(x^)|`, the interpolated DoG contrast (OpenCV's `KeyPoint::response`).
     pub response: f64,
+    /// Orientation in degrees, `[0, 360)`, OpenCV's `KeyPoint::angle` (`360 - ` the
+    /// interpolated peak of the gradient-direction histogram, directions measured with the y axis
+    /// pointing up: a patch brighter towards +x has angle 0, brighter towards +y (down) 90).
+    /// -1 (OpenCV's "not applicable") when [`SiftParams::orientations`] is off.
+    pub angle: f64,
+    /// OpenCV's packed `KeyPoint::octave`: `(octave & 255) | layer << 8 | cvRound((xi + 0.5) *
+    /// 255) << 16`, `octave` in OpenCV's numbering (255 for the upsampled first octave) and `xi`
+    /// the refined layer offset.
+    pub packed_octave: i32,
 }
 
 fn check_params(p: &SiftParams) -> Result<()> {
@@ -183,8 +200,24 @@ fn cube_of<'a>(
     Some(q)
 }
 
-/// A refined keypoint in its octave's pixels: x, y, size, layer, response.
-type Refined = (f32, f32, f32, usize, f32);
+/// A refined keypoint, in its octave's pixels.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Refined {
+    x: f32,
+    y: f32,
+    /// OpenCV's `size` in the octave's pixels times `2^o`.
+    size: f32,
+    layer: usize,
+    response: f32,
+    /// The integer position the refinement ended at (row, column).
+    r: usize,
+    c: usize,
+    /// The layer offset.
+    xi: f32,
+}
+
+/// A refined keypoint and one of its orientations (degrees; -1 when not computed).
+type Oriented = (Refined, f32);
 
 /// The outcome of [`adjust`].
 enum Adjusted {
@@ -223,6 +256,8 @@ struct Refine {
     contrast_threshold: f32,
     edge_threshold: f32,
     sigma: f32,
+    /// Assign orientations.
+    orientations: bool,
 }
 
 /// OpenCV's `adjustLocalExtrema`: the refined keypoint in octave `o`'s pixels, rejected, or
@@ -325,7 +360,16 @@ fn adjust(
     let x = (c as f32 + xc) * scale;
     let y = (r as f32 + xr) * scale;
     let size = k.sigma * 2f32.powf((layer as f32 + xi) / k.n_layers as f32) * scale * 2.0;
-    Adjusted::Found((x, y, size, layer, contr.abs()))
+    Adjusted::Found(Refined {
+        x,
+        y,
+        size,
+        layer,
+        response: contr.abs(),
+        r,
+        c,
+        xi,
+    })
 }
 
 /// The DoG extrema of one row: pushes to `found` every column `c` in `c0..c1` where the value
@@ -556,6 +600,7 @@ fn detect_with_margin(
         contrast_threshold: params.contrast_threshold as f32,
         edge_threshold: params.edge_threshold as f32,
         sigma: sigma_f,
+        orientations: params.orientations,
     };
 
     let isa = Isa::best();
@@ -644,29 +689,46 @@ fn detect_with_margin(
                 .map(|bo| run_band(&plan, &src, isa, bo))
                 .collect()
         };
-        let mut refined: Vec<Refined> = Vec::new();
+        let mut oriented: Vec<Oriented> = Vec::new();
+        let mut unoriented: Vec<Refined> = Vec::new();
         let mut missing = Vec::new();
         for f in found {
-            refined.extend(f.keypoints);
+            oriented.extend(f.keypoints);
+            unoriented.extend(f.unoriented);
             missing.extend(f.missing);
         }
         if !missing.is_empty() {
-            refined.extend(refine_on_patches(&plan, &src, isa, o, &k, &missing));
+            let more = refine_on_patches(&plan, &src, isa, o, &k, &missing);
+            if k.orientations {
+                unoriented.extend(more);
+            } else {
+                oriented.extend(more.into_iter().map(|kp| (kp, -1.0)));
+            }
+        }
+        if !unoriented.is_empty() {
+            oriented.extend(orient_on_patches(&plan, &src, isa, o, &unoriented));
         }
         {
             let octave = o as i32 + first_octave as i32;
             let s = if params.upsample { 0.5f32 } else { 1.0 };
             let shift = if params.upsample { UPSAMPLE_SHIFT } else { 0.0 };
-            for (x, y, size, layer, resp) in refined {
-                let size = size * s;
+            for (kp, angle) in oriented {
+                let size = kp.size * s;
+                // OpenCV's packing, then its first-octave adjustment of the low byte.
+                let packed = o as i32
+                    + ((kp.layer as i32) << 8)
+                    + ((((kp.xi as f64 + 0.5) * 255.0).round_ties_even() as i32) << 16);
+                let packed = (packed & !255) | ((packed + first_octave as i32) & 255);
                 out.push(Keypoint {
-                    x: (x * s) as f64 + shift,
-                    y: (y * s) as f64 + shift,
+                    x: (kp.x * s) as f64 + shift,
+                    y: (kp.y * s) as f64 + shift,
                     sigma: size as f64 * 0.5,
                     size: size as f64,
                     octave,
-                    layer: layer as i32,
-                    response: resp as f64,
+                    layer: kp.layer as i32,
+                    response: kp.response as f64,
+                    angle: angle as f64,
+                    packed_octave: packed,
                 });
             }
         }
@@ -677,13 +739,16 @@ fn detect_with_margin(
         ow = nw;
         oh = nh;
     }
+    // OpenCV's KeyPointsFilter::removeDuplicatedSorted (equal position, size and angle; the
+    // strongest kept), then retainBest (ties at the cut kept).
     out.sort_by(|a, b| {
         a.x.total_cmp(&b.x)
             .then(a.y.total_cmp(&b.y))
             .then(a.size.total_cmp(&b.size))
+            .then(a.angle.total_cmp(&b.angle))
             .then(b.response.total_cmp(&a.response))
     });
-    out.dedup_by(|b, a| a.x == b.x && a.y == b.y && a.size == b.size);
+    out.dedup_by(|b, a| a.x == b.x && a.y == b.y && a.size == b.size && a.angle == b.angle);
     if params.n_features > 0 && out.len() > params.n_features {
         let mut resp: Vec<f64> = out.iter().map(|k| k.response).collect();
         let nth = params.n_features - 1;
@@ -705,9 +770,15 @@ pub fn sites_of_keypoints(keypoints: &[Keypoint]) -> Vec<Point> {
         .collect()
 }
 
-/// Keypoint sites of an image: [`detect_keypoints`] then [`sites_of_keypoints`].
+/// Keypoint sites of an image: [`detect_keypoints`] then [`sites_of_keypoints`]. The
+/// orientations are computed only when `n_features` needs them (the sites do not depend on them
+/// otherwise).
 pub fn keypoint_sites(img: &GrayView<'_>, params: &SiftParams) -> Result<Vec<Point>> {
-    Ok(sites_of_keypoints(&detect_keypoints(img, params)?))
+    let p = SiftParams {
+        orientations: params.orientations && params.n_features > 0,
+        ..*params
+    };
+    Ok(sites_of_keypoints(&detect_keypoints(img, &p)?))
 }
 
 #[cfg(test)]
@@ -848,7 +919,7 @@ mod tests {
             assert!(t1 == one, "{threads} threads, margin 1");
         }
         crate::sites::set_num_threads(0);
-        assert_eq!(one.len(), 662);
+        assert_eq!(one.len(), 791);
     }
 
     #[test]

@@ -23,7 +23,8 @@ use crate::filters::{
 };
 use crate::image::GrayView;
 
-use super::{adjust, cube_of, Adjusted, DogRows, Refine, Refined};
+use super::orientation::{self, orientations, Scratch};
+use super::{adjust, cube_of, Adjusted, DogRows, Oriented, Refine, Refined};
 
 /// Where the rows of an octave's first stage come from.
 pub(super) enum Source<'a> {
@@ -405,10 +406,12 @@ pub(super) enum BandMode<'o> {
     /// Search rows `a..b` for extrema and refine them (octave `octave`), keeping only rings of
     /// DoG rows.
     Search { refine: &'o Refine, octave: usize },
-    /// Write DoG rows `a..b`, columns `cols`, of every layer (`dogs[layer]`, row by row).
+    /// Write DoG rows `a..b`, columns `cols`, of the layers `dogs` has (`dogs[layer]`, row by
+    /// row), and of the Gaussian level `level.0` into `level.1` when given.
     Store {
         cols: (usize, usize),
         dogs: Vec<&'o mut [f32]>,
+        level: Option<(usize, &'o mut [f32])>,
     },
 }
 
@@ -424,8 +427,10 @@ pub(super) struct BandOut<'o> {
 /// What a searching band found.
 #[derive(Default)]
 pub(super) struct BandFound {
-    /// Refined keypoints (octave pixels).
-    pub keypoints: Vec<Refined>,
+    /// Refined keypoints (octave pixels), one per orientation.
+    pub keypoints: Vec<Oriented>,
+    /// Refined keypoints whose orientation window left the rings.
+    pub unoriented: Vec<Refined>,
     /// Extrema whose refinement left the rings.
     pub missing: Vec<Extremum>,
 }
@@ -469,34 +474,61 @@ pub(super) fn run_band(
     }
     cols[0] = (clo, chi);
     let (src_lo, src_hi) = (lo, hi);
-    let mut stages: Vec<Stage<'_>> = plan
-        .kernels
-        .iter()
-        .enumerate()
-        .map(|(s, half)| {
-            let r = half.len() - 1;
-            let level = if plan.base_blur { s } else { s + 1 };
-            let dog = (level > 0).then(|| level - 1);
-            let (cin, cout) = (cols[s], cols[s + 1]);
-            let nout = cout.1 - cout.0;
-            Stage {
-                half,
-                r,
-                dog,
-                level,
-                cin,
-                cout,
-                hi: rows[s].1,
-                next_out: rows[s].0,
-                received: 0,
-                hor: RowRing::new(2 * r + VROWS, nout),
-                raw: dog.map(|_| RowRing::new(r + VROWS + 1, nout + 2 * r)),
-                pending: LineAligned::new(VROWS * nout.next_multiple_of(16)),
-                pending_lo: 0,
-                pending_n: 0,
-            }
-        })
-        .collect();
+    let params: Option<(&Refine, usize)> = match &out.mode {
+        BandMode::Search { refine, octave } => Some((*refine, *octave)),
+        BandMode::Store { .. } => None,
+    };
+    // With orientations, the stages whose input is a level of the keypoints (1 ..=
+    // nOctaveLayers) keep that level's rows from the orientation window above the oldest
+    // extremum waiting for its refinement to as far as the stage runs ahead of the last one.
+    let ori_radius = match params {
+        Some((k, _)) if k.orientations => Some(orientation::max_radius(k.sigma, k.n_layers)),
+        _ => None,
+    };
+    let level_ahead = |level: usize| -> usize {
+        plan.kernels
+            .iter()
+            .enumerate()
+            .filter(|&(s, _)| (if plan.base_blur { s } else { s + 1 }) > level)
+            .map(|(_, k)| k.len() - 1 + VROWS + 1)
+            .sum()
+    };
+    let mut stages: Vec<Stage<'_>> =
+        plan.kernels
+            .iter()
+            .enumerate()
+            .map(|(s, half)| {
+                let r = half.len() - 1;
+                let level = if plan.base_blur { s } else { s + 1 };
+                let dog = (level > 0).then(|| level - 1);
+                let (cin, cout) = (cols[s], cols[s + 1]);
+                let nout = cout.1 - cout.0;
+                Stage {
+                    half,
+                    r,
+                    dog,
+                    level,
+                    cin,
+                    cout,
+                    hi: rows[s].1,
+                    next_out: rows[s].0,
+                    received: 0,
+                    hor: RowRing::new(2 * r + VROWS, nout),
+                    raw: dog.map(|_| {
+                        let input = level - 1;
+                        let rows = match ori_radius {
+                            Some(rad) if (1..=plan.layers).contains(&input) => (r + VROWS + 1)
+                                .max(level_ahead(input) + 2 * plan.margin + 2 * rad + 8),
+                            _ => r + VROWS + 1,
+                        };
+                        RowRing::new(rows, nout + 2 * r)
+                    }),
+                    pending: LineAligned::new(VROWS * nout.next_multiple_of(16)),
+                    pending_lo: 0,
+                    pending_n: 0,
+                }
+            })
+            .collect();
     // DoG rings (search): layer d holds the rows from REFINE_MARGIN + 1 above the row the last
     // layer has reached to as far as its own stage runs ahead of the last stage.
     let last_layer = stages.iter().filter_map(|st| st.dog).max().unwrap_or(0);
@@ -539,20 +571,34 @@ pub(super) fn run_band(
         hblur(isa, padded, st.half, st.hor.claim(y));
         st.received = y + 1;
     };
-    let params: Option<(&Refine, usize)> = match &out.mode {
-        BandMode::Search { refine, octave } => Some((*refine, *octave)),
-        BandMode::Store { .. } => None,
-    };
-    let refine = |rings: &[RowRing<f32>], e: Extremum, found: &mut BandFound| {
-        if let Some((refine, octave)) = params {
+    let mut scratch = Scratch::default();
+    let mut angles = Vec::new();
+    // The stage whose input is level `l` (it keeps the input rows, padded by its radius).
+    let stage_of_input = |l: usize| if plan.base_blur { l + 1 } else { l };
+    let mut refine =
+        |stages: &[Stage<'_>], rings: &[RowRing<f32>], e: Extremum, found: &mut BandFound| {
+            let Some((refine, octave)) = params else {
+                return;
+            };
             let dogs = RingDogs { rings, w, h };
             match adjust(&dogs, octave, e.0, e.1, e.2, refine) {
-                Adjusted::Found(kp) => found.keypoints.push(kp),
+                Adjusted::Found(kp) if refine.orientations => {
+                    let st = &stages[stage_of_input(kp.layer)];
+                    let raw = st.raw.as_ref().expect("a DoG stage keeps its input");
+                    let row = |y: usize| (y < h && raw.has(y)).then(|| &raw.row(y)[st.r..st.r + w]);
+                    angles.clear();
+                    let scl = kp.size * 0.5 / (1u64 << octave) as f32;
+                    if orientations(row, 0, w, h, kp.r, kp.c, scl, &mut scratch, &mut angles) {
+                        found.keypoints.extend(angles.iter().map(|&a| (kp, a)));
+                    } else {
+                        found.unoriented.push(kp);
+                    }
+                }
+                Adjusted::Found(kp) => found.keypoints.push((kp, -1.0)),
                 Adjusted::Rejected => {}
                 Adjusted::Missing(..) => found.missing.push(e),
             }
-        }
-    };
+        };
     for y in src_lo..src_hi {
         {
             let row = source_rows.row(src, isa, y, w, h);
@@ -581,12 +627,24 @@ pub(super) fn run_band(
                     BandMode::Store { dogs, .. } if own => {
                         let n = x1 - x0;
                         let k = t - out.a;
-                        Some(&mut dogs[layer][k * n..(k + 1) * n])
+                        dogs.get_mut(layer).map(|d| &mut d[k * n..(k + 1) * n])
                     }
                     BandMode::Store { .. } => None,
                 };
                 if let Some(d) = d {
                     sub(isa, emitted, prev, d);
+                }
+            }
+            if let BandMode::Store {
+                level: Some((lv, buf)),
+                ..
+            } = &mut out.mode
+            {
+                if own && st.level == *lv {
+                    let n = x1 - x0;
+                    let k = t - out.a;
+                    buf[k * n..(k + 1) * n]
+                        .copy_from_slice(&emitted[x0 - st.cout.0..x1 - st.cout.0]);
                 }
             }
             if own && Some(st.level) == plan.seed_level && t % 2 == 0 {
@@ -623,13 +681,13 @@ pub(super) fn run_band(
                 }
                 while queue.front().is_some_and(|e| e.1 + plan.margin <= t) {
                     let e = queue.pop_front().expect("a queued extremum");
-                    refine(&rings, e, &mut found);
+                    refine(&stages, &rings, e, &mut found);
                 }
             }
         }
     }
     for e in std::mem::take(&mut queue) {
-        refine(&rings, e, &mut found);
+        refine(&stages, &rings, e, &mut found);
     }
     debug_assert!(stages.iter().all(|st| st.next_out == st.hi));
     found
@@ -726,6 +784,7 @@ pub(super) fn refine_on_patches(
                             mode: BandMode::Store {
                                 cols: (x0, x1),
                                 dogs: dogs.iter_mut().map(|d| d.as_mut_slice()).collect(),
+                                level: None,
                             },
                             next: None,
                         },
@@ -734,6 +793,62 @@ pub(super) fn refine_on_patches(
                 }
             }
         }
+    }
+    out
+}
+
+/// The orientations of keypoints whose orientation window left the rings of their band, from
+/// a block of their Gaussian level computed around each (the values are those of the streamed
+/// chain, bit for bit).
+pub(super) fn orient_on_patches(
+    plan: &OctavePlan<'_>,
+    src: &Source<'_>,
+    isa: Isa,
+    octave: usize,
+    keypoints: &[Refined],
+) -> Vec<Oriented> {
+    let (w, h) = (plan.w, plan.h);
+    let mut scratch = Scratch::default();
+    let mut angles = Vec::new();
+    let mut out = Vec::new();
+    for kp in keypoints {
+        let scl = kp.size * 0.5 / (1u64 << octave) as f32;
+        let rad = orientation::radius(scl) + 1;
+        let (a, b) = (kp.r.saturating_sub(rad), (kp.r + rad + 1).min(h));
+        let (x0, x1) = (kp.c.saturating_sub(rad), (kp.c + rad + 1).min(w));
+        // The chain up to the stage that emits level `layer`.
+        let stages = kp.layer + usize::from(plan.base_blur);
+        let sub = OctavePlan {
+            kernels: &plan.kernels[..stages],
+            seed_level: None,
+            ..*plan
+        };
+        let n = x1 - x0;
+        let mut level = vec![0f32; (b - a) * n];
+        run_band(
+            &sub,
+            src,
+            isa,
+            BandOut {
+                a,
+                b,
+                mode: BandMode::Store {
+                    cols: (x0, x1),
+                    dogs: Vec::new(),
+                    level: Some((kp.layer, &mut level)),
+                },
+                next: None,
+            },
+        );
+        let row = |y: usize| {
+            (a..b)
+                .contains(&y)
+                .then(|| &level[(y - a) * n..(y - a + 1) * n])
+        };
+        angles.clear();
+        let done = orientations(row, x0, w, h, kp.r, kp.c, scl, &mut scratch, &mut angles);
+        assert!(done, "the patch holds the orientation window");
+        out.extend(angles.iter().map(|&an| (*kp, an)));
     }
     out
 }

@@ -1,0 +1,311 @@
+//! Orientation assignment of OpenCV 4.6's SIFT (`calcOrientationHist` in `sift.simd.hpp` and
+//! the peak loop of `findScaleSpaceExtrema`), with the float arithmetic of Debian's OpenCV 4.6
+//! build on x86-64 reproduced operation for operation:
+//!
+//! * the weights go through `cv::hal::exp32f` (table of 64 powers of two and a degree-4
+//!   polynomial, fused multiply-adds), the angles through `cv::hal::fastAtan2` (degree-7
+//!   polynomial in degrees, fused), the magnitudes through `cv::hal::magnitude32f` (`sqrt(fma(dx,
+//!   dx, dy * dy))`). The library's dispatched code (AVX2) is compiled with contracted
+//!   multiply-adds, so its scalar tails fuse too: an `atan` tail (arrays shorter than 16) computes
+//!   `90 - p c` as one fused operation where the vector code rounds `p c` first. This was checked
+//!   against `cv::hal` on 10^6 inputs (no difference);
+//! * the histogram accumulation of `sift.simd.hpp` (AVX-512, 16 lanes): products `w * mag`
+//!   rounded in the blocks of 16 samples, fused into the bin in the tail; the smoothing fused.
+
+/// Bins of the orientation histogram (`SIFT_ORI_HIST_BINS`).
+const BINS: usize = 36;
+/// `SIFT_ORI_RADIUS`: the window radius in units of the keypoint's octave scale.
+const ORI_RADIUS: f32 = 4.5;
+/// `SIFT_ORI_SIG_FCTR`: the Gaussian window's sigma in units of the octave scale.
+const ORI_SIG_FCTR: f32 = 1.5;
+/// `SIFT_ORI_PEAK_RATIO`.
+const ORI_PEAK_RATIO: f32 = 0.8;
+
+/// The window radius (`cvRound(4.5 * scl_octv)`) for the octave scale `scl_octv`.
+pub(super) fn radius(scl_octv: f32) -> usize {
+    (ORI_RADIUS * scl_octv).round_ties_even().max(0.0) as usize
+}
+
+/// The largest window radius of any keypoint: `scl_octv < sigma 2^((n_layers + 0.5) /
+/// n_layers)`.
+pub(super) fn max_radius(sigma: f32, n_layers: usize) -> usize {
+    let s = sigma as f64 * 2f64.powf((n_layers as f64 + 0.5) / n_layers as f64);
+    (ORI_RADIUS as f64 * s).ceil() as usize + 1
+}
+
+/// `cv::hal::exp32f` (vector path, which the scalar tail equals on this build).
+#[inline(always)]
+fn exp_cv(x: f32) -> f32 {
+    const A0: f64 = 0.967_037_113_957_233_771_912_584_041_367_200_440_928_8e-2;
+    const A4: f32 = (1.000_000_000_000_002_438_532_970_795_181_890_933_776 / A0) as f32;
+    const A3: f32 = (0.693_147_180_552_144_819_680_066_961_586_477_314_464_1 / A0) as f32;
+    const A2: f32 = (0.240_226_510_951_330_149_010_337_242_268_653_552_657_3 / A0) as f32;
+    const A1: f32 = (0.555_033_936_675_312_521_191_532_204_700_466_693_912_8e-1 / A0) as f32;
+    const PRE: f64 = 1.442_695_040_888_963_407_359_924_681_001_9 * 64.0;
+    const MAXV: f32 = (3000.0 * 64.0 / PRE) as f32;
+    let x = x.max(-MAXV).min(MAXV) * PRE as f32;
+    let xi = x.round_ties_even() as i32;
+    let xf = (x - xi as f32) * (1.0 / 64.0);
+    let t = ((xi >> 6) + 127).clamp(0, 255) as u32;
+    let y = exp_table()[(xi & 63) as usize] * f32::from_bits(t << 23);
+    let mut z = xf + A1;
+    z = z.mul_add(xf, A2);
+    z = z.mul_add(xf, A3);
+    z = z.mul_add(xf, A4);
+    z * y
+}
+
+/// OpenCV's `expTab_f`: `2^(i / 64) * EXPPOLY_32F_A0` in float.
+fn exp_table() -> &'static [f32; 64] {
+    static TAB: std::sync::OnceLock<[f32; 64]> = std::sync::OnceLock::new();
+    TAB.get_or_init(|| {
+        const A0: f64 = 0.967_037_113_957_233_771_912_584_041_367_200_440_928_8e-2;
+        std::array::from_fn(|i| (2f64.powf(i as f64 / 64.0) * A0) as f32)
+    })
+}
+
+/// The coefficients of `fastAtan2` (degrees).
+const P1: f32 = 0.999_787_841_279_480_7_f32 * (180.0 / std::f64::consts::PI) as f32;
+const P3: f32 = -0.325_808_397_464_097_5_f32 * (180.0 / std::f64::consts::PI) as f32;
+const P5: f32 = 0.155_578_651_846_328_1_f32 * (180.0 / std::f64::consts::PI) as f32;
+const P7: f32 = -0.044_326_555_547_921_28_f32 * (180.0 / std::f64::consts::PI) as f32;
+
+/// `cv::hal::fastAtan2(y, x)` in degrees, `[0, 360)`: the vector path (`tail == false`) or the
+/// contracted scalar tail (`tail == true`, arrays shorter than 16).
+#[inline(always)]
+fn atan_cv(y: f32, x: f32, tail: bool) -> f32 {
+    let (ax, ay) = (x.abs(), y.abs());
+    let c = ax.min(ay) / (ax.max(ay) + f64::EPSILON as f32);
+    let cc = c * c;
+    let p = cc.mul_add(P7, P5).mul_add(cc, P3).mul_add(cc, P1);
+    let mut a = if ax >= ay {
+        p * c
+    } else if tail {
+        (-p).mul_add(c, 90.0)
+    } else {
+        90.0 - p * c
+    };
+    if x < 0.0 {
+        a = 180.0 - a;
+    }
+    if y < 0.0 {
+        a = 360.0 - a;
+    }
+    a
+}
+
+/// Scratch buffers of [`orientations`].
+#[derive(Default)]
+pub(super) struct Scratch {
+    dx: Vec<f32>,
+    dy: Vec<f32>,
+    w: Vec<f32>,
+}
+
+/// The orientations (degrees, OpenCV's convention) of a keypoint at integer position `(c, r)`
+/// of an octave `w` x `h`, from its Gaussian level: `level(y)` gives row `y` of that level as a
+/// slice whose index 0 is column `x0` (or `None` when the row is not at hand); `scl_octv` is the
+/// keypoint's scale in octave pixels. Pushes one angle per histogram peak to `out`; returns
+/// `false` (pushing nothing) when a needed row or column is not at hand.
+#[allow(clippy::too_many_arguments)]
+pub(super) fn orientations<'a>(
+    level: impl Fn(usize) -> Option<&'a [f32]>,
+    x0: usize,
+    w: usize,
+    h: usize,
+    r: usize,
+    c: usize,
+    scl_octv: f32,
+    scratch: &mut Scratch,
+    out: &mut Vec<f32>,
+) -> bool {
+    let radius = radius(scl_octv) as i64;
+    let sigma = ORI_SIG_FCTR * scl_octv;
+    let expf_scale = -1.0 / (2.0 * sigma * sigma);
+    let (r, c) = (r as i64, c as i64);
+    let (w, h) = (w as i64, h as i64);
+    // Rows and columns r - radius .. r + radius inside 1 .. h - 2 (w - 2).
+    let (ylo, yhi) = ((r - radius).max(1), (r + radius).min(h - 2));
+    let (xlo, xhi) = ((c - radius).max(1), (c + radius).min(w - 2));
+    scratch.dx.clear();
+    scratch.dy.clear();
+    scratch.w.clear();
+    if ylo <= yhi && xlo <= xhi {
+        if (xlo - 1) < x0 as i64 {
+            return false;
+        }
+        let (a, b) = ((xlo - 1) as usize - x0, (xhi + 1) as usize - x0);
+        for y in ylo..=yhi {
+            let (Some(up), Some(mid), Some(down)) = (
+                level(y as usize - 1),
+                level(y as usize),
+                level(y as usize + 1),
+            ) else {
+                return false;
+            };
+            if b >= mid.len() || b >= up.len() || b >= down.len() {
+                return false;
+            }
+            let i = y - r;
+            for (k, x) in (a + 1..b).enumerate() {
+                let j = xlo + k as i64 - c;
+                scratch.dx.push(mid[x + 1] - mid[x - 1]);
+                scratch.dy.push(up[x] - down[x]);
+                scratch.w.push((i * i + j * j) as f32 * expf_scale);
+            }
+        }
+    }
+    let hist = histogram(&scratch.dx, &scratch.dy, &scratch.w);
+    let omax = hist.iter().copied().fold(hist[0], f32::max);
+    let thr = omax * ORI_PEAK_RATIO;
+    for j in 0..BINS {
+        let l = if j > 0 { j - 1 } else { BINS - 1 };
+        let r2 = if j < BINS - 1 { j + 1 } else { 0 };
+        if hist[j] > hist[l] && hist[j] > hist[r2] && hist[j] >= thr {
+            let n = BINS as f32;
+            let mut bin =
+                j as f32 + 0.5 * (hist[l] - hist[r2]) / (hist[l] - 2.0 * hist[j] + hist[r2]);
+            bin = if bin < 0.0 {
+                n + bin
+            } else if bin >= n {
+                bin - n
+            } else {
+                bin
+            };
+            let mut angle = (-(360.0 / n)).mul_add(bin, 360.0);
+            if (angle - 360.0).abs() < f32::EPSILON {
+                angle = 0.0;
+            }
+            out.push(angle);
+        }
+    }
+    true
+}
+
+/// The smoothed histogram of the samples (`calcOrientationHist` after the gathering).
+fn histogram(dx: &[f32], dy: &[f32], wexp: &[f32]) -> [f32; BINS] {
+    #[cfg(target_arch = "x86_64")]
+    if crate::filters::has_avx2() {
+        // SAFETY: the CPU has AVX2 and FMA.
+        return unsafe { histogram_fma(dx, dy, wexp) };
+    }
+    histogram_imp(dx, dy, wexp)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn histogram_fma(dx: &[f32], dy: &[f32], wexp: &[f32]) -> [f32; BINS] {
+    histogram_imp(dx, dy, wexp)
+}
+
+#[inline(always)]
+fn histogram_imp(dx: &[f32], dy: &[f32], wexp: &[f32]) -> [f32; BINS] {
+    let len = dx.len();
+    let (dy, wexp) = (&dy[..len], &wexp[..len]);
+    let tail = len < 16;
+    let blocks = len / 16 * 16;
+    let mut t = [0f32; BINS + 4];
+    let acc = |k: usize| {
+        let (x, y) = (dx[k], dy[k]);
+        let wt = exp_cv(wexp[k]);
+        let mag = x.mul_add(x, y * y).sqrt();
+        let ori = atan_cv(y, x, tail);
+        let mut bin = (ori * (BINS as f32 / 360.0)).round_ties_even() as i32;
+        if bin >= BINS as i32 {
+            bin -= BINS as i32;
+        }
+        if bin < 0 {
+            bin += BINS as i32;
+        }
+        (bin as usize + 2, wt, mag)
+    };
+    for k in 0..blocks {
+        let (b, wt, mag) = acc(k);
+        t[b] += wt * mag;
+    }
+    for k in blocks..len {
+        let (b, wt, mag) = acc(k);
+        t[b] = wt.mul_add(mag, t[b]);
+    }
+    t[1] = t[BINS + 1];
+    t[0] = t[BINS];
+    t[BINS + 2] = t[2];
+    t[BINS + 3] = t[3];
+    let mut hist = [0f32; BINS];
+    for (i, hv) in hist.iter_mut().enumerate() {
+        let (m2, m1, z, p1, p2) = (t[i], t[i + 1], t[i + 2], t[i + 3], t[i + 4]);
+        *hv = if i < 32 {
+            // The vector blocks: fma(tn2 + t2, 1/16, fma(tn1 + t1, 4/16, t0 * 6/16)).
+            (m2 + p2).mul_add(1.0 / 16.0, (m1 + p1).mul_add(4.0 / 16.0, z * (6.0 / 16.0)))
+        } else {
+            // The contracted scalar tail.
+            z.mul_add(
+                6.0 / 16.0,
+                (m2 + p2).mul_add(1.0 / 16.0, (m1 + p1) * (4.0 / 16.0)),
+            )
+        };
+    }
+    hist
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fast_atan_and_exp_follow_opencv() {
+        // cv::fastAtan2 on the axes and diagonals (exact in its polynomial).
+        assert_eq!(atan_cv(0.0, 1.0, false), 0.0);
+        assert!((atan_cv(1.0, 0.0, false) - 90.0).abs() < 1e-4);
+        assert!((atan_cv(0.0, -1.0, false) - 180.0).abs() < 1e-4);
+        assert!((atan_cv(-1.0, 0.0, false) - 270.0).abs() < 1e-4);
+        for k in 0..360 {
+            let t = (k as f64 + 0.3).to_radians();
+            let (y, x) = (t.sin() as f32 * 50.0, t.cos() as f32 * 50.0);
+            for tail in [false, true] {
+                let a = atan_cv(y, x, tail) as f64;
+                assert!((a - (k as f64 + 0.3)).abs() < 0.01, "{k}: {a}");
+            }
+        }
+        for k in 0..200 {
+            let x = -(k as f32) * 0.05;
+            let e = exp_cv(x) as f64;
+            assert!((e / (x as f64).exp() - 1.0).abs() < 1e-6, "{x}: {e}");
+        }
+    }
+
+    /// A ramp `v = 128 + g (cos t x - sin t y)` rising towards angle `t` (image axes, y down):
+    /// OpenCV's angle is `360 - t` in its convention (dy is row above minus row below).
+    #[test]
+    fn ramp_has_one_orientation_along_its_gradient() {
+        let (w, h) = (64usize, 64usize);
+        for deg in [0.0f64, 30.0, 45.0, 100.0, 200.0, 290.0] {
+            let t = deg.to_radians();
+            let img: Vec<f32> = (0..w * h)
+                .map(|i| {
+                    let (x, y) = ((i % w) as f64, (i / w) as f64);
+                    (128.0 + 1.5 * (t.cos() * x + t.sin() * y)) as f32
+                })
+                .collect();
+            let mut out = Vec::new();
+            let ok = orientations(
+                |y| img.get(y * w..(y + 1) * w),
+                0,
+                w,
+                h,
+                32,
+                32,
+                3.0,
+                &mut Scratch::default(),
+                &mut out,
+            );
+            assert!(ok);
+            assert_eq!(out.len(), 1, "{deg}: {out:?}");
+            // The gradient (dx, dy) = (cos t, -sin t) in OpenCV's dy: fastAtan2 gives 360 - t,
+            // and the keypoint angle is 360 - that = t (mod 360). Every sample of a ramp falls
+            // in one 10-degree bin, so the peak is that bin's centre: within 5 degrees.
+            let d = (out[0] as f64 - deg).rem_euclid(360.0);
+            assert!(d.min(360.0 - d) <= 5.0 + 1e-3, "{deg}: {out:?}");
+        }
+    }
+}
