@@ -28,6 +28,7 @@
 
 #include <opencv2/core.hpp>
 #include <opencv2/features2d.hpp>
+#include "voronoi_quality.hpp"
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -201,6 +202,30 @@ int main() {
     }
 
     oriented_comparison(imgs, shift);
+
+    // The C++ wrapper's cv::KeyPoint conversion: pt, size, angle, response and the packed octave
+    // of OpenCV's keypoints, on the face image.
+    {
+        const cv::Mat &face = imgs[0].second;
+        std::vector<cv::KeyPoint> cvk, ours = vq::detect_cv_keypoints(face);
+        cv::SIFT::create(0, 3, 0.04, 10, 1.6)->detect(face, cvk);
+        size_t same = 0;
+        for (const cv::KeyPoint &a : cvk)
+            for (const cv::KeyPoint &b : ours)
+                if (a.pt == b.pt && a.size == b.size && std::fabs(a.angle - b.angle) <= 1e-3 &&
+                    a.octave == b.octave && std::fabs(a.response - b.response) <= 1e-6 * a.response) {
+                    same++;
+                    break;
+                }
+        double share = cvk.empty() ? 1.0 : (double)same / (double)cvk.size();
+        std::printf("vq::detect_cv_keypoints on the face: %zu of OpenCV's %zu keypoints (%.2f%%) equal in pt, size, "
+                    "octave (exactly), angle (1e-3) and response (1e-6 relative)\n",
+                    same, cvk.size(), 100 * share);
+        if (share < 0.99) {
+            std::printf("FAIL cv::KeyPoint conversion\n");
+            failures++;
+        }
+    }
 
     // q_all of the face image's keypoint sites, ours and OpenCV's.
     {

@@ -1,5 +1,5 @@
 //! Quick timing of the keypoint detector on one thread:
-//! `cargo run --release --example kpperf -- IMAGE [WIDTH HEIGHT] [REPS]` (the image is resized
+//! `cargo run --release --example kpperf -- IMAGE [WIDTH HEIGHT] [REPS] [THREADS] [noori]` (the image is resized
 //! bilinearly to WIDTH x HEIGHT when given).
 use std::time::Instant;
 use voronoi_quality::image::GrayImage;
@@ -29,6 +29,11 @@ fn main() {
     }
     let reps: usize = a.get(4).and_then(|s| s.parse().ok()).unwrap_or(5);
     let threads: usize = a.get(5).and_then(|s| s.parse().ok()).unwrap_or(1);
+    // A sixth argument `noori` turns the orientations off.
+    let params = SiftParams {
+        orientations: a.get(6).is_none_or(|s| s != "noori"),
+        ..SiftParams::default()
+    };
     set_num_threads(threads);
     let cpu = || {
         let mut ts = libc::timespec {
@@ -41,7 +46,7 @@ fn main() {
     };
     for _ in 0..reps {
         let (t0, c0) = (Instant::now(), cpu());
-        let k = detect_keypoints(&img.view(), &SiftParams::default()).unwrap();
+        let k = detect_keypoints(&img.view(), &params).unwrap();
         println!(
             "{} keypoints, {:.1} ms wall, {:.1} ms cpu",
             k.len(),

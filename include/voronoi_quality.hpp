@@ -901,6 +901,27 @@ inline points keypoint_sites(const cv::Mat &img,
                              const vq_sift_params &params = vq_sift_params_default()) {
     return keypoint_sites(gray_mat(img).view(), params);
 }
+/** A keypoint as OpenCV's `cv::KeyPoint`: `pt` in OpenCV's convention (the library's `(x, y)`
+ * minus VQ_UPSAMPLE_SHIFT when the image was upsampled, `upsampled`, as `vq_sift_params.upsample`
+ * says), `size`, `angle`, `response`, and `octave` packed as OpenCV packs it (`octave & 255 |
+ * layer << 8 | cvRound((xi + 0.5) * 255) << 16`); `class_id` -1. */
+inline cv::KeyPoint to_cv_keypoint(const vq_keypoint &k, bool upsampled = true) {
+    const double s = upsampled ? VQ_UPSAMPLE_SHIFT : 0.0;
+    return cv::KeyPoint(cv::Point2f((float)(k.x - s), (float)(k.y - s)), (float)k.size, (float)k.angle,
+                        (float)k.response, k.packed_octave);
+}
+/** Every keypoint of `k` as a `cv::KeyPoint` (to_cv_keypoint). */
+inline std::vector<cv::KeyPoint> to_cv_keypoints(const keypoints &k, bool upsampled = true) {
+    std::vector<cv::KeyPoint> out;
+    out.reserve(k.size());
+    for (const vq_keypoint &p : k) out.push_back(to_cv_keypoint(p, upsampled));
+    return out;
+}
+/** The keypoints of `img` as OpenCV's `cv::SIFT::create(...)->detect` gives them. */
+inline std::vector<cv::KeyPoint> detect_cv_keypoints(const cv::Mat &img,
+                                                     const vq_sift_params &params = vq_sift_params_default()) {
+    return to_cv_keypoints(detect_keypoints(img, params), params.upsample);
+}
 inline points harris_maxima(const cv::Mat &img, double quality_level = 0.01,
                             const vq_corner_params &params = vq_corner_params_default()) {
     return harris_maxima(gray_mat(img).view(), quality_level, params);

@@ -752,9 +752,12 @@ fn canny_sites<'py>(
 }
 
 /// DoG keypoints as OpenCV's `SIFT::detect`: a dict of 1-D arrays x, y, sigma, size (float64),
-/// octave, layer (int32), response (float64), sorted by x, y, size.
+/// octave, layer (int32), response, angle (float64, degrees as OpenCV's `KeyPoint::angle`; -1
+/// with `orientations=False`), packed_octave (int32, OpenCV's `KeyPoint::octave`), sorted by x,
+/// y, size, angle. With orientations a keypoint appears once per dominant orientation, as in
+/// OpenCV, and `n_features` counts those repetitions.
 #[pyfunction]
-#[pyo3(signature = (image, n_features = 0, n_octave_layers = 3, contrast_threshold = 0.04, edge_threshold = 10.0, sigma = 1.6, upsample = true, rgb = false))]
+#[pyo3(signature = (image, n_features = 0, n_octave_layers = 3, contrast_threshold = 0.04, edge_threshold = 10.0, sigma = 1.6, upsample = true, rgb = false, orientations = true))]
 #[allow(clippy::too_many_arguments)]
 fn detect_keypoints<'py>(
     py: Python<'py>,
@@ -766,6 +769,7 @@ fn detect_keypoints<'py>(
     sigma: f64,
     upsample: bool,
     rgb: bool,
+    orientations: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
     let p = SiftParams {
         n_features,
@@ -774,6 +778,7 @@ fn detect_keypoints<'py>(
         edge_threshold,
         sigma,
         upsample,
+        orientations,
     };
     let kps = on_image(py, image, rgb, |v| sites::detect_keypoints(v, &p))?;
     let d = PyDict::new(py);
@@ -797,6 +802,14 @@ fn detect_keypoints<'py>(
             .into_pyarray(py),
     )?;
     d.set_item("response", col(|k| k.response).into_pyarray(py))?;
+    d.set_item("angle", col(|k| k.angle).into_pyarray(py))?;
+    d.set_item(
+        "packed_octave",
+        kps.iter()
+            .map(|k| k.packed_octave)
+            .collect::<Vec<i32>>()
+            .into_pyarray(py),
+    )?;
     Ok(d)
 }
 
@@ -822,6 +835,7 @@ fn keypoint_sites<'py>(
         edge_threshold,
         sigma,
         upsample,
+        orientations: true,
     };
     let pts = on_image(py, image, rgb, |v| sites::keypoint_sites(v, &p))?;
     Ok(points_array(py, pts))

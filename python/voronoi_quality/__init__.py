@@ -256,6 +256,7 @@ KEYPOINT_DTYPE = np.dtype(
         ("response", "f8"),
         ("octave", "i4"),
         ("layer", "i4"),
+        ("packed_octave", "i4"),
     ]
 )
 
@@ -269,39 +270,41 @@ def detect_keypoints(
     sigma: float = 1.6,
     upsample: bool = True,
     rgb: bool = False,
+    orientations: bool = True,
 ) -> np.ndarray:
     """DoG keypoints as OpenCV's ``cv2.SIFT_create(n_features, n_octave_layers,
     contrast_threshold, edge_threshold, sigma).detect`` finds them, as a structured array of
     :data:`KEYPOINT_DTYPE` sorted by x, y, size: ``x``, ``y`` (the library's pixel convention),
-    ``sigma`` (= size / 2), ``size`` (OpenCV's ``KeyPoint.size``), ``angle`` (always -1: no
-    orientations are computed, so each location and scale appears once where OpenCV repeats it
-    per orientation), ``response`` (OpenCV's ``KeyPoint.response``), ``octave`` (OpenCV's
-    numbering, -1 for the upsampled first octave) and ``layer``.
+    ``sigma`` (= size / 2), ``size`` (OpenCV's ``KeyPoint.size``), ``angle`` (OpenCV's
+    ``KeyPoint.angle``, degrees; a keypoint appears once per dominant orientation as in OpenCV,
+    and ``n_features`` counts those repetitions; with ``orientations=False`` each location and
+    scale appears once with angle -1), ``response`` (OpenCV's ``KeyPoint.response``),
+    ``octave`` (OpenCV's numbering, -1 for the upsampled first octave), ``layer`` and
+    ``packed_octave`` (OpenCV's packed ``KeyPoint.octave``).
 
     With ``upsample`` (OpenCV's default), OpenCV's ``KeyPoint.pt`` is ``(x + 0.25, y + 0.25)``
     (see :func:`keypoints_to_cv2`)."""
     d = _native.detect_keypoints(
         image, n_features, n_octave_layers, contrast_threshold, edge_threshold, sigma,
-        upsample, rgb,
+        upsample, rgb, orientations,
     )
     out = np.empty(len(d["x"]), dtype=KEYPOINT_DTYPE)
-    for k in ("x", "y", "sigma", "size", "response", "octave", "layer"):
+    for k in ("x", "y", "sigma", "size", "angle", "response", "octave", "layer", "packed_octave"):
         out[k] = d[k]
-    out["angle"] = -1.0
     return out
 
 
 def keypoints_to_cv2(keypoints: np.ndarray, upsample: bool = True) -> list:
     """The keypoints of :func:`detect_keypoints` as a list of ``cv2.KeyPoint`` (needs OpenCV),
-    their ``pt`` in OpenCV's convention (shifted by +0.25 with ``upsample``). OpenCV's
-    ``octave`` field packs octave and layer: ``(octave & 255) | (layer << 8)``."""
+    their ``pt`` in OpenCV's convention (shifted by +0.25 with ``upsample``), ``angle`` and
+    OpenCV's packed ``octave`` (``packed_octave``)."""
     import cv2  # noqa: PLC0415
 
     shift = 0.25 if upsample else 0.0
     return [
         cv2.KeyPoint(
-            float(k["x"] + shift), float(k["y"] + shift), float(k["size"]), -1.0,
-            float(k["response"]), int((int(k["octave"]) & 255) | (int(k["layer"]) << 8)),
+            float(k["x"] + shift), float(k["y"] + shift), float(k["size"]), float(k["angle"]),
+            float(k["response"]), int(k["packed_octave"]),
         )
         for k in keypoints
     ]

@@ -120,6 +120,7 @@ def detect_keypoints(
     sigma: float = 1.6,
     upsample: bool = True,
     rgb: bool = False,
+    orientations: bool = True,
 ) -> Dict[str, np.ndarray]: ...
 def keypoint_sites(
     image: _Image,
