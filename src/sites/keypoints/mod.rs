@@ -1,6 +1,6 @@
 //! Keypoint sites: Lowe's difference-of-Gaussian (DoG) scale-space extrema with sub-pixel
 //! refinement, reproducing the detector of OpenCV 4.6's `cv::SIFT` (`sift.dispatch.cpp`,
-//! `sift.simd.hpp`), without descriptors and orientations.
+//! `sift.simd.hpp`), with its orientations (module `orientation`), without descriptors.
 //!
 //! The conventions followed:
 //! * the 8-bit image is converted to float (values 0..255, no fixed-point scaling), optionally
@@ -37,6 +37,14 @@
 //! refinement that wanders farther is redone on patches of the scale space computed around it
 //! (bit for bit the same values). An octave holds the rings, its base and the next octave's
 //! base (a quarter image): at 3840x2160 about 50 MB, against OpenCV's 1.9 GB.
+//!
+//! Orientations: a refined keypoint's histogram is computed on its Gaussian level (not the DoG)
+//! right after the refinement, from the rows the DoG stages keep of their input levels (with
+//! orientations on, the rings of levels `1..=nOctaveLayers` also keep the orientation window,
+//! `cvRound(4.5 * 1.5 sigma_octave)` rows, up to 17 with the defaults, above and below); a window
+//! that is not at hand (a refinement that moved far, a band edge) is redone on a block of the
+//! level computed around the keypoint, with the same values bit for bit, so the angles do not
+//! depend on threads or bands either.
 
 use super::num_threads;
 use crate::error::{checked_mul, Error, Result};
@@ -529,9 +537,11 @@ unsafe fn row_extrema_avx2(
     c
 }
 
-/// Detects DoG keypoints as OpenCV 4.6's `SIFT::detect` does (without orientations, so each
-/// location and scale appears once). Keypoints with identical position and size are merged;
-/// the result is sorted by `x`, then `y`, then `size`.
+/// Detects DoG keypoints as OpenCV 4.6's `SIFT::detect` does: with
+/// [`SiftParams::orientations`], one keypoint per dominant orientation (OpenCV's duplicates),
+/// otherwise one per location and scale (angle -1). Keypoints with identical position, size and
+/// angle are merged (the strongest kept, OpenCV's `removeDuplicatedSorted`), then `n_features`
+/// keeps the strongest (`retainBest`); the result is sorted by `x`, `y`, `size`, `angle`.
 ///
 /// Errors: bad parameters; an image (after the optional upsampling) smaller than the largest
 /// Gaussian kernel of the first octave; sizes that overflow.
