@@ -12,6 +12,9 @@
 //! * the histogram accumulation of `sift.simd.hpp` (AVX-512, 16 lanes): products `w * mag`
 //!   rounded in the blocks of 16 samples, fused into the bin in the tail; the smoothing fused.
 
+// OpenCV's constants as its sources write them.
+#![allow(clippy::excessive_precision)]
+
 /// Bins of the orientation histogram (`SIFT_ORI_HIST_BINS`).
 const BINS: usize = 36;
 /// `SIFT_ORI_RADIUS`: the window radius in units of the keypoint's octave scale.
@@ -33,21 +36,23 @@ pub(super) fn max_radius(sigma: f32, n_layers: usize) -> usize {
     (ORI_RADIUS as f64 * s).ceil() as usize + 1
 }
 
-/// `cv::hal::exp32f` (vector path, which the scalar tail equals on this build).
+/// `cv::hal::exp32f` (vector path, which the scalar tail equals on this build), with `tab` =
+/// [`exp_table`].
 #[inline(always)]
-fn exp_cv(x: f32) -> f32 {
+fn exp_cv(x: f32, tab: &[f32; 64]) -> f32 {
     const A0: f64 = 0.967_037_113_957_233_771_912_584_041_367_200_440_928_8e-2;
     const A4: f32 = (1.000_000_000_000_002_438_532_970_795_181_890_933_776 / A0) as f32;
     const A3: f32 = (0.693_147_180_552_144_819_680_066_961_586_477_314_464_1 / A0) as f32;
     const A2: f32 = (0.240_226_510_951_330_149_010_337_242_268_653_552_657_3 / A0) as f32;
     const A1: f32 = (0.555_033_936_675_312_521_191_532_204_700_466_693_912_8e-1 / A0) as f32;
-    const PRE: f64 = 1.442_695_040_888_963_407_359_924_681_001_9 * 64.0;
+    const PRE: f64 = std::f64::consts::LOG2_E * 64.0;
     const MAXV: f32 = (3000.0 * 64.0 / PRE) as f32;
-    let x = x.max(-MAXV).min(MAXV) * PRE as f32;
-    let xi = x.round_ties_even() as i32;
+    let x = x.clamp(-MAXV, MAXV) * PRE as f32;
+    // SAFETY: |x| <= 3000 * 64, well inside i32.
+    let xi: i32 = unsafe { x.round_ties_even().to_int_unchecked() };
     let xf = (x - xi as f32) * (1.0 / 64.0);
     let t = ((xi >> 6) + 127).clamp(0, 255) as u32;
-    let y = exp_table()[(xi & 63) as usize] * f32::from_bits(t << 23);
+    let y = tab[(xi & 63) as usize] * f32::from_bits(t << 23);
     let mut z = xf + A1;
     z = z.mul_add(xf, A2);
     z = z.mul_add(xf, A3);
@@ -100,6 +105,8 @@ pub(super) struct Scratch {
     dx: Vec<f32>,
     dy: Vec<f32>,
     w: Vec<f32>,
+    mag: Vec<f32>,
+    bin: Vec<u32>,
 }
 
 /// The orientations (degrees, OpenCV's convention) of a keypoint at integer position `(c, r)`
@@ -147,15 +154,23 @@ pub(super) fn orientations<'a>(
                 return false;
             }
             let i = y - r;
-            for (k, x) in (a + 1..b).enumerate() {
-                let j = xlo + k as i64 - c;
-                scratch.dx.push(mid[x + 1] - mid[x - 1]);
-                scratch.dy.push(up[x] - down[x]);
-                scratch.w.push((i * i + j * j) as f32 * expf_scale);
-            }
+            let (jlo, jhi) = (xlo - c, xhi - c);
+            let i2 = (i * i) as i32;
+            scratch.dx.extend(
+                mid[a + 2..=b]
+                    .iter()
+                    .zip(&mid[a..b - 1])
+                    .map(|(p, q)| p - q),
+            );
+            scratch
+                .dy
+                .extend(up[a + 1..b].iter().zip(&down[a + 1..b]).map(|(p, q)| p - q));
+            scratch
+                .w
+                .extend((jlo as i32..=jhi as i32).map(|j| (i2 + j * j) as f32 * expf_scale));
         }
     }
-    let hist = histogram(&scratch.dx, &scratch.dy, &scratch.w);
+    let hist = histogram(scratch);
     let omax = hist.iter().copied().fold(hist[0], f32::max);
     let thr = omax * ORI_PEAK_RATIO;
     for j in 0..BINS {
@@ -182,50 +197,69 @@ pub(super) fn orientations<'a>(
     true
 }
 
-/// The smoothed histogram of the samples (`calcOrientationHist` after the gathering).
-fn histogram(dx: &[f32], dy: &[f32], wexp: &[f32]) -> [f32; BINS] {
+/// The smoothed histogram of the samples (`calcOrientationHist` after the gathering): the
+/// weights replace `scratch.w`.
+fn histogram(scratch: &mut Scratch) -> [f32; BINS] {
+    let len = scratch.dx.len();
+    scratch.mag.resize(len, 0.0);
+    scratch.bin.resize(len, 0);
     #[cfg(target_arch = "x86_64")]
     if crate::filters::has_avx2() {
         // SAFETY: the CPU has AVX2 and FMA.
-        return unsafe { histogram_fma(dx, dy, wexp) };
+        unsafe { samples_fma(scratch) };
+        return accumulate(scratch);
     }
-    histogram_imp(dx, dy, wexp)
+    samples(scratch);
+    accumulate(scratch)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn histogram_fma(dx: &[f32], dy: &[f32], wexp: &[f32]) -> [f32; BINS] {
-    histogram_imp(dx, dy, wexp)
+unsafe fn samples_fma(scratch: &mut Scratch) {
+    samples(scratch)
 }
 
+/// Weight, magnitude and bin of every sample (a loop the compiler vectorizes).
 #[inline(always)]
-fn histogram_imp(dx: &[f32], dy: &[f32], wexp: &[f32]) -> [f32; BINS] {
-    let len = dx.len();
-    let (dy, wexp) = (&dy[..len], &wexp[..len]);
+fn samples(scratch: &mut Scratch) {
+    let len = scratch.dx.len();
+    let tab = exp_table();
+    let (dx, dy) = (&scratch.dx[..len], &scratch.dy[..len]);
+    let (w, mag, bin) = (
+        &mut scratch.w[..len],
+        &mut scratch.mag[..len],
+        &mut scratch.bin[..len],
+    );
     let tail = len < 16;
+    for k in 0..len {
+        let (x, y) = (dx[k], dy[k]);
+        w[k] = exp_cv(w[k], tab);
+        mag[k] = x.mul_add(x, y * y).sqrt();
+        let ori = atan_cv(y, x, tail);
+        // SAFETY: the angle is in [0, 360], its bin in [0, 36].
+        let mut b: i32 = unsafe {
+            (ori * (BINS as f32 / 360.0))
+                .round_ties_even()
+                .to_int_unchecked()
+        };
+        b = if b >= BINS as i32 { b - BINS as i32 } else { b };
+        b = if b < 0 { b + BINS as i32 } else { b };
+        bin[k] = b as u32;
+    }
+}
+
+/// The accumulation and smoothing of the histogram.
+fn accumulate(scratch: &Scratch) -> [f32; BINS] {
+    let len = scratch.dx.len();
+    let (w, mag, bin) = (&scratch.w[..len], &scratch.mag[..len], &scratch.bin[..len]);
     let blocks = len / 16 * 16;
     let mut t = [0f32; BINS + 4];
-    let acc = |k: usize| {
-        let (x, y) = (dx[k], dy[k]);
-        let wt = exp_cv(wexp[k]);
-        let mag = x.mul_add(x, y * y).sqrt();
-        let ori = atan_cv(y, x, tail);
-        let mut bin = (ori * (BINS as f32 / 360.0)).round_ties_even() as i32;
-        if bin >= BINS as i32 {
-            bin -= BINS as i32;
-        }
-        if bin < 0 {
-            bin += BINS as i32;
-        }
-        (bin as usize + 2, wt, mag)
-    };
     for k in 0..blocks {
-        let (b, wt, mag) = acc(k);
-        t[b] += wt * mag;
+        t[bin[k] as usize % BINS + 2] += w[k] * mag[k];
     }
     for k in blocks..len {
-        let (b, wt, mag) = acc(k);
-        t[b] = wt.mul_add(mag, t[b]);
+        let b = bin[k] as usize % BINS + 2;
+        t[b] = w[k].mul_add(mag[k], t[b]);
     }
     t[1] = t[BINS + 1];
     t[0] = t[BINS];
@@ -269,7 +303,7 @@ mod tests {
         }
         for k in 0..200 {
             let x = -(k as f32) * 0.05;
-            let e = exp_cv(x) as f64;
+            let e = exp_cv(x, exp_table()) as f64;
             assert!((e / (x as f64).exp() - 1.0).abs() < 1e-6, "{x}: {e}");
         }
     }
