@@ -300,7 +300,10 @@ fn fifos_and_devices_are_refused_without_blocking() {
         assert_eq!(e.kind(), ErrorKind::Io);
     }
     // A FIFO would block a blocking open forever (the test would hang): the time is a figure.
-    eprintln!("FIFO, /dev/zero and a directory refused in {:?}", t.elapsed());
+    eprintln!(
+        "FIFO, /dev/zero and a directory refused in {:?}",
+        t.elapsed()
+    );
     // A file above max_file_size is refused before it is read.
     let big = dir.join("big.pgm");
     std::fs::write(&big, vec![b'P'; 4096]).unwrap();
