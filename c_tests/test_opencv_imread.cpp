@@ -456,6 +456,27 @@ static void expect_status(const std::string &path, vq_status want, const char *w
     std::printf("  %-44s -> %d: %s\n", what, (int)st, st ? vq_last_error_message() : "ok");
 }
 
+static std::vector<unsigned char> read_bytes(const std::string &path) {
+    std::vector<unsigned char> bytes;
+    FILE *f = std::fopen(path.c_str(), "rb");
+    CHECK(f != nullptr, "cannot read %s", path.c_str());
+    if (!f) return bytes;
+    int c;
+    while ((c = std::fgetc(f)) != EOF) bytes.push_back((unsigned char)c);
+    std::fclose(f);
+    return bytes;
+}
+
+// Writes the first num/den of `bytes` to `path`.
+static void write_prefix(const std::string &path, const std::vector<unsigned char> &bytes,
+                         size_t num, size_t den) {
+    FILE *f = std::fopen(path.c_str(), "wb");
+    CHECK(f != nullptr, "cannot write %s", path.c_str());
+    if (!f) return;
+    std::fwrite(bytes.data(), 1, bytes.size() * num / den, f);
+    std::fclose(f);
+}
+
 static void test_statuses(const std::vector<cv::Mat> &src) {
     std::printf("statuses:\n");
     std::string empty = (g_dir / "empty.png").string();
@@ -463,19 +484,8 @@ static void test_statuses(const std::vector<cv::Mat> &src) {
     expect_status(empty, VQ_STATUS_DECODE, "an empty file");
     std::string good = file("s") + ".png";
     CHECK(cv::imwrite(good, src[0]), "cannot write %s", good.c_str());
-    std::vector<unsigned char> bytes;
-    {
-        FILE *f = std::fopen(good.c_str(), "rb");
-        int c;
-        while ((c = std::fgetc(f)) != EOF) bytes.push_back((unsigned char)c);
-        std::fclose(f);
-    }
     std::string half = (g_dir / "half.png").string();
-    {
-        FILE *f = std::fopen(half.c_str(), "wb");
-        std::fwrite(bytes.data(), 1, bytes.size() / 2, f);
-        std::fclose(f);
-    }
+    write_prefix(half, read_bytes(good), 1, 2);
     expect_status(half, VQ_STATUS_DECODE, "a PNG cut to half its bytes");
     vq_load_options lenient = vq_load_options_default();
     lenient.lenient = true;
@@ -492,19 +502,8 @@ static void test_statuses(const std::vector<cv::Mat> &src) {
     // A JPEG cut before its end: strict refuses it, lenient decodes it as OpenCV does.
     std::string jp = file("t") + ".jpg";
     write_jpeg(jp, src[0], {"", JCS_YCbCr, 2, 2, 75, false, false, false, 0});
-    std::vector<unsigned char> jb;
-    {
-        FILE *f = std::fopen(jp.c_str(), "rb");
-        int c;
-        while ((c = std::fgetc(f)) != EOF) jb.push_back((unsigned char)c);
-        std::fclose(f);
-    }
     std::string cut = (g_dir / "cut.jpg").string();
-    {
-        FILE *f = std::fopen(cut.c_str(), "wb");
-        std::fwrite(jb.data(), 1, jb.size() * 3 / 4, f);
-        std::fclose(f);
-    }
+    write_prefix(cut, read_bytes(jp), 3, 4);
     expect_status(cut, VQ_STATUS_DECODE, "a JPEG cut at 3/4");
     compare("jpeg truncated, lenient (as imread)", cut, false, cv::IMREAD_COLOR, &lenient);
     // The scan limit: a progressive JPEG has 10 scans with jpeg_simple_progression.

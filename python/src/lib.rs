@@ -805,28 +805,14 @@ fn detect_keypoints<'py>(
     d.set_item("y", col(|k| k.y).into_pyarray(py))?;
     d.set_item("sigma", col(|k| k.sigma).into_pyarray(py))?;
     d.set_item("size", col(|k| k.size).into_pyarray(py))?;
-    d.set_item(
-        "octave",
-        kps.iter()
-            .map(|k| k.octave)
-            .collect::<Vec<i32>>()
-            .into_pyarray(py),
-    )?;
-    d.set_item(
-        "layer",
-        kps.iter()
-            .map(|k| k.layer)
-            .collect::<Vec<i32>>()
-            .into_pyarray(py),
-    )?;
+    let int_col = |f: fn(&sites::Keypoint) -> i32| kps.iter().map(f).collect::<Vec<i32>>();
+    d.set_item("octave", int_col(|k| k.octave).into_pyarray(py))?;
+    d.set_item("layer", int_col(|k| k.layer).into_pyarray(py))?;
     d.set_item("response", col(|k| k.response).into_pyarray(py))?;
     d.set_item("angle", col(|k| k.angle).into_pyarray(py))?;
     d.set_item(
         "packed_octave",
-        kps.iter()
-            .map(|k| k.packed_octave)
-            .collect::<Vec<i32>>()
-            .into_pyarray(py),
+        int_col(|k| k.packed_octave).into_pyarray(py),
     )?;
     Ok(d)
 }

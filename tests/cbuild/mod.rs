@@ -297,14 +297,7 @@ pub fn headers_found(headers: &[&str], dir: &Path) -> bool {
 /// Why a peer is unusable, or its compiler and linker flags.
 pub fn peer_flags(p: Peer, dir: &Path) -> Result<Flags, String> {
     match p {
-        Peer::OpenCv => {
-            let cflags = pkg_config(&["--cflags", "opencv4"]);
-            let libs = pkg_config(&["--libs", "opencv4"]);
-            match (cflags, libs) {
-                (Some(c), Some(l)) => Ok((c, l)),
-                _ => Err("`pkg-config --cflags --libs opencv4` fails".into()),
-            }
-        }
+        Peer::OpenCv => pkg_config_flags("opencv4"),
         Peer::Cgal => {
             if headers_found(&["CGAL/version.h", "gmp.h", "mpfr.h"], dir) {
                 Ok((vec![], vec!["-lgmp".into(), "-lmpfr".into()]))
@@ -326,14 +319,18 @@ pub fn peer_flags(p: Peer, dir: &Path) -> Result<Flags, String> {
                 Err("the header jpeglib.h is not found".into())
             }
         }
-        Peer::LibPng => {
-            let cflags = pkg_config(&["--cflags", "libpng"]);
-            let libs = pkg_config(&["--libs", "libpng"]);
-            match (cflags, libs) {
-                (Some(c), Some(l)) => Ok((c, l)),
-                _ => Err("`pkg-config --cflags --libs libpng` fails".into()),
-            }
-        }
+        Peer::LibPng => pkg_config_flags("libpng"),
+    }
+}
+
+/// `pkg-config --cflags` and `--libs` of `package`.
+fn pkg_config_flags(package: &str) -> Result<Flags, String> {
+    match (
+        pkg_config(&["--cflags", package]),
+        pkg_config(&["--libs", package]),
+    ) {
+        (Some(c), Some(l)) => Ok((c, l)),
+        _ => Err(format!("`pkg-config --cflags --libs {package}` fails")),
     }
 }
 
