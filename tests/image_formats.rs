@@ -1,7 +1,8 @@
 //! `GrayImage::load` / `GrayImage::decode` on every enabled format: small images written with the
 //! `image` crate's encoders (TIFF, BMP, lossless WebP, PNG for the 16-bit reference) and a BMP
 //! written by hand, decoded pixel for pixel to the expected gray values: gray as it is, colour
-//! with OpenCV's BGR2GRAY weights (`gray_from_interleaved`), 16-bit samples rounded to 8 bits.
+//! with OpenCV's BGR2GRAY weights (`gray_from_interleaved`), 16-bit samples reduced to their high
+//! byte (libpng's `png_set_strip_16`, as OpenCV's imread).
 
 use image::codecs::{bmp::BmpEncoder, png::PngEncoder, tiff::TiffEncoder, webp::WebPEncoder};
 use image::{ExtendedColorType, ImageEncoder};
@@ -51,9 +52,9 @@ fn ne_bytes(v: &[u16]) -> Vec<u8> {
     v.iter().flat_map(|s| s.to_ne_bytes()).collect()
 }
 
-/// The image crate's (and so the library's) 16 to 8 bit reduction: round(v * 255 / 65535).
+/// The library's 16 to 8 bit reduction, OpenCV's: the high byte.
 fn to8(v: u16) -> u8 {
-    ((v as u32 + 128) / 257) as u8
+    (v >> 8) as u8
 }
 
 #[derive(Clone, Copy, Debug)]

@@ -236,7 +236,7 @@ impl GrayImage {
 
     /// Loads a PNG, JPEG, PNM, TIFF, BMP or WebP file as 8-bit gray, its format recognised from
     /// its first bytes, with strict decoding ([`LoadOptions`] with these `limits`). Gray files
-    /// are taken as they are (16-bit samples rounded to 8 bits, `round(v * 255 / 65535)`);
+    /// are taken as they are (16-bit samples reduced to their high byte, as OpenCV does);
     /// colour files are converted with [`gray_from_interleaved`] (OpenCV's weights, alpha
     /// ignored). Files exceeding `limits` fail with [`ErrorKind::Decode`] before their pixels
     /// are allocated; a file that cannot be opened or read, or that is not a regular file (a
