@@ -379,9 +379,9 @@ typedef struct vq_load_options {
   /**
    * `false` (the default): strict decoding, a truncated or inconsistent file is
    * `VQ_STATUS_DECODE` with a message saying what is wrong (a JPEG without its end marker or
-   * with less entropy-coded data than its frame needs, a PNG CRC error or missing IEND, a
-   * PNM sample above maxval). `true`: lenient, as the decoders are on their own (missing
-   * JPEG rows filled with gray, CRCs unchecked, samples clamped). Metadata (ICC profiles,
+   * with less entropy-coded data than its frame needs, a PNG CRC or Adler-32 error, a PNG
+   * without IEND, a PNM sample above maxval). `true`: lenient, as the decoders are on their
+   * own (missing JPEG rows filled with gray, CRCs and Adler-32 unchecked, samples clamped). Metadata (ICC profiles,
    * text chunks) is skipped unread in both modes. Strict mode also makes libjpeg's warnings
    * (corrupt entropy-coded data) errors.
    */

@@ -131,7 +131,7 @@ fn decode_png(path: &Path) -> Rgb {
     let mut reader = png::Decoder::new(std::io::BufReader::new(file))
         .read_info()
         .unwrap();
-    let mut data = vec![0; reader.output_buffer_size()];
+    let mut data = vec![0; reader.output_buffer_size().unwrap()];
     let info = reader.next_frame(&mut data).unwrap();
     assert_eq!(info.color_type, png::ColorType::Rgb, "{}", path.display());
     assert_eq!(info.bit_depth, png::BitDepth::Eight);

@@ -26,7 +26,7 @@ fn black_png(side: u32) -> Vec<u8> {
         let mut enc = png::Encoder::new(&mut out, side, side);
         enc.set_color(png::ColorType::Grayscale);
         enc.set_depth(png::BitDepth::Eight);
-        enc.set_compression(png::Compression::Best);
+        enc.set_compression(png::Compression::High);
         let mut w = enc.write_header().unwrap();
         let mut s = w.stream_writer().unwrap();
         let row = vec![0u8; side as usize];
@@ -261,6 +261,66 @@ fn png_crc_errors_truncations_and_metadata_bombs() {
     );
     // The metadata chunks are dropped unread (check.rs); the time printed is the figure.
     assert_eq!(decoded, img);
+}
+
+/// CRC-32 of PNG chunks (bitwise; the test's own, independent of the library's).
+fn crc32(data: &[u8]) -> u32 {
+    let mut c = !0u32;
+    for &b in data {
+        c ^= b as u32;
+        for _ in 0..8 {
+            c = if c & 1 != 0 {
+                0xedb8_8320 ^ (c >> 1)
+            } else {
+                c >> 1
+            };
+        }
+    }
+    !c
+}
+
+/// The PNG with its (single) IDAT chunk's data replaced, the chunk's length and CRC rewritten
+/// so that only the zlib stream inside is wrong.
+fn with_idat(png: &[u8], f: impl Fn(&mut Vec<u8>)) -> Vec<u8> {
+    let at = png.windows(4).position(|w| w == b"IDAT").unwrap() - 4;
+    let len = u32::from_be_bytes(png[at..at + 4].try_into().unwrap()) as usize;
+    let mut data = png[at + 8..at + 8 + len].to_vec();
+    f(&mut data);
+    let mut out = png[..at].to_vec();
+    out.extend_from_slice(&(data.len() as u32).to_be_bytes());
+    let mut body = b"IDAT".to_vec();
+    body.extend_from_slice(&data);
+    out.extend_from_slice(&body);
+    out.extend_from_slice(&crc32(&body).to_be_bytes());
+    out.extend_from_slice(&png[at + 12 + len..]);
+    out
+}
+
+#[test]
+fn png_adler32_errors_are_refused_in_strict_mode() {
+    let png = gradient_png(40, 30, &[]);
+    let img = GrayImage::decode(&png).unwrap();
+    let lenient = LoadOptions {
+        lenient: true,
+        ..LoadOptions::default()
+    };
+    assert_eq!(
+        with_idat(&png, |_| {}),
+        png,
+        "the rewriting itself changes nothing"
+    );
+    // A wrong Adler-32 (the last byte of the zlib stream), every CRC right.
+    let bad = with_idat(&png, |d| *d.last_mut().unwrap() ^= 0x01);
+    let e = GrayImage::decode(&bad).unwrap_err();
+    assert_eq!(e.kind(), ErrorKind::Decode, "{e}");
+    eprintln!("wrong Adler-32: {e}");
+    assert_eq!(GrayImage::decode_with_options(&bad, &lenient).unwrap(), img);
+    // The Adler-32 missing (the zlib stream ends after its deflate data).
+    let cut = with_idat(&png, |d| d.truncate(d.len() - 4));
+    let e = GrayImage::decode(&cut).unwrap_err();
+    assert_eq!(e.kind(), ErrorKind::Decode, "{e}");
+    eprintln!("missing Adler-32: {e}");
+    assert_eq!(GrayImage::decode_with_options(&cut, &lenient).unwrap(), img);
 }
 
 #[test]

@@ -1,9 +1,10 @@
 //! Strict checks of image containers, run before the decoders (which are lenient on their own:
-//! zune-jpeg fills the rows of a truncated JPEG with gray, the PNG decoder reads no chunk after
-//! the image data, the PNM decoder clamps samples above maxval).
+//! libjpeg fills the rows of a truncated JPEG with gray, the PNG decoder reads no chunk after
+//! the image data and stops inflating once it has the pixels, the PNM decoder clamps samples
+//! above maxval).
 //!
 //! * PNG: the signature, every chunk inside the file with its CRC-32, IHDR first, IDAT present,
-//!   IEND present. Ancillary chunks except `tRNS` (ICC profiles, text, EXIF, ...) are dropped
+//!   IEND present, the image data's zlib stream complete with its Adler-32. Ancillary chunks except `tRNS` (ICC profiles, text, EXIF, ...) are dropped
 //!   unread, in strict and lenient mode alike, so a compressed metadata bomb is never inflated.
 //! * JPEG: the marker structure from SOI to EOI (every segment inside the file, a frame before
 //!   the first scan, the end marker present), at least one bit of entropy-coded data per block
@@ -62,6 +63,7 @@ pub(crate) fn png_critical_chunks(b: &[u8], strict: bool) -> Check<Option<Vec<u8
     let mut out: Option<Vec<u8>> = None;
     let mut pos = PNG_SIGNATURE.len();
     let (mut seen_idat, mut seen_iend, mut first) = (false, false, true);
+    let mut idat: Vec<&[u8]> = Vec::new();
     while pos < b.len() {
         if b.len() - pos < 12 {
             if strict {
@@ -116,7 +118,12 @@ pub(crate) fn png_critical_chunks(b: &[u8], strict: bool) -> Check<Option<Vec<u8
         } else if let Some(o) = out.as_mut() {
             o.extend_from_slice(&b[pos..end]);
         }
-        seen_idat |= ty == b"IDAT";
+        if ty == b"IDAT" {
+            seen_idat = true;
+            if strict {
+                idat.push(&b[pos + 8..end - 4]);
+            }
+        }
         pos = end;
         if ty == b"IEND" {
             seen_iend = true;
@@ -130,8 +137,55 @@ pub(crate) fn png_critical_chunks(b: &[u8], strict: bool) -> Check<Option<Vec<u8
         if !seen_iend {
             return Err("truncated: no IEND chunk (the file ends early)".into());
         }
+        zlib_stream_complete(&idat)?;
     }
     Ok(out)
+}
+
+const ZLIB_TRUNCATED: &str = "truncated: the image data's zlib stream ends early (its Adler-32 \
+                              checksum or deflate data missing)";
+
+/// Inflates the zlib stream of a PNG's image data to nowhere (a 32 KiB window), to check what
+/// the decoder stops reading before: that the stream ends, with its Adler-32 checksum, within the
+/// IDAT chunks. Data after the end of the stream is ignored, as libpng ignores it.
+fn zlib_stream_complete(parts: &[&[u8]]) -> Check<()> {
+    use miniz_oxide::inflate::core::{decompress, inflate_flags as f, DecompressorOxide};
+    use miniz_oxide::inflate::TINFLStatus as S;
+    let mut state = Box::<DecompressorOxide>::default();
+    let mut window = vec![0u8; 1 << 15];
+    let mut out_pos = 0usize;
+    for (k, part) in parts.iter().enumerate() {
+        let more = if k + 1 < parts.len() {
+            f::TINFL_FLAG_HAS_MORE_INPUT
+        } else {
+            0
+        };
+        let flags = f::TINFL_FLAG_PARSE_ZLIB_HEADER | f::TINFL_FLAG_COMPUTE_ADLER32 | more;
+        let mut input = *part;
+        loop {
+            let (status, read, written) =
+                decompress(&mut state, input, &mut window, out_pos, flags);
+            input = &input[read..];
+            out_pos = (out_pos + written) & (window.len() - 1);
+            match status {
+                S::Done => return Ok(()),
+                S::HasMoreOutput => continue,
+                S::NeedsMoreInput if input.is_empty() => break,
+                S::NeedsMoreInput => continue,
+                S::Adler32Mismatch => {
+                    return Err(
+                        "the image data's Adler-32 checksum is wrong (a corrupt zlib stream)"
+                            .into(),
+                    )
+                }
+                S::FailedCannotMakeProgress => return Err(ZLIB_TRUNCATED.into()),
+                S::BadParam | S::Failed => {
+                    return Err("the image data's zlib stream is corrupt".into())
+                }
+            }
+        }
+    }
+    Err(ZLIB_TRUNCATED.into())
 }
 
 struct Frame {

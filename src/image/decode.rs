@@ -1,9 +1,9 @@
 //! Reading image files: regular files only, decoding limits, strict or lenient decoding, and
-//! the dispatch to the decoders (libjpeg for JPEG, OpenCV's PxM conventions for PBM/PGM/PPM,
-//! the `image` crate for the others).
+//! the dispatch to the decoders (libjpeg for JPEG, the `png` crate for PNG, OpenCV's PxM
+//! conventions for PBM/PGM/PPM, the `image` crate for the others).
 
 use super::convert::{gray_from_interleaved, ChannelOrder};
-use super::{check, jpeg, orientation, pnm, GrayImage};
+use super::{check, jpeg, orientation, png, pnm, GrayImage};
 use crate::error::{Error, ErrorKind, Result};
 use std::path::Path;
 
@@ -138,7 +138,7 @@ pub(super) fn decode_impl(bytes: &[u8], label: &str, options: &LoadOptions) -> R
         Some(image::ImageFormat::Png) => {
             let cleaned = check::png_critical_chunks(bytes, strict)
                 .map_err(|m| Error::new(ErrorKind::Decode, format!("{label}: {m}")))?;
-            decode_with_image_crate(cleaned.as_deref().unwrap_or(bytes), label, options)
+            png::decode(cleaned.as_deref().unwrap_or(bytes), label, options)
         }
         Some(_) => decode_with_image_crate(bytes, label, options),
         None => {
@@ -157,7 +157,7 @@ pub(super) fn decode_impl(bytes: &[u8], label: &str, options: &LoadOptions) -> R
 
 /// The declared size against the decoding limits and the library-wide pixel limit, before any
 /// pixel is allocated.
-fn check_declared(label: &str, limits: &LoadLimits, w: u32, h: u32) -> Result<()> {
+pub(super) fn check_declared(label: &str, limits: &LoadLimits, w: u32, h: u32) -> Result<()> {
     if w > limits.max_width || h > limits.max_height || w as u64 * h as u64 > limits.max_alloc {
         return Err(Error::new(
             ErrorKind::Decode,
@@ -304,9 +304,10 @@ pub struct LoadOptions {
     pub max_file_size: u64,
     /// `false` (the default): strict decoding, a truncated or inconsistent file is an
     /// [`ErrorKind::Decode`] error saying what is wrong (a JPEG without its end marker or with
-    /// less entropy-coded data than its frame needs, a PNG chunk CRC error, a missing IEND,
-    /// a PNM sample above its maxval). `true`: lenient, as the decoders are on their own (a
-    /// truncated JPEG's missing rows filled, CRCs not checked, samples clamped). Strict mode
+    /// less entropy-coded data than its frame needs, a PNG chunk CRC error, a PNG image data
+    /// stream cut short or with a wrong Adler-32, a missing IEND, a PNM sample above its
+    /// maxval). `true`: lenient, as the decoders are on their own (a truncated JPEG's missing
+    /// rows filled, CRCs and Adler-32 not checked, samples clamped). Strict mode
     /// also makes libjpeg's warnings (corrupt entropy-coded data) errors.
     pub lenient: bool,
     /// `false` (the default): a JPEG file's EXIF orientation is applied, as `cv::imread`

@@ -36,6 +36,7 @@ mod convert;
 mod decode;
 mod jpeg;
 mod orientation;
+mod png;
 mod pnm;
 
 pub(crate) use convert::gray_rows_into;
