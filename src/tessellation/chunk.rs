@@ -49,22 +49,19 @@ impl CellChunk {
     /// `tol` (absolute; 0 keeps every edge). Area, perimeter and quality come from the
     /// vertices relative to the site, the stored vertices are the absolute ones.
     pub fn push(&mut self, site: Point, sc: &mut Scratch, tol: f64) {
-        let mut m = measure(&sc.a, tol);
+        // The polygon starts at the edge with the smallest label (labels are distinct within a
+        // cell), so that the stored polygon, and the rounding of the sums over it, do not
+        // depend on which triangulation or thread produced it. It is measured (and stored) in
+        // that rotation without being moved.
+        let mut first = min_label(&sc.a);
+        let mut m = measure(&sc.a, first, tol);
         if m.near_tol {
             collapse::collapse_short_edges(site, &mut sc.a, tol, &mut self.merged, &mut sc.b);
-            m = measure(&sc.a, 0.0);
-        }
-        // Start at the edge with the smallest label (labels are distinct within a cell), so that
-        // the stored polygon, and the rounding of the sums over it, do not depend on which
-        // triangulation or thread produced it.
-        let n = sc.a.len();
-        if let Some(first) = (0..n).min_by_key(|&k| sc.a[k].label) {
-            if first != 0 {
-                sc.a.rotate_left(first);
-                m = measure(&sc.a, 0.0);
-            }
+            first = min_label(&sc.a);
+            m = measure(&sc.a, first, 0.0);
         }
         let poly: &[PVertex] = &sc.a;
+        let n = poly.len();
         let mut area = 0.5 * m.a2;
         // The error of the area from the vertices' errors: each vertex moves the area by at
         // most its error times the distance between its neighbours. Where that bound is loose
@@ -77,7 +74,8 @@ impl CellChunk {
                 self.stats.exact_areas += 1;
             }
         }
-        for v in poly {
+        let (head, tail) = poly.split_at(first);
+        for v in tail.iter().chain(head) {
             self.vertices.push(v.v.abs);
             self.labels.push(v.label);
         }
@@ -87,6 +85,11 @@ impl CellChunk {
         self.quality.push(quality_from_parts(n, area, m.sum_l2));
         self.on_border.push(m.border);
     }
+}
+
+/// The index of the vertex with the smallest label (0 for an empty polygon).
+fn min_label(poly: &[PVertex]) -> usize {
+    (0..poly.len()).min_by_key(|&k| poly[k].label).unwrap_or(0)
 }
 
 /// The measures of a cell polygon from its site-relative vertices.
@@ -102,7 +105,9 @@ struct Measures {
     near_tol: bool,
 }
 
-fn measure(poly: &[PVertex], tol: f64) -> Measures {
+/// The measures of the polygon taken from vertex `first` on (the sums are rounded in that
+/// order).
+fn measure(poly: &[PVertex], first: usize, tol: f64) -> Measures {
     let n = poly.len();
     let mut m = Measures {
         a2: 0.0,
@@ -115,10 +120,14 @@ fn measure(poly: &[PVertex], tol: f64) -> Measures {
     if n == 0 {
         return m;
     }
-    let mut prev = poly[n - 1].v.rel;
+    let at = |k: usize| {
+        let i = first + k;
+        &poly[if i >= n { i - n } else { i }]
+    };
+    let mut prev = at(n - 1).v.rel;
+    let mut cur = at(0);
     for k in 0..n {
-        let cur = &poly[k];
-        let nx = &poly[if k + 1 == n { 0 } else { k + 1 }];
+        let nx = at(if k + 1 == n { 0 } else { k + 1 });
         let (p, q) = (cur.v.rel, nx.v.rel);
         m.a2 += p.cross(q);
         let l2 = (q - p).norm2();
@@ -135,6 +144,7 @@ fn measure(poly: &[PVertex], tol: f64) -> Measures {
                 e.x.abs().max(e.y.abs()) <= tol + 16.0 * f64::EPSILON * mag + f64::MIN_POSITIVE;
         }
         prev = p;
+        cur = nx;
     }
     m
 }
