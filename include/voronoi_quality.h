@@ -31,6 +31,74 @@
 #define VQ_VERSION_STRING "0.1.0"
 
 /**
+ * Estimated peak bytes per pixel of a study (every generator in parallel, the Lloyd density
+ * table, the copies of the image); `vq_limits.max_memory` is checked against it.
+ */
+#define VQ_STUDY_BYTES_PER_PIXEL 128
+
+/**
+ * Estimated peak bytes per pixel of `vq_ssim`.
+ */
+#define VQ_SSIM_BYTES_PER_PIXEL 96
+
+/**
+ * Bytes per pixel of a Lloyd density table (`vq_density_new_*`).
+ */
+#define VQ_DENSITY_BYTES_PER_PIXEL 8
+
+/**
+ * Longest side, in pixels, of a Lloyd density (2^24 - 1).
+ */
+#define VQ_MAX_DENSITY_SIDE 16777215
+
+/**
+ * Estimated peak bytes per pixel of the corner and Canny detectors.
+ */
+#define VQ_DETECTOR_BYTES_PER_PIXEL 48
+
+/**
+ * Estimated peak bytes per pixel of the SIFT keypoint detector.
+ */
+#define VQ_KEYPOINT_BYTES_PER_PIXEL 32
+
+/**
+ * Estimated bytes per site of a tessellation and its summaries.
+ */
+#define VQ_TESSELLATION_BYTES_PER_SITE 1024
+
+/**
+ * Largest Lloyd iteration count (`vq_lloyd` `max_iterations`, `vq_centroid_sites` steps, the
+ * study's Lloyd counts).
+ */
+#define VQ_MAX_LLOYD_ITERATIONS 100000
+
+/**
+ * Largest thread count of a call (`threads` fields, `vq_sites_set_num_threads`).
+ */
+#define VQ_MAX_THREADS 256
+
+/**
+ * Largest Poisson-disk attempt count (candidates tried around each site).
+ */
+#define VQ_MAX_POISSON_ATTEMPTS 10000
+
+/**
+ * Default `vq_limits.max_memory`: 2 GiB.
+ */
+#define VQ_DEFAULT_MAX_MEMORY 2147483648
+
+/**
+ * Default `vq_limits.max_pixels`: 2^24 (4096 x 4096), `VQ_DEFAULT_MAX_MEMORY /
+ * VQ_STUDY_BYTES_PER_PIXEL`: the study of any image the defaults accept fits in 2 GiB.
+ */
+#define VQ_DEFAULT_MAX_PIXELS 16777216
+
+/**
+ * Default `vq_tessellation_options.edge_tolerance`: 1e-14 of the domain's diagonal.
+ */
+#define VQ_DEFAULT_EDGE_TOLERANCE 1e-14
+
+/**
  * Position of upsampled pixel 0 in input pixels (-1/4): OpenCV's `KeyPoint::pt` is a
  * keypoint's `(x, y)` minus this when the image is upsampled (see `vq_keypoint`).
  */
@@ -66,80 +134,6 @@
  * Label of a cell edge lying on the domain side `x = x_min`.
  */
 #define VQ_BORDER_X_MIN -4
-
-/**
- * Estimated peak bytes per pixel of a study (every generator in parallel, the Lloyd density
- * table, the copies of the image), measured with `getrusage` on textured images and rounded
- * up (tests/hostile.rs checks it).
- */
-#define STUDY_BYTES_PER_PIXEL 128
-
-/**
- * Estimated peak bytes per pixel of SSIM (two float copies, five blurred maps, scratch).
- */
-#define SSIM_BYTES_PER_PIXEL 96
-
-/**
- * Bytes per pixel of a Lloyd density table (`(width + 1) * height` entries of 8 bytes: a
- * 32-bit row prefix and a 32-bit column prefix of the fixed-point densities).
- */
-#define DENSITY_BYTES_PER_PIXEL 8
-
-/**
- * Longest side, in pixels, of a Lloyd density (2^24 - 1): the table's 32-bit row and column
- * sums then hold at least 256 levels per pixel, so that 8-bit images are exact.
- */
-#define MAX_DENSITY_SIDE 16777215
-
-/**
- * Estimated peak bytes per pixel of the corner and Canny detectors (float maps, scratch).
- */
-#define DETECTOR_BYTES_PER_PIXEL 48
-
-/**
- * Estimated peak bytes per pixel of the SIFT keypoint detector (its pyramids are built in row
- * bands; 13 bytes a pixel measured).
- */
-#define KEYPOINT_BYTES_PER_PIXEL 32
-
-/**
- * Estimated bytes per site of a tessellation and its summaries (the Delaunay triangulation,
- * the cells' polygons, the per-cell measures).
- */
-#define TESSELLATION_BYTES_PER_SITE 1024
-
-/**
- * Largest Lloyd iteration count (`vq_lloyd` `max_iterations`, `vq_centroid_sites` steps, the
- * study's Lloyd counts).
- */
-#define MAX_LLOYD_ITERATIONS 100000
-
-/**
- * Largest thread count of a call (`threads` fields, `vq_sites_set_num_threads`): 256.
- */
-#define MAX_THREADS 256
-
-/**
- * Largest Poisson-disk attempt count (candidates tried around each site).
- */
-#define MAX_POISSON_ATTEMPTS 10000
-
-/**
- * Default [`Limits::max_memory`]: 2 GiB.
- */
-#define DEFAULT_MAX_MEMORY (2 << 30)
-
-/**
- * Default [`Limits::max_pixels`]: `DEFAULT_MAX_MEMORY / STUDY_BYTES_PER_PIXEL` = 2^24, the
- * pixels of a 4096 x 4096 image: the study of any image the defaults accept fits in 2 GiB.
- */
-#define DEFAULT_MAX_PIXELS (DEFAULT_MAX_MEMORY / STUDY_BYTES_PER_PIXEL)
-
-/**
- * The default [`TessellationOptions::edge_tolerance`]: 1e-14 of the domain's diagonal (about
- * 45 units in the last place of the diagonal).
- */
-#define DEFAULT_EDGE_TOLERANCE 1e-14
 
 /**
  * Status code returned by every fallible `vq_*` function.

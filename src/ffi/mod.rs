@@ -30,6 +30,7 @@
 #![allow(clippy::missing_safety_doc)]
 
 pub mod centroidal;
+pub mod constants;
 pub mod image;
 pub mod keypoints;
 pub mod patterns;
