@@ -292,6 +292,11 @@ for shell in zsh fish; do
   case $shell in zsh) f=$prefix/share/zsh/site-functions/_vq ;; fish) f=$prefix/share/fish/vendor_completions.d/vq.fish ;; esac
   if command -v "$shell" >/dev/null 2>&1; then
     "$shell" -n "$f" || fail "$shell completion syntax"
+    if [ "$shell" = fish ]; then
+      # shellcheck disable=SC2016
+      got=$(fish -c 'source $argv[1]; complete -C "vq st"' "$f" | cut -f1) || fail "the fish completion does not source"
+      [ "$got" = study ] || fail "fish completion of 'vq st': $got"
+    fi
   else
     echo "($shell is not installed: $f not syntax-checked)"
   fi

@@ -10,7 +10,9 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-packages=(libcgal-dev libgmp-dev libmpfr-dev libopencv-dev libvlfeat-dev libjpeg62-turbo-dev libpng-dev pkg-config valgrind cmake python3-skimage)
+# g++ and make (the C/C++ tests, CMake's generator), man-db (groff and man for the man pages),
+# zsh and fish (the completions' checks), python3-venv (the Python tests' venv).
+packages=(libcgal-dev libgmp-dev libmpfr-dev libopencv-dev libvlfeat-dev libjpeg62-turbo-dev libpng-dev pkg-config valgrind cmake make g++ man-db zsh fish python3-skimage python3-venv)
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -12,6 +12,34 @@ use voronoi_quality::image::{GrayImage, LoadOptions};
 use voronoi_quality::limits::{self, Limits};
 use voronoi_quality::ErrorKind;
 
+/// The library-wide limits are process state: `cargo test` runs this file's tests as threads of
+/// one process (nextest as processes). Every test holds this lock, so that one raising the
+/// limits cannot change what another sees, and [`raise_limits`] restores the defaults when the
+/// test ends, even by a panic.
+static LIMITS_LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn lock_limits() -> std::sync::MutexGuard<'static, ()> {
+    let g = LIMITS_LOCK.lock().unwrap_or_else(|e| e.into_inner());
+    limits::set_limits(Limits::default()).unwrap();
+    g
+}
+
+/// Restores the default limits when dropped.
+struct DefaultLimitsOnDrop;
+
+impl Drop for DefaultLimitsOnDrop {
+    fn drop(&mut self) {
+        limits::set_limits(Limits::default()).unwrap();
+    }
+}
+
+/// Sets the library-wide limits until the returned guard is dropped (the caller holds
+/// [`lock_limits`]).
+fn raise_limits(l: Limits) -> DefaultLimitsOnDrop {
+    limits::set_limits(l).unwrap();
+    DefaultLimitsOnDrop
+}
+
 fn tmp_dir(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("vq_hostile_{name}_{}", std::process::id()));
     std::fs::create_dir_all(&d).unwrap();
@@ -101,6 +129,7 @@ fn run_vq(args: &[&std::ffi::OsStr], limit: Duration) -> (Option<i32>, String, D
 
 #[test]
 fn png_bombs_are_refused_from_their_header() {
+    let _lock = lock_limits();
     let dir = tmp_dir("bombs");
     for side in [8192u32, 16384] {
         let bytes = black_png(side);
@@ -130,23 +159,21 @@ fn png_bombs_are_refused_from_their_header() {
 
 #[test]
 fn raised_limits_admit_a_bomb_within_the_budget() {
-    // 8192^2 with the pixel limit raised (nextest runs each test in its own process, so the
-    // library-wide limits of this one do not leak into the others).
+    // 8192^2 with the pixel limit raised (restored when the test ends).
+    let _lock = lock_limits();
     let bytes = black_png(8192);
-    limits::set_limits(Limits {
+    let _restore = raise_limits(Limits {
         max_pixels: 8192 * 8192,
         max_memory: 8 << 30,
-    })
-    .unwrap();
+    });
     let img = GrayImage::decode(&bytes).unwrap();
     assert_eq!((img.width(), img.height()), (8192, 8192));
     assert!(img.as_bytes().iter().all(|&v| v == 0));
     // The study's estimate at this size is 8 GiB: a 4 GiB budget refuses it at once.
-    limits::set_limits(Limits {
+    let _restore = raise_limits(Limits {
         max_pixels: 8192 * 8192,
         max_memory: 4 << 30,
-    })
-    .unwrap();
+    });
     let t = Instant::now();
     let e = voronoi_quality::study::study_tessellations(
         &img.view(),
@@ -163,6 +190,7 @@ fn raised_limits_admit_a_bomb_within_the_budget() {
 
 #[test]
 fn forged_and_truncated_jpegs_are_refused() {
+    let _lock = lock_limits();
     let jpeg = gradient_jpeg(64, 48);
     let good = GrayImage::decode(&jpeg).unwrap();
     assert_eq!((good.width(), good.height()), (64, 48));
@@ -225,6 +253,7 @@ fn forged_and_truncated_jpegs_are_refused() {
 
 #[test]
 fn png_crc_errors_truncations_and_metadata_bombs() {
+    let _lock = lock_limits();
     let png = gradient_png(40, 30, &[]);
     let img = GrayImage::decode(&png).unwrap();
     for cut in 1..png.len() {
@@ -298,6 +327,7 @@ fn with_idat(png: &[u8], f: impl Fn(&mut Vec<u8>)) -> Vec<u8> {
 
 #[test]
 fn png_adler32_errors_are_refused_in_strict_mode() {
+    let _lock = lock_limits();
     let png = gradient_png(40, 30, &[]);
     let img = GrayImage::decode(&png).unwrap();
     let lenient = LoadOptions {
@@ -325,6 +355,7 @@ fn png_adler32_errors_are_refused_in_strict_mode() {
 
 #[test]
 fn pnm_samples_above_maxval_are_refused() {
+    let _lock = lock_limits();
     let pgm = b"P5\n3 2\n200\n\x00\x10\x20\x30\xc9\x50".to_vec();
     let e = GrayImage::decode(&pgm).unwrap_err();
     assert_eq!(e.kind(), ErrorKind::Decode);
@@ -347,6 +378,7 @@ fn pnm_samples_above_maxval_are_refused() {
 #[cfg(unix)]
 #[test]
 fn fifos_and_devices_are_refused_without_blocking() {
+    let _lock = lock_limits();
     let dir = tmp_dir("fifo");
     let fifo = dir.join("pipe.png");
     let c = std::ffi::CString::new(fifo.as_os_str().as_encoded_bytes()).unwrap();
@@ -382,6 +414,7 @@ fn fifos_and_devices_are_refused_without_blocking() {
 #[cfg(unix)]
 #[test]
 fn non_utf8_paths_load_through_c() {
+    let _lock = lock_limits();
     use std::os::unix::ffi::OsStrExt;
     let dir = tmp_dir("path");
     let name = std::ffi::OsStr::from_bytes(b"gradient_\xff\xfe.png");
@@ -400,6 +433,7 @@ fn non_utf8_paths_load_through_c() {
 
 #[test]
 fn caller_sized_allocations_are_errors_not_aborts() {
+    let _lock = lock_limits();
     use voronoi_quality::quality::QualitySummary;
     use voronoi_quality::sites::patterns;
     // `vq tessellate --bins 100000000000000`: the library side of the summary.
@@ -410,11 +444,10 @@ fn caller_sized_allocations_are_errors_not_aborts() {
     let e = patterns::uniform_random(d, i32::MAX as usize, 1).unwrap_err();
     assert_eq!(e.kind(), ErrorKind::LimitExceeded, "{e}");
     // With no limit, the system's refusal is an OutOfMemory error (SIZE_MAX / 16 bins).
-    limits::set_limits(Limits {
+    let _restore = raise_limits(Limits {
         max_pixels: u64::MAX,
         max_memory: u64::MAX,
-    })
-    .unwrap();
+    });
     let e = QualitySummary::from_qualities(&[0.5], &[true], usize::MAX / 16).unwrap_err();
     assert_eq!(e.kind(), ErrorKind::OutOfMemory, "{e}");
 }
@@ -424,6 +457,7 @@ fn caller_sized_allocations_are_errors_not_aborts() {
 #[cfg(unix)]
 #[test]
 fn study_of_the_largest_accepted_image_stays_within_the_budget() {
+    let _lock = lock_limits();
     let l = Limits::default();
     let side = (l.max_pixels as f64).sqrt() as usize;
     assert_eq!(side * side, l.max_pixels as usize);

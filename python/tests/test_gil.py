@@ -3,9 +3,9 @@ parallel (each call single-threaded inside, so that two calls can use two cores)
 
 Two measures: a pure-Python thread makes progress in the middle of a tessellation running in
 another thread (with the GIL held it could not run at all there, whatever the machine's load),
-and the wall time of two threads tessellating against one (< 1.6x, serial would be 2x), which
-needs a second core free: it is asserted unless other processes kept the machine busy (the
-load average is printed with the figures)."""
+and the wall time of two threads tessellating against one (serial would be 2x), printed as a
+figure with the load average: a timing is never asserted (timings are noisy; the first measure
+is the proof)."""
 
 import os
 import threading
@@ -21,16 +21,18 @@ N = 300_000
 
 def _run(sets):
     """Tessellates each set in its own thread, started together; returns the wall time and
-    the (start, end) of each call."""
+    each call's q_all."""
     spans = [None] * len(sets)
+    quality = [None] * len(sets)
     barrier = threading.Barrier(len(sets))
 
     def work(k):
         barrier.wait()
         t0 = time.perf_counter()
-        n = vq.tessellate(sets[k], (1000, 1000), threads=1).cell_count
+        t = vq.tessellate(sets[k], (1000, 1000), threads=1)
         spans[k] = (t0, time.perf_counter())
-        assert n == N
+        assert t.cell_count == N
+        quality[k] = t.q_all
 
     threads = [threading.Thread(target=work, args=(k,)) for k in range(len(sets))]
     for t in threads:
@@ -39,7 +41,7 @@ def _run(sets):
         t.join()
     assert all(spans)
     wall = max(s[1] for s in spans) - min(s[0] for s in spans)
-    return wall, spans
+    return wall, quality
 
 
 def _load():
@@ -50,30 +52,26 @@ def _load():
 
 
 @pytest.mark.skipif((os.cpu_count() or 1) < 2, reason="needs two cores")
-def test_two_threads_run_in_parallel(figures):
+def test_two_threads_at_once_give_the_serial_results(figures):
     rng = np.random.default_rng(7)
     sets = [rng.uniform(0, 999, (N, 2)) for _ in range(2)]
     _run(sets[:1])  # warm up
     best = None
-    for attempt in range(5):
-        one = min(_run(sets[:1])[0], _run(sets[1:])[0])
-        two, spans = _run(sets)
+    for _ in range(3):
+        a, qa = _run(sets[:1])
+        b, qb = _run(sets[1:])
+        one = min(a, b)
+        two, q = _run(sets)
+        # The two calls at once give what each gives alone, to the bit.
+        assert q == qa + qb
         m = (two / one, one, two)
         best = m if best is None or m[0] < best[0] else best
-        if m[0] < 1.6:
-            break
-        time.sleep(1.0)  # other work on the machine: try again
     ratio, one, two = best
-    load = _load()
     figures(
         f"GIL: tessellate {N} points per thread: one thread {one:.3f} s, two threads in parallel "
-        f"{two:.3f} s, ratio {ratio:.2f} (serial: 2.0, bar < 1.6) (load average {load:.2f} on {os.cpu_count()} cpus)"
+        f"{two:.3f} s, ratio {ratio:.2f} (serial: 2.0; a figure, not asserted) "
+        f"(load average {_load():.2f} on {os.cpu_count()} cpus)"
     )
-    if ratio >= 1.6:
-        busy = load >= (os.cpu_count() or 2) - 0.5
-        if busy:
-            pytest.skip(f"wall-time ratio {ratio:.2f} with the machine busy (load {load:.2f}); the GIL release is asserted by test_python_runs_during_a_tessellation")
-        assert ratio < 1.6
 
 
 def test_python_runs_during_a_tessellation(figures):

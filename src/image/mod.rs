@@ -158,11 +158,35 @@ impl<'a> GrayView<'a> {
 }
 
 /// An owned, contiguous 8-bit grayscale image.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Clone, PartialEq, Eq)]
 pub struct GrayImage {
     data: Vec<u8>,
     width: usize,
     height: usize,
+}
+
+/// The size and the first pixels, not the whole buffer (a failing test or a log line must not
+/// print 16 million numbers).
+fn debug_pixels<T: std::fmt::Debug>(
+    f: &mut std::fmt::Formatter<'_>,
+    name: &str,
+    data: &[T],
+    width: usize,
+    height: usize,
+) -> std::fmt::Result {
+    const SHOWN: usize = 16;
+    let head = &data[..data.len().min(SHOWN)];
+    let more = if data.len() > SHOWN { ", ..." } else { "" };
+    write!(
+        f,
+        "{name} {{ width: {width}, height: {height}, data: {head:?}{more} }}"
+    )
+}
+
+impl std::fmt::Debug for GrayImage {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        debug_pixels(f, "GrayImage", &self.data, self.width, self.height)
+    }
 }
 
 impl GrayImage {
@@ -282,11 +306,17 @@ impl GrayImage {
 }
 
 /// An owned float32 map (corner responses), row-major and contiguous.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Clone, PartialEq)]
 pub struct FloatImage {
     data: Vec<f32>,
     width: usize,
     height: usize,
+}
+
+impl std::fmt::Debug for FloatImage {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        debug_pixels(f, "FloatImage", &self.data, self.width, self.height)
+    }
 }
 
 impl FloatImage {
