@@ -2,8 +2,12 @@
 # The C and C++ tests of c_tests/ under the sanitizers and valgrind:
 #   * every c_tests/test_*.c built with -fsanitize=address,undefined (C99, the Makefile's
 #     warnings) and run, then under valgrind (as `make -C c_tests run` does);
-#   * every c_tests/test_*.cpp built with -fsanitize=address,undefined and run, then built
-#     without sanitizers and run under valgrind (memcheck, definite and indirect leaks fail).
+#   * every c_tests/test_*.cpp built with -fsanitize=address,undefined and run; then
+#     test_cpp_wrapper (the library's C++ API) built without sanitizers and run under valgrind
+#     (memcheck, definite and indirect leaks fail); the OpenCV/VLFeat comparisons under valgrind
+#     only with VQ_VALGRIND_ALL=1 (hours: the peer's code), the CGAL ones never (valgrind rounds
+#     to nearest where CGAL's interval arithmetic sets directed rounding: CGAL's answers are
+#     wrong under valgrind).
 # The library is the release build of this worktree (cargo build --release first, which this
 # script runs). Usage: scripts/sanitize.sh [test_name...]   (default: all)
 set -euo pipefail
@@ -49,6 +53,24 @@ for src in c_tests/test_*.cpp; do
   else
     echo "FAILED: $name does not build"; failed=1; continue
   fi
+  case "$name" in
+    test_cgal_*)
+      # CGAL's filtered predicates and exact constructions compute intervals with the FPU's
+      # directed rounding modes, which valgrind does not emulate (it rounds to nearest): CGAL's
+      # own answers are wrong under valgrind (measured: 32 comparisons of test_cgal_exact fail
+      # under valgrind, none natively or under ASan). The library's side runs under valgrind in
+      # the C tests and test_cpp_wrapper.
+      echo "== $name (C++, valgrind): not run: valgrind does not model the rounding modes CGAL's interval arithmetic sets"
+      continue ;;
+    test_cpp_wrapper) ;;
+    *)
+      # The OpenCV and VLFeat comparisons spend their time in the peer's code, which valgrind
+      # slows 50 to 800 times (hours); VQ_VALGRIND_ALL=1 runs them too.
+      if [ "${VQ_VALGRIND_ALL:-0}" != 1 ]; then
+        echo "== $name (C++, valgrind): skipped (the peer's code under valgrind takes hours; VQ_VALGRIND_ALL=1 runs it)"
+        continue
+      fi ;;
+  esac
   echo "== $name (C++, valgrind)"
   c++ $cxxflags -O2 "$src" -o "$build/$name.vg" $libs
   $valgrind "$build/$name.vg" || { echo "FAILED: $name (valgrind)"; failed=1; }
