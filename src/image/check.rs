@@ -16,35 +16,10 @@
 
 type Check<T> = std::result::Result<T, String>;
 
-const fn crc_table() -> [u32; 256] {
-    let mut t = [0u32; 256];
-    let mut n = 0;
-    while n < 256 {
-        let mut c = n as u32;
-        let mut k = 0;
-        while k < 8 {
-            c = if c & 1 != 0 {
-                0xedb8_8320 ^ (c >> 1)
-            } else {
-                c >> 1
-            };
-            k += 1;
-        }
-        t[n] = c;
-        n += 1;
-    }
-    t
-}
-
-static CRC_TABLE: [u32; 256] = crc_table();
-
-/// CRC-32 (ISO 3309, as PNG uses it).
+/// CRC-32 (ISO 3309, as PNG uses it), by `crc32fast` (the implementation the png crate uses,
+/// with SIMD folding).
 pub(crate) fn crc32(data: &[u8]) -> u32 {
-    let mut c = 0xffff_ffffu32;
-    for &b in data {
-        c = CRC_TABLE[((c ^ b as u32) & 0xff) as usize] ^ (c >> 8);
-    }
-    c ^ 0xffff_ffff
+    crc32fast::hash(data)
 }
 
 fn be32(b: &[u8]) -> u32 {
@@ -145,43 +120,44 @@ pub(crate) fn png_critical_chunks(b: &[u8], strict: bool) -> Check<Option<Vec<u8
 const ZLIB_TRUNCATED: &str = "truncated: the image data's zlib stream ends early (its Adler-32 \
                               checksum or deflate data missing)";
 
-/// Inflates the zlib stream of a PNG's image data to nowhere (a 32 KiB window), to check what
-/// the decoder stops reading before: that the stream ends, with its Adler-32 checksum, within the
-/// IDAT chunks. Data after the end of the stream is ignored, as libpng ignores it.
+/// Inflates the zlib stream of a PNG's image data to nowhere (a sliding 32 KiB window), to
+/// check what the decoder stops reading before: that the stream ends, with its Adler-32
+/// checksum, within the IDAT chunks. Data after the end of the stream is ignored, as libpng
+/// ignores it. `fdeflate` is the png crate's own inflater.
 fn zlib_stream_complete(parts: &[&[u8]]) -> Check<()> {
-    use miniz_oxide::inflate::core::{decompress, inflate_flags as f, DecompressorOxide};
-    use miniz_oxide::inflate::TINFLStatus as S;
-    let mut state = Box::<DecompressorOxide>::default();
-    let mut window = vec![0u8; 1 << 15];
-    let mut out_pos = 0usize;
+    use fdeflate::{DecompressionError as E, Decompressor};
+    const WINDOW: usize = 1 << 15;
+    let mut d = Decompressor::new();
+    let mut out = vec![0u8; 4 * WINDOW];
+    let mut pos = 0usize;
     for (k, part) in parts.iter().enumerate() {
-        let more = if k + 1 < parts.len() {
-            f::TINFL_FLAG_HAS_MORE_INPUT
-        } else {
-            0
-        };
-        let flags = f::TINFL_FLAG_PARSE_ZLIB_HEADER | f::TINFL_FLAG_COMPUTE_ADLER32 | more;
+        let last = k + 1 == parts.len();
         let mut input = *part;
         loop {
-            let (status, read, written) =
-                decompress(&mut state, input, &mut window, out_pos, flags);
-            input = &input[read..];
-            out_pos = (out_pos + written) & (window.len() - 1);
-            match status {
-                S::Done => return Ok(()),
-                S::HasMoreOutput => continue,
-                S::NeedsMoreInput if input.is_empty() => break,
-                S::NeedsMoreInput => continue,
-                S::Adler32Mismatch => {
+            if pos > out.len() - WINDOW {
+                // Keep the last 32 KiB (the longest back-reference) and write after them.
+                out.copy_within(pos - WINDOW..pos, 0);
+                pos = WINDOW;
+            }
+            match d.read(input, &mut out, pos, last) {
+                Ok((read, written)) => {
+                    input = &input[read..];
+                    pos += written;
+                    if d.is_done() {
+                        return Ok(());
+                    }
+                    if input.is_empty() && written == 0 {
+                        break;
+                    }
+                }
+                Err(E::WrongChecksum) => {
                     return Err(
                         "the image data's Adler-32 checksum is wrong (a corrupt zlib stream)"
                             .into(),
                     )
                 }
-                S::FailedCannotMakeProgress => return Err(ZLIB_TRUNCATED.into()),
-                S::BadParam | S::Failed => {
-                    return Err("the image data's zlib stream is corrupt".into())
-                }
+                Err(E::InsufficientInput) => return Err(ZLIB_TRUNCATED.into()),
+                Err(e) => return Err(format!("the image data's zlib stream is corrupt: {e:?}")),
             }
         }
     }

@@ -3,8 +3,9 @@
 //! 16-bit samples reduced to their high byte (`png_set_strip_16`), alpha ignored, colour
 //! converted to gray with OpenCV's weights.
 //!
-//! In strict mode the zlib stream's Adler-32 checksum and every chunk's CRC-32 are verified (the
-//! `image` crate's PNG decoder verifies neither the Adler-32 nor, after the image data, any CRC);
+//! In strict mode every chunk's CRC-32 and the zlib stream's Adler-32 have been verified before
+//! (`check.rs`: the PNG decoders stop reading once they have the pixels, so they miss a stream
+//! cut before its checksum and any chunk after the image data), so the decoder checks neither;
 //! lenient mode ignores both. Text and ICC chunks are never inflated.
 
 use super::convert::{gray_from_interleaved, ChannelOrder};
@@ -31,7 +32,9 @@ pub(super) fn decode(bytes: &[u8], label: &str, options: &LoadOptions) -> Result
         ::png::Limits { bytes: max_bytes },
     );
     decoder.set_transformations(::png::Transformations::EXPAND | ::png::Transformations::STRIP_16);
-    decoder.ignore_checksums(options.lenient);
+    // Strict mode has verified every CRC and the Adler-32 already (check.rs); lenient mode
+    // ignores them.
+    decoder.ignore_checksums(true);
     decoder.set_ignore_text_chunk(true);
     decoder.set_ignore_iccp_chunk(true);
     let mut reader = decoder
