@@ -45,6 +45,8 @@ for src in c_tests/test_*.cpp; do
   name="$(basename "$src" .cpp)"; want "$name" || continue
   extra=""
   [ "$name" = test_vlfeat_keypoints ] && extra="-lvl"
+  # (test_opencv_imread writes its corpus with libjpeg and libpng)
+  [ "$name" = test_opencv_imread ] && extra="$(pkg-config --libs libpng libjpeg)"
   cxxflags="-std=c++17 -Wall -Wextra -O1 -g -DCGAL_NDEBUG $inc $cv_cflags"
   libs="$ldlibs $cv_libs -lgmp -lmpfr -lpthread $extra"
   echo "== $name (C++, ASan+UBSan)"
