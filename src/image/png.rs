@@ -43,6 +43,12 @@ pub(super) fn decode(bytes: &[u8], label: &str, options: &LoadOptions) -> Result
     let (w, h) = reader.info().size();
     check_declared(label, limits, w, h)?;
     let (color, depth) = reader.output_color_type();
+    if depth != ::png::BitDepth::Eight {
+        return Err(Error::new(
+            ErrorKind::Internal,
+            format!("{label}: the PNG decoder gives {depth:?}-bit samples, not 8"),
+        ));
+    }
     let size = reader.output_buffer_size().ok_or_else(|| {
         Error::new(
             ErrorKind::Decode,
@@ -64,12 +70,6 @@ pub(super) fn decode(bytes: &[u8], label: &str, options: &LoadOptions) -> Result
     let frame = reader
         .next_frame(&mut buf)
         .map_err(|e| fail("cannot decode the image data", e))?;
-    if depth != ::png::BitDepth::Eight {
-        return Err(Error::new(
-            ErrorKind::Internal,
-            format!("{label}: the PNG decoder gave {depth:?}-bit samples, not 8"),
-        ));
-    }
     let (w, h, line) = (w as usize, h as usize, frame.line_size);
     use ::png::ColorType as C;
     match color {
