@@ -105,6 +105,14 @@ pub fn corner_response_into(
     let (w, h) = (view.width(), view.height());
     for y in 0..h {
         let row = &out[y * out_stride..y * out_stride + w];
+        // A branch-free count first (a vector loop); the position only when one is found.
+        let non_finite = row
+            .iter()
+            .map(|v| u32::from(v.to_bits() & 0x7f80_0000 == 0x7f80_0000))
+            .sum::<u32>();
+        if non_finite == 0 {
+            continue;
+        }
         if let Some(x) = row.iter().position(|v| !v.is_finite()) {
             return Err(Error::non_finite(format!(
                 "the corner response at pixel ({x}, {y}) is {}, not finite{}",
@@ -297,6 +305,7 @@ fn run_band_generic<const FMA: bool>(
     };
     let pad = cfg.bs - 1;
     let mut vsum = vec![0f64; 3 * (w + pad)];
+    let mut scratch = ResponseScratch::new(w);
     let mut rows: Vec<usize> = Vec::with_capacity(cfg.bs);
     for y in y0..y1 {
         rows.clear();
@@ -335,7 +344,7 @@ fn run_band_generic<const FMA: bool>(
             }
         }
         let dst = &mut out[(y - y0) * stride..(y - y0) * stride + w];
-        response_row(cfg, &vsum, w + pad, y, dst);
+        response_row(cfg, &vsum, w + pad, y, &mut scratch, dst);
     }
 }
 
@@ -428,28 +437,55 @@ fn cov_row<const FMA: bool>(band: &mut Band<'_, '_>, cfg: &Config, r: usize) {
     band.cov = cov;
 }
 
+/// Scratch rows of [`response_row`]: a double accumulator and the three box sums in float.
+struct ResponseScratch {
+    acc: Vec<f64>,
+    sums: Vec<f32>,
+}
+
+impl ResponseScratch {
+    fn new(w: usize) -> Self {
+        ResponseScratch {
+            acc: vec![0.0; w],
+            sums: vec![0.0; 3 * w],
+        }
+    }
+}
+
+/// The horizontal box sums of the three vertical-sum rows (in double, in OpenCV's order
+/// `((v[x] + v[x+1]) + v[x+2]) + ...`, rounded to float once), then the response. Whole-row
+/// passes so that each loop is a plain vector loop.
 #[inline(always)]
-fn response_row(cfg: &Config, vsum: &[f64], vlen: usize, y: usize, dst: &mut [f32]) {
+fn response_row(
+    cfg: &Config,
+    vsum: &[f64],
+    vlen: usize,
+    y: usize,
+    scratch: &mut ResponseScratch,
+    dst: &mut [f32],
+) {
     let w = cfg.w;
     let bs = cfg.bs;
-    let (va, vb, vc) = (
-        &vsum[..vlen],
-        &vsum[vlen..2 * vlen],
-        &vsum[2 * vlen..3 * vlen],
-    );
-    let hsum = |v: &[f64], x: usize| -> f32 {
-        let mut s = v[x];
+    let ResponseScratch { acc, sums } = scratch;
+    for ch in 0..3 {
+        let v = &vsum[ch * vlen..(ch + 1) * vlen];
+        acc.copy_from_slice(&v[..w]);
         for i in 1..bs {
-            s += v[x + i];
+            for (s, &t) in acc.iter_mut().zip(&v[i..i + w]) {
+                *s += t;
+            }
         }
-        s as f32
-    };
+        for (o, &s) in sums[ch * w..(ch + 1) * w].iter_mut().zip(acc.iter()) {
+            *o = s as f32;
+        }
+    }
+    let (sa, rest) = sums.split_at(w);
+    let (sb, sc) = rest.split_at(w);
     match cfg.measure {
         CornerMeasure::MinEigenVal => {
-            for (x, d) in dst.iter_mut().enumerate() {
-                let a = hsum(va, x) * 0.5;
-                let b = hsum(vb, x);
-                let c = hsum(vc, x) * 0.5;
+            for (((d, &a), &b), &c) in dst.iter_mut().zip(sa).zip(sb).zip(sc) {
+                let a = a * 0.5;
+                let c = c * 0.5;
                 let t = a - c;
                 let t = b * b + t * t;
                 *d = (a + c) - t.sqrt();
@@ -459,15 +495,13 @@ fn response_row(cfg: &Config, vsum: &[f64], vlen: usize, y: usize, dst: &mut [f3
             let kf = k as f32;
             let base = y * w;
             let split8 = cfg.harris_lane8_end.saturating_sub(base).min(w);
-            for (x, d) in dst[..split8].iter_mut().enumerate() {
-                let (a, b, c) = (hsum(va, x), hsum(vb, x), hsum(vc, x));
+            for (((d, &a), &b), &c) in dst[..split8].iter_mut().zip(sa).zip(sb).zip(sc) {
                 let t = a + c;
                 *d = (a * c - b * b) - kf * (t * t);
             }
-            for (x, d) in dst.iter_mut().enumerate().skip(split8) {
-                let (a, b, c) = (hsum(va, x), hsum(vb, x), hsum(vc, x));
-                let i = base + x;
-                *d = if i < cfg.harris_lane4_end {
+            for x in split8..w {
+                let (a, b, c) = (sa[x], sb[x], sc[x]);
+                dst[x] = if base + x < cfg.harris_lane4_end {
                     let t = a + c;
                     (a * c - b * b) - kf * t * t
                 } else {
