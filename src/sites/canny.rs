@@ -428,7 +428,6 @@ fn nms_band_generic(
         l2: p.l2_gradient,
     };
     let zero = vec![0i32; w + 2];
-    const TG22: i32 = 13573;
     for y in y0..y1 {
         for r in [y.wrapping_sub(1), y, y + 1] {
             if r < h && !rows.grad.has(r) {
@@ -450,53 +449,82 @@ fn nms_band_generic(
             &zero[..]
         };
         let mrow = &mut band[(y - y0) * ms..(y - y0 + 1) * ms];
-        let base = ((y + 1) * ms) as u32;
-        let mut j0 = 0;
-        while j0 < w {
-            // Skip runs of 16 pixels with no magnitude above the low threshold.
-            let j1 = (j0 + 16).min(w);
-            if !mag_a[j0 + 1..j1 + 1]
-                .iter()
-                .fold(false, |acc, &m| acc | (m > low))
-            {
-                mrow[j0 + 1..j1 + 1].fill(1);
-                j0 = j1;
-                continue;
-            }
-            for j in j0..j1 {
-                let m = mag_a[j + 1];
-                let mut v = 1u8;
-                if m > low {
-                    let xs = dx[j];
-                    let ys = dy[j];
-                    let x = xs.abs();
-                    let yy = ys.abs() << 15;
-                    let tg22x = x * TG22;
-                    let keep = if yy < tg22x {
-                        m > mag_a[j] && m >= mag_a[j + 2]
-                    } else {
-                        let tg67x = tg22x + (x << 16);
-                        if yy > tg67x {
-                            m > mag_p[j + 1] && m >= mag_n[j + 1]
-                        } else {
-                            let s: isize = if (xs ^ ys) < 0 { -1 } else { 1 };
-                            let jj = j as isize + 1;
-                            m > mag_p[(jj - s) as usize] && m > mag_n[(jj + s) as usize]
-                        }
-                    };
-                    if keep {
-                        if m > high {
-                            v = 2;
-                            seeds.push(base + j as u32 + 1);
-                        } else {
-                            v = 0;
-                        }
+        suppress_row(mag_p, mag_a, mag_n, dx, dy, low, high, &mut mrow[1..w + 1]);
+        // The seeds (edges above the high threshold), found 32 bytes at a time.
+        let base = ((y + 1) * ms + 1) as u32;
+        let row = &mrow[1..w + 1];
+        for (c, chunk) in row.chunks(32).enumerate() {
+            if chunk.iter().fold(false, |acc, &v| acc | (v == 2)) {
+                for (i, &v) in chunk.iter().enumerate() {
+                    if v == 2 {
+                        seeds.push(base + (c * 32 + i) as u32);
                     }
                 }
-                mrow[j + 1] = v;
             }
-            j0 = j1;
         }
+    }
+}
+
+/// Non-maximum suppression of one row, branch-free so that it is one vector loop: 1 not an
+/// edge, 0 a candidate (a local maximum above `low`), 2 a local maximum above `high`.
+///
+/// `mag_*` are the magnitudes of the rows above, at and below, with a zero on each side
+/// (`w + 2` values); `dx`, `dy` the row's derivatives. The direction is OpenCV's: horizontal
+/// when `|dy| 2^15 < |dx| tan(22.5) 2^15`, vertical when above `|dx| tan(67.5) 2^15`, else the
+/// diagonal whose sign is that of `dx dy`; the maximum is strict against the first neighbour
+/// and, horizontally and vertically, non-strict against the second.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn suppress_row(
+    mag_p: &[i32],
+    mag_a: &[i32],
+    mag_n: &[i32],
+    dx: &[i32],
+    dy: &[i32],
+    low: i32,
+    high: i32,
+    out: &mut [u8],
+) {
+    const TG22: i32 = 13573;
+    let w = out.len();
+    let (mag_p, mag_a, mag_n) = (&mag_p[..w + 2], &mag_a[..w + 2], &mag_n[..w + 2]);
+    let (dx, dy) = (&dx[..w], &dy[..w]);
+    for j in 0..w {
+        let m = mag_a[j + 1];
+        let (xs, ys) = (dx[j], dy[j]);
+        let x = xs.wrapping_abs();
+        let yy = ys.wrapping_abs() << 15;
+        let tg22x = x.wrapping_mul(TG22);
+        let tg67x = tg22x.wrapping_add(x << 16);
+        let horizontal = yy < tg22x;
+        let vertical = !horizontal && yy > tg67x;
+        let diagonal = !horizontal && !vertical;
+        let same_sign = (xs ^ ys) >= 0;
+        // Every neighbour loaded, then selected (no load under a branch: a vector loop).
+        let (left, right) = (mag_a[j], mag_a[j + 2]);
+        let (up_left, up, up_right) = (mag_p[j], mag_p[j + 1], mag_p[j + 2]);
+        let (down_left, down, down_right) = (mag_n[j], mag_n[j + 1], mag_n[j + 2]);
+        let diag_first = if same_sign { up_left } else { up_right };
+        let diag_second = if same_sign { down_right } else { down_left };
+        let first = if horizontal {
+            left
+        } else if vertical {
+            up
+        } else {
+            diag_first
+        };
+        let second = if horizontal {
+            right
+        } else if vertical {
+            down
+        } else {
+            diag_second
+        };
+        // `m > second` on the diagonal is `m >= second + 1`: no magnitude is 2^31 - 1 (L1 ones
+        // are below 2^17, and a sum of two squares is never 3 mod 4).
+        let keep = (m > low) & (m > first) & (m >= second.wrapping_add(i32::from(diagonal)));
+        let strong = m > high;
+        out[j] = if keep { u8::from(strong) * 2 } else { 1 };
     }
 }
 
