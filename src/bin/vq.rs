@@ -86,6 +86,8 @@ enum Generate {
     },
 }
 
+#[path = "vq/decimal.rs"]
+mod decimal;
 #[path = "vq/output.rs"]
 mod output;
 #[path = "vq/study.rs"]

@@ -311,24 +311,27 @@ pub fn run(a: TessellateArgs) -> Result<(), Failure> {
 /// The per-cell CSV of `vq tessellate --cells` and `vq study --out`: one row per cell (in cell
 /// order); only the header for `None`.
 pub fn write_cells(t: Option<&Tessellation>, w: &mut impl Write) -> std::io::Result<()> {
-    writeln!(
-        w,
-        "cell,site_x,site_y,vertices,area,perimeter,quality,on_border"
-    )?;
+    use super::decimal::{push_f64, push_usize};
+    let mut line = Vec::with_capacity(160);
+    line.extend_from_slice(b"cell,site_x,site_y,vertices,area,perimeter,quality,on_border\n");
     for (i, c) in t.into_iter().flat_map(|t| t.cells()).enumerate() {
-        writeln!(
-            w,
-            "{i},{},{},{},{},{},{},{}",
-            c.site.x,
-            c.site.y,
-            c.vertices.len(),
-            c.area,
-            c.perimeter,
-            c.quality,
-            c.on_border as u8
-        )?;
+        // The numbers as `Display` writes them (see decimal.rs), a line at a time.
+        push_usize(&mut line, i);
+        for v in [c.site.x, c.site.y] {
+            line.push(b',');
+            push_f64(&mut line, v);
+        }
+        line.push(b',');
+        push_usize(&mut line, c.vertices.len());
+        for v in [c.area, c.perimeter, c.quality] {
+            line.push(b',');
+            push_f64(&mut line, v);
+        }
+        line.extend_from_slice(if c.on_border { b",1\n" } else { b",0\n" });
+        w.write_all(&line)?;
+        line.clear();
     }
-    Ok(())
+    w.write_all(&line)
 }
 
 /// `--edge-tolerance`: a fraction in [0, 1e-3].
