@@ -29,7 +29,7 @@ pub fn push_f64(out: &mut Vec<u8>, v: f64) {
                 (body.len() - 1 - z.min(body.len() - 1), z as i64 - 1)
             }
         };
-        let even = body[last].is_ascii_digit() && body[last] % 2 == 0;
+        let even = body[last].is_ascii_digit() && body[last].is_multiple_of(2);
         if even && lowest_bit_exponent(v) == Some(p) {
             let digits: Vec<u8> = body[..=last]
                 .iter()
@@ -85,7 +85,10 @@ pub fn push_f64(out: &mut Vec<u8>, v: f64) {
     // zmij rounds a tie between two shortest candidates to the even last digit, `Display`
     // away from zero: at an exact midpoint between D and D + 1 (D's last digit even), write
     // D + 1 as `Display` does. The digit is at most 8: no carry.
-    if n > 0 && digits[n - 1] % 2 == 0 && is_midpoint(v.abs(), &digits[..n], point - n as i64 - 1) {
+    if n > 0
+        && digits[n - 1].is_multiple_of(2)
+        && is_midpoint(v.abs(), &digits[..n], point - n as i64 - 1)
+    {
         digits[n - 1] += 1;
     }
     // The layout of `Display`: no exponent, no trailing zeros after the point.
