@@ -449,33 +449,54 @@ fn nms_band_generic(
             &zero[..]
         };
         let mrow = &mut band[(y - y0) * ms..(y - y0 + 1) * ms];
-        suppress_row(mag_p, mag_a, mag_n, dx, dy, low, high, &mut mrow[1..w + 1]);
-        // The seeds (edges above the high threshold), found 32 bytes at a time.
         let base = ((y + 1) * ms + 1) as u32;
-        let row = &mrow[1..w + 1];
-        for (c, chunk) in row.chunks(32).enumerate() {
-            if chunk.iter().fold(false, |acc, &v| acc | (v == 2)) {
-                for (i, &v) in chunk.iter().enumerate() {
-                    if v == 2 {
-                        seeds.push(base + (c * 32 + i) as u32);
+        let out = &mut mrow[1..w + 1];
+        // Spans of 32 pixels: one with no magnitude above `low` (most of a smooth image) is
+        // all "not an edge"; the others go through the vector loop, then give their seeds.
+        let mut j0 = 0;
+        while j0 < w {
+            let j1 = (j0 + 32).min(w);
+            let span = &mut out[j0..j1];
+            if !mag_a[j0 + 1..j1 + 1]
+                .iter()
+                .fold(false, |acc, &m| acc | (m > low))
+            {
+                span.fill(1);
+            } else {
+                suppress_span(
+                    &mag_p[j0..j1 + 2],
+                    &mag_a[j0..j1 + 2],
+                    &mag_n[j0..j1 + 2],
+                    &dx[j0..j1],
+                    &dy[j0..j1],
+                    low,
+                    high,
+                    span,
+                );
+                if span.iter().fold(false, |acc, &v| acc | (v == 2)) {
+                    for (i, &v) in span.iter().enumerate() {
+                        if v == 2 {
+                            seeds.push(base + (j0 + i) as u32);
+                        }
                     }
                 }
             }
+            j0 = j1;
         }
     }
 }
 
-/// Non-maximum suppression of one row, branch-free so that it is one vector loop: 1 not an
-/// edge, 0 a candidate (a local maximum above `low`), 2 a local maximum above `high`.
+/// Non-maximum suppression of a span of a row, branch-free so that it is one vector loop: 1
+/// not an edge, 0 a candidate (a local maximum above `low`), 2 a local maximum above `high`.
 ///
-/// `mag_*` are the magnitudes of the rows above, at and below, with a zero on each side
-/// (`w + 2` values); `dx`, `dy` the row's derivatives. The direction is OpenCV's: horizontal
+/// `mag_*` are the magnitudes of the rows above, at and below from one pixel left of the span
+/// to one right (`w + 2` values, zero outside the image); `dx`, `dy` the span's derivatives. The direction is OpenCV's: horizontal
 /// when `|dy| 2^15 < |dx| tan(22.5) 2^15`, vertical when above `|dx| tan(67.5) 2^15`, else the
 /// diagonal whose sign is that of `dx dy`; the maximum is strict against the first neighbour
 /// and, horizontally and vertically, non-strict against the second.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn suppress_row(
+fn suppress_span(
     mag_p: &[i32],
     mag_a: &[i32],
     mag_n: &[i32],
