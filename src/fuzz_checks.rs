@@ -280,13 +280,16 @@ pub fn check_c_api(data: &[u8]) -> Result<(), String> {
                     ),
                     1 => crate::ffi::patterns::vq_sites_square_grid(&d, f(&mut b), &mut out),
                     2 => crate::ffi::patterns::vq_sites_hexagonal_lattice(&d, f(&mut b), &mut out),
-                    // A radius of at least 2 (at most about 60,000 sites in the largest
-                    // domain): a radius of 0.5 over 1024 x 380 is a second of legitimate
-                    // work natively and over 30 s under the fuzzer's sanitizer (two saved
-                    // inputs), time the fuzzer should spend elsewhere.
+                    // A radius of at least 2 and at least sqrt(area / 30000) (at most about
+                    // 30,000 sites): a radius of 0.5 over 1024 x 380 is a second of
+                    // legitimate work natively and over 30 s under the fuzzer's sanitizer,
+                    // radius 2 over 1024 x 1024 3.3 s under the sanitizer and 39 s on a loaded
+                    // machine (saved inputs), time the fuzzer should spend elsewhere.
                     _ => crate::ffi::patterns::vq_sites_poisson_disk(
                         &d,
-                        f(&mut b).max(2.0),
+                        f(&mut b)
+                            .max(2.0)
+                            .max((d.x_max.abs().min(1e6) * d.y_max.abs().min(1e6) / 3e4).sqrt()),
                         1 + b.u8() as usize % 40,
                         7,
                         &mut out,
