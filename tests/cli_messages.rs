@@ -247,3 +247,44 @@ fn tall_images_get_smaller_pictures() {
     let (w, h) = image::image_dimensions(&overlay).unwrap();
     assert_eq!((w, h), (14 * 8, 4096 * 8));
 }
+
+#[test]
+fn a_closed_pipe_ends_vq_quietly() {
+    // `vq tessellate --random 200000 --cells /dev/stdout | head -n 1`: the reader goes away
+    // after one line of megabytes (more than a pipe holds), so vq's later writes fail.
+    use std::io::{BufRead, BufReader};
+    use std::process::Stdio;
+    let mut child = vq()
+        .args(["tessellate", "--random", "200000", "--cells", "/dev/stdout"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("run vq");
+    let mut first = String::new();
+    BufReader::new(child.stdout.take().unwrap())
+        .read_line(&mut first)
+        .unwrap();
+    let out = child.wait_with_output().unwrap();
+    let err = text(&out.stderr);
+    assert!(!first.is_empty());
+    // Ended by SIGPIPE, as `head` expects of a Unix tool: no message, no panic.
+    use std::os::unix::process::ExitStatusExt;
+    assert_eq!(out.status.signal(), Some(13), "{:?}: {err}", out.status);
+    assert!(err.is_empty(), "{err}");
+}
+
+#[test]
+fn generators_are_checked_by_name_and_generate_names_itself() {
+    let out = run(&["study", "--generators", "corner,bogus"]);
+    assert_eq!(out.status.code(), Some(2));
+    let e = text(&out.stderr);
+    assert!(
+        e.contains("bogus") && e.contains("possible values: corner"),
+        "{e}"
+    );
+    // Names are case-insensitive.
+    let out = run(&["study", FACE, "--generators", "Corner", "--centroidal", "0"]);
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+    let out = run(&["generate", "--help"]);
+    assert!(text(&out.stdout).contains("Usage: vq generate <COMMAND>"));
+}

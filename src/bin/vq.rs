@@ -144,8 +144,17 @@ fn generate(what: Generate) -> Result<(), Failure> {
 }
 
 fn main() -> ExitCode {
+    // Output into a closed pipe (`vq study | head`) ends the process quietly, as it does for
+    // other Unix tools, instead of a panic on the failed write.
+    #[cfg(unix)]
+    // SAFETY: restoring the default disposition of SIGPIPE before any thread exists.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let r = if std::env::args_os().nth(1).is_some_and(|a| a == "generate") {
-        let g = GenerateCli::parse_from(std::env::args_os().skip(1));
+        // "vq generate" as the program name of its usage and errors.
+        let args = std::iter::once("vq generate".into()).chain(std::env::args_os().skip(2));
+        let g = GenerateCli::parse_from(args);
         generate(g.what)
     } else {
         let cli = Cli::parse();

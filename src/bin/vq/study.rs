@@ -22,6 +22,13 @@ use voronoi_quality::study::{
 };
 use voronoi_quality::Error;
 
+/// The values `--generators` accepts (and the shells complete): every generator's name and
+/// `all` (a test checks them against `Generator::ALL`).
+const GENERATOR_NAMES: [&str; 12] = [
+    "corner", "harris", "edge", "keypoint", "dominant", "modal", "extrema", "random", "grid",
+    "hex", "poisson", "all",
+];
+
 #[derive(Args)]
 #[command(
     after_help = "Exit status: 0 every image and generator ran; 1 some image or generator \
@@ -40,7 +47,8 @@ pub struct StudyArgs {
     /// Comma-separated generators: corner, harris, edge, keypoint, dominant, modal, extrema,
     /// random, grid, hex, poisson (or `all`). Default: the study file's, else the paper's
     /// corner, edge, dominant, keypoint.
-    #[arg(long, value_delimiter = ',')]
+    #[arg(long, value_delimiter = ',', ignore_case = true, hide_possible_values = true,
+          value_parser = clap::builder::PossibleValuesParser::new(GENERATOR_NAMES))]
     generators: Option<Vec<String>>,
     /// Lloyd step counts of the centroid-site rows, e.g. `0,1,3,10` (0 alone: none); the same as
     /// `--set lloyd.steps=...`. Default 1. All counts come from one run of the largest.
@@ -1022,4 +1030,17 @@ fn compare_images(a: CompareArgs) -> Result<(), String> {
         println!("ssim map written to {}", path.display());
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn generator_names_are_every_generator_and_all() {
+        let mut names: Vec<&str> = voronoi_quality::study::Generator::ALL
+            .iter()
+            .map(|g| g.name())
+            .collect();
+        names.push("all");
+        assert_eq!(names, super::GENERATOR_NAMES);
+    }
 }
