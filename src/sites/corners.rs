@@ -324,14 +324,21 @@ fn run_band_generic<const FMA: bool>(
         for ch in 0..3 {
             let v = &mut vsum[ch * (w + pad)..(ch + 1) * (w + pad)];
             let inner = &mut v[cfg.anchor..cfg.anchor + w];
-            let first = &band.cov.row(rows[0])[ch * w..(ch + 1) * w];
-            for (o, &a) in inner.iter_mut().zip(first) {
-                *o = a as f64;
-            }
-            for &r in &rows[1..] {
-                let src = &band.cov.row(r)[ch * w..(ch + 1) * w];
-                for (o, &a) in inner.iter_mut().zip(src) {
-                    *o += a as f64;
+            let row = |k: usize| &band.cov.row(rows[k])[ch * w..(ch + 1) * w];
+            if cfg.bs == 3 {
+                // The common block size in one pass: the same sums, in the same order.
+                let (r0, r1, r2) = (row(0), row(1), row(2));
+                for (((o, &a), &b), &c) in inner.iter_mut().zip(r0).zip(r1).zip(r2) {
+                    *o = (a as f64 + b as f64) + c as f64;
+                }
+            } else {
+                for (o, &a) in inner.iter_mut().zip(row(0)) {
+                    *o = a as f64;
+                }
+                for k in 1..rows.len() {
+                    for (o, &a) in inner.iter_mut().zip(row(k)) {
+                        *o += a as f64;
+                    }
                 }
             }
             for i in 0..cfg.anchor {
@@ -469,13 +476,22 @@ fn response_row(
     let ResponseScratch { acc, sums } = scratch;
     for ch in 0..3 {
         let v = &vsum[ch * vlen..(ch + 1) * vlen];
+        let out = &mut sums[ch * w..(ch + 1) * w];
+        if bs == 3 {
+            // One pass for the common block size (the same sums in the same order).
+            let (v0, v1, v2) = (&v[..w], &v[1..w + 1], &v[2..w + 2]);
+            for (((o, &a), &b), &c) in out.iter_mut().zip(v0).zip(v1).zip(v2) {
+                *o = ((a + b) + c) as f32;
+            }
+            continue;
+        }
         acc.copy_from_slice(&v[..w]);
         for i in 1..bs {
             for (s, &t) in acc.iter_mut().zip(&v[i..i + w]) {
                 *s += t;
             }
         }
-        for (o, &s) in sums[ch * w..(ch + 1) * w].iter_mut().zip(acc.iter()) {
+        for (o, &s) in out.iter_mut().zip(acc.iter()) {
             *o = s as f32;
         }
     }
