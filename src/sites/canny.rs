@@ -473,12 +473,14 @@ fn nms_band_generic(
                     high,
                     span,
                 );
-                if span.iter().fold(false, |acc, &v| acc | (v == 2)) {
-                    for (i, &v) in span.iter().enumerate() {
-                        if v == 2 {
-                            seeds.push(base + (j0 + i) as u32);
-                        }
-                    }
+                // A bit per strong pixel of the span, then its set bits.
+                let mut strong = span
+                    .iter()
+                    .enumerate()
+                    .fold(0u32, |m, (i, &v)| m | (u32::from(v == 2) << i));
+                while strong != 0 {
+                    seeds.push(base + (j0 + strong.trailing_zeros() as usize) as u32);
+                    strong &= strong - 1;
                 }
             }
             j0 = j1;
