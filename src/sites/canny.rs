@@ -224,12 +224,22 @@ fn edge_map(view: &GrayView<'_>, params: &CannyParams) -> Result<(Vec<u8>, usize
         ms as isize,
         ms as isize + 1,
     ];
+    // Every index on the stack is an interior pixel of the map (a seed, or a candidate: the
+    // one-pixel border is 1, never a candidate), so its eight neighbours are inside the map.
+    debug_assert!(stack.iter().all(|&i| {
+        let (x, y) = (i as usize % ms, i as usize / ms);
+        x >= 1 && x <= w && y >= 1 && y <= h
+    }));
+    let cells = map.as_mut_ptr();
     while let Some(i) = stack.pop() {
         for &o in &offs {
             let n = (i as isize + o) as usize;
-            if map[n] == 0 {
-                map[n] = 2;
-                stack.push(n as u32);
+            // SAFETY: `i` is interior (above), so `n = i + o` is in `0..map.len()`.
+            unsafe {
+                if *cells.add(n) == 0 {
+                    *cells.add(n) = 2;
+                    stack.push(n as u32);
+                }
             }
         }
     }
