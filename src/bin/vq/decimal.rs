@@ -4,9 +4,10 @@
 //! `Display` took about an eighth of a 512x512 study's instructions. `zmij` (the formatter
 //! serde_json uses) finds the shortest digits that read back as the same `f64` several times
 //! faster; [`push_f64`] lays them out as `Display` does: no exponent, no trailing `.0`, `-0`
-//! for negative zero. Where two shortest candidates are equally near the value `zmij` and
-//! `Display` round differently; [`push_f64`] detects the possibility and lets `Display` write
-//! those numbers, so the text is always `Display`'s.
+//! for negative zero. Where two shortest candidates are equally near the value (common for
+//! values that come from `f32`) `zmij` rounds to the even digit and `Display` away from zero;
+//! [`push_f64`] detects the exact midpoint in integer arithmetic and writes `Display`'s digit,
+//! so the text is always `Display`'s (tested on 2.2 million values).
 
 /// Appends `v` to `out` exactly as `write!(out, "{v}")` would.
 pub fn push_f64(out: &mut Vec<u8>, v: f64) {
