@@ -305,7 +305,7 @@ fn run_band_generic<const FMA: bool>(
     };
     let pad = cfg.bs - 1;
     let mut vsum = vec![0f64; 3 * (w + pad)];
-    let mut scratch = ResponseScratch::new(w);
+    let mut scratch = ResponseScratch::new(w, cfg.bs);
     let mut rows: Vec<usize> = Vec::with_capacity(cfg.bs);
     for y in y0..y1 {
         rows.clear();
@@ -444,16 +444,17 @@ fn cov_row<const FMA: bool>(band: &mut Band<'_, '_>, cfg: &Config, r: usize) {
     band.cov = cov;
 }
 
-/// Scratch rows of [`response_row`]: a double accumulator and the three box sums in float.
+/// Scratch rows of [`response_row`]: a double accumulator (block sizes other than 3, which
+/// sums in one pass without it) and the three box sums in float.
 struct ResponseScratch {
     acc: Vec<f64>,
     sums: Vec<f32>,
 }
 
 impl ResponseScratch {
-    fn new(w: usize) -> Self {
+    fn new(w: usize, bs: usize) -> Self {
         ResponseScratch {
-            acc: vec![0.0; w],
+            acc: vec![0.0; if bs == 3 { 0 } else { w }],
             sums: vec![0.0; 3 * w],
         }
     }
