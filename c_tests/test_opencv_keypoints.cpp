@@ -16,12 +16,15 @@
 // vq_keypoints_detect with n_features = n, keypoint for keypoint (orientation duplicates
 // included): a keypoint matches when the other side has one at the same position (1e-3 px),
 // size (relative 1e-4) and angle (1e-3 degrees, circularly). Bars: recall and precision >= 99%
-// for every n and real image. The angle error of the keypoints matched by position and size
-// (the nearest angle) is printed: its maximum over the pairs within 1 degree, and the share
-// within 1e-3 degrees. The synthetic image is printed without a bar: its blobs are rotationally
+// for every n and image, and every keypoint matched by position and size (the nearest angle
+// within 1 degree) within 1e-3 degrees; the largest angle error and the share within 1e-3
+// degrees are printed. The synthetic image is held to the same bars: its blobs are rotationally
 // symmetric, so their orientation histograms are flat but for rounding and their peaks (about 6
-// per blob) are decided by the last bits of the Gaussian levels, which differ from OpenCV's by
-// about 1e-6 relative (the positions agree to about 3e-5 px, not bit for bit).
+// per blob) are decided by the last bits of the Gaussian levels. They match because the levels
+// are OpenCV's bit for bit (the kernel taps of getGaussianKernel, every tap of the horizontal
+// pass in turn, the vertical pass in symmetric pairs, fused multiply-adds as OpenCV's AVX2 path);
+// the angles of 2026-12-21 differed by at most 3.8e-5 degrees (about an ulp of float at 300
+// degrees, from the orientation histogram's float sums), positions by 0.
 //
 // Also prints q_all of the keypoint-site tessellation of astronaut_face_181x241.png, ours beside
 // OpenCV's. Exits non-zero when a bar is missed.
@@ -134,20 +137,18 @@ static void oriented_comparison(const std::vector<std::pair<std::string, cv::Mat
                 if (ci.nearest_angle(p) <= 1e-3) prec++;
             double recall = cv_kps.empty() ? 1.0 : (double)rec / (double)cv_kps.size();
             double precision = ours.empty() ? 1.0 : (double)prec / (double)ours.size();
-            const bool symmetric = im.first.rfind("synthetic", 0) == 0;
-            bool ok = symmetric || (recall >= 0.99 && precision >= 0.99);
+            bool ok = recall >= 0.99 && precision >= 0.99 && close == pairs;
             std::printf("%-28s %5d %7zu %7zu %7.2f%% %7.2f%% %10.2e %10.2e %8.2f%% %s\n", im.first.c_str(), n,
                         cv_kps.size(), ours.size(), 100 * recall, 100 * precision, max_err,
                         pairs ? sum_err / (double)pairs : 0.0, pairs ? 100.0 * (double)close / (double)pairs : 100.0,
-                        symmetric ? "(no bar)" : ok ? "ok" : "FAIL");
+                        ok ? "ok" : "FAIL");
             if (!ok) failures++;
-            if (symmetric) continue;
             worst_recall = std::min(worst_recall, recall);
             worst_precision = std::min(worst_precision, precision);
             worst_angle = std::max(worst_angle, max_err);
         }
     }
-    std::printf("real images: worst recall %.4f, worst precision %.4f, largest angle error of a position-size pair "
+    std::printf("all images: worst recall %.4f, worst precision %.4f, largest angle error of a position-size pair "
                 "%.2e deg\n",
                 worst_recall, worst_precision, worst_angle);
 }

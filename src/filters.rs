@@ -216,8 +216,11 @@ pub(crate) fn row_chunks(height: usize, parts: usize, min_rows: usize) -> Vec<(u
 }
 
 /// OpenCV's Gaussian kernel for a float image blurred with `GaussianBlur(src, dst, Size(),
-/// sigma, sigma)`: size `cvRound(sigma * 8 + 1) | 1`, taps `exp(-x^2 / (2 sigma^2))` in float32,
-/// normalised to sum 1 (`getGaussianKernel(ksize, sigma, CV_32F)`).
+/// sigma, sigma)`: size `cvRound(sigma * 8 + 1) | 1` and OpenCV 4's bit-exact taps
+/// (`getGaussianKernel(ksize, sigma, CV_32F)`): the outer taps `exp(-x^2 / (8 sigma^2))` at
+/// `x = 1 - n, 3 - n, ..` (twice the offset) in double, their sum doubled plus the centre's 1,
+/// each tap times `1 / sum` in double and only then rounded to float. `c_tests/
+/// test_opencv_keypoints.cpp` compares the taps with OpenCV's for 100,000 sigmas.
 pub fn gaussian_kernel_f32(sigma: f64) -> Result<Vec<f32>> {
     if !(sigma.is_finite() && sigma > 0.0) {
         return Err(Error::invalid(format!(
@@ -225,17 +228,21 @@ pub fn gaussian_kernel_f32(sigma: f64) -> Result<Vec<f32>> {
         )));
     }
     let n = ((sigma * 8.0 + 1.0).round_ties_even() as usize) | 1;
-    let scale2x = -0.5 / (sigma * sigma);
-    let mut k: Vec<f32> = (0..n)
+    let half = n / 2;
+    let scale2x = -0.125 / (sigma * sigma);
+    let outer: Vec<f64> = (0..half)
         .map(|i| {
-            let x = i as f64 - (n - 1) as f64 * 0.5;
-            (scale2x * x * x).exp() as f32
+            let x = (2 * i) as f64 + 1.0 - n as f64;
+            (x * x * scale2x).exp()
         })
         .collect();
-    let sum: f64 = k.iter().map(|&v| v as f64).sum();
-    let inv = 1.0 / sum;
-    for v in &mut k {
-        *v = (*v as f64 * inv) as f32;
+    let sum = outer.iter().sum::<f64>() * 2.0 + 1.0;
+    let mul = 1.0 / sum;
+    let mut k = vec![mul as f32; n];
+    for (i, &t) in outer.iter().enumerate() {
+        let v = (t * mul) as f32;
+        k[i] = v;
+        k[n - 1 - i] = v;
     }
     Ok(k)
 }
@@ -327,10 +334,11 @@ pub(crate) fn fill_pad(
     }
 }
 
-/// Horizontal pass of a symmetric kernel over a padded row: `out[x] = half[0] pad[x + r] +
-/// sum_j half[j] (pad[x + r - j] + pad[x + r + j])`, `r = half.len() - 1`, `pad.len() >=
-/// out.len() + 2 r`. Each tap is one fused multiply-add on FMA CPUs (OpenCV's symmetric
-/// kernel order: centre first, then the pairs outwards).
+/// Horizontal pass of a symmetric kernel over a padded row: `out[x] = sum_k kern[k] pad[x +
+/// k]`, `k = 0 ..= 2 r` from the left, `kern[k] = half[|k - r|]`, `r = half.len() - 1`,
+/// `pad.len() >= out.len() + 2 r`. Each tap is one fused multiply-add on FMA CPUs, in OpenCV's
+/// order for float rows of more than 5 taps (`RowVec_32f`: every tap in turn, not the pairs of
+/// the vertical pass), so the sums are OpenCV's bit for bit.
 pub(crate) fn hblur(isa: Isa, pad: &[f32], half: &[f32], out: &mut [f32]) {
     assert!(!half.is_empty() && pad.len() >= out.len() + 2 * (half.len() - 1));
     match isa {
@@ -418,9 +426,10 @@ fn madd<const FMA: bool>(k: f32, x: f32, acc: f32) -> f32 {
 fn hblur_generic<const FMA: bool>(pad: &[f32], half: &[f32], out: &mut [f32]) {
     let r = half.len() - 1;
     for (x, o) in out.iter_mut().enumerate() {
-        let mut v = half[0] * pad[x + r];
-        for (j, &kj) in half.iter().enumerate().skip(1) {
-            v = madd::<FMA>(kj, pad[x + r - j] + pad[x + r + j], v);
+        let taps = &pad[x..x + 2 * r + 1];
+        let mut v = half[r] * taps[0];
+        for (k, &p) in taps.iter().enumerate().skip(1) {
+            v = madd::<FMA>(half[k.abs_diff(r)], p, v);
         }
         *o = v;
     }
@@ -459,20 +468,19 @@ macro_rules! simd_row_kernels {
                 let r = half.len() - 1;
                 let p = pad.as_ptr();
                 let o = out.as_mut_ptr();
+                let tap = |k: usize| *half.get_unchecked(k.abs_diff(r));
                 let mut x = 0;
                 while x + BLOCK * $w <= n {
                     let mut acc: [$v; BLOCK] = [$set1(0.0); BLOCK];
-                    let k0 = $set1(half[0]);
+                    let k0 = $set1(tap(0));
                     for (v, a) in acc.iter_mut().enumerate() {
-                        *a = $mul(k0, $loadu(p.add(x + r + v * $w)));
+                        *a = $mul(k0, $loadu(p.add(x + v * $w)));
                     }
-                    for j in 1..=r {
-                        let kj = $set1(*half.get_unchecked(j));
-                        let lo = p.add(x + r - j);
-                        let hi = p.add(x + r + j);
+                    for k in 1..=2 * r {
+                        let kk = $set1(tap(k));
+                        let q = p.add(x + k);
                         for (v, a) in acc.iter_mut().enumerate() {
-                            let s = $add($loadu(lo.add(v * $w)), $loadu(hi.add(v * $w)));
-                            *a = $fmadd(kj, s, *a);
+                            *a = $fmadd(kk, $loadu(q.add(v * $w)), *a);
                         }
                     }
                     for (v, a) in acc.iter().enumerate() {
@@ -481,19 +489,17 @@ macro_rules! simd_row_kernels {
                     x += BLOCK * $w;
                 }
                 while x + $w <= n {
-                    let mut a = $mul($set1(half[0]), $loadu(p.add(x + r)));
-                    for j in 1..=r {
-                        let s = $add($loadu(p.add(x + r - j)), $loadu(p.add(x + r + j)));
-                        a = $fmadd($set1(*half.get_unchecked(j)), s, a);
+                    let mut a = $mul($set1(tap(0)), $loadu(p.add(x)));
+                    for k in 1..=2 * r {
+                        a = $fmadd($set1(tap(k)), $loadu(p.add(x + k)), a);
                     }
                     $storeu(o.add(x), a);
                     x += $w;
                 }
                 for xx in x..n {
-                    let mut v = half[0] * *p.add(xx + r);
-                    for j in 1..=r {
-                        let s = *p.add(xx + r - j) + *p.add(xx + r + j);
-                        v = half.get_unchecked(j).mul_add(s, v);
+                    let mut v = tap(0) * *p.add(xx);
+                    for k in 1..=2 * r {
+                        v = tap(k).mul_add(*p.add(xx + k), v);
                     }
                     *o.add(xx) = v;
                 }
@@ -752,6 +758,45 @@ mod tests {
         assert_eq!(k[0], k[k.len() - 1]);
         assert!(gaussian_kernel_f32(0.0).is_err());
         assert!(gaussian_kernel_f32(f64::NAN).is_err());
+    }
+
+    /// The taps of OpenCV 4.6's `getGaussianKernel(cvRound(8 sigma + 1) | 1, sigma, CV_32F)`
+    /// (printed by OpenCV on 2026-12-21) for the sigmas SIFT uses: the base blur with and without
+    /// the upsampling, the level blurs of 3 layers at sigma 1.6 and of 4 layers at 2.0, and 0.7
+    /// and 5.5. Entries are (sigma's bits, the left half up to the centre tap).
+    #[test]
+    fn gaussian_kernel_taps_are_opencvs() {
+        #[rustfmt::skip]
+        const GOLDEN: &[(u64, &[u32])] = &[
+            (0x3ff3fbe720000000, &[0x38ddd952, 0x3af825b8, 0x3c9234fd, 0x3db581b9, 0x3e6d6298, 0x3ea389e6]),
+            (0x3ff85161a0000000, &[0x38e3508a, 0x3a99a73b, 0x3c06bc1e, 0x3d1943ba, 0x3de22a81, 0x3e587979, 0x3e8664dd]),
+            (0x3ff39ed0f5bdc455, &[0x38a76fd6, 0x3ad0a03d, 0x3c85aeef, 0x3db03687, 0x3e6ee6fe, 0x3ea691b2]),
+            (0x3ff8b85a179c4fed, &[0x390fc865, 0x3ab40040, 0x3c14382a, 0x3d208e6a, 0x3de4cae5, 0x3e567243, 0x3e84353b]),
+            (0x3fff25394ade1d65, &[0x3838c8a9, 0x39a72d49, 0x3ae8546e, 0x3bf7fb5c, 0x3ccb4ae0, 0x3d7fffdd, 0x3df79882, 0x3e37ec06, 0x3e51dd7e]),
+            (0x40039ed0f5bdc455, &[0x3827705b, 0x394b1a53, 0x3a50a0e3, 0x3b357aea, 0x3c05af59, 0x3ca6c9a4, 0x3d303713, 0x3d9da8dc, 0x3deee7bc, 0x3e1948e0, 0x3e269236]),
+            (0x4008b85a179c4fed, &[0x379b5026, 0x388fc81f, 0x396fbe10, 0x3a33ffe9, 0x3af369c2, 0x3b9437e2, 0x3c228e8c, 0x3ca08e1d, 0x3d0ecf5d, 0x3d64ca77, 0x3da50bb5, 0x3dd671db, 0x3dfaec87, 0x3e0434fb]),
+            (0x3ff49852f983efdc, &[0x392bf05e, 0x3b227a4c, 0x3ca7ed9c, 0x3dbdd44f, 0x3e6ab336, 0x3e9eb00a]),
+            (0x3ff87de2a6aea961, &[0x38fc00b7, 0x3aa4b31a, 0x3c0c7ee6, 0x3d1c6dc6, 0x3de35410, 0x3e5798f8, 0x3e8570bb]),
+            (0x3ffd203138f6c825, &[0x376b438f, 0x390d6107, 0x3a7b5016, 0x3ba52dc9, 0x3ca091e7, 0x3d66db88, 0x3df57355, 0x3e40fc33, 0x3e606a81]),
+            (0x4001517a7bdb3893, &[0x38086c48, 0x395131ea, 0x3a819278, 0x3b81aab0, 0x3c51a750, 0x3d08ebf8, 0x3d907a29, 0x3df64f77, 0x3e299d4c, 0x3e3cb646]),
+            (0x40049852f983efdb, &[0x378d0c50, 0x38abf024, 0x39b43cfa, 0x3aa27a16, 0x3b7be7a1, 0x3c27ed63, 0x3cc08890, 0x3d3dd40f, 0x3da0f2ba, 0x3deab2e7, 0x3e1327c2, 0x3e1eafd4]),
+            (0x40087de2a6aea961, &[0x387c025c, 0x3956e562, 0x3a24b42d, 0x3ae2eb72, 0x3b8c7fd1, 0x3c1c602e, 0x3c9c6ecb, 0x3d0ca738, 0x3d63558c, 0x3da52007, 0x3dd79a60, 0x3dfd05df, 0x3e05719a]),
+            (0x3fe6666666666666, &[0x38757856, 0x3c1d98b8, 0x3e525449, 0x3f11e16a]),
+            (0x4016000000000000, &[0x37cc206a, 0x384fc017, 0x38cc901f, 0x3942dfec, 0x39b39bcb, 0x3a2027cd, 0x3a8a2a60, 0x3ae6a350, 0x3b3a3da9, 0x3b917ff2, 0x3bdbf30f, 0x3c20d747, 0x3c6395bb, 0x3c9bc6eb, 0x3cce5158, 0x3d042f6b, 0x3d23df01, 0x3d448bde, 0x3d641246, 0x3d800605, 0x3d8b0db1, 0x3d921f5d, 0x3d948ece]),
+        ];
+        for &(bits, half) in GOLDEN {
+            let sigma = f64::from_bits(bits);
+            let k = gaussian_kernel_f32(sigma).unwrap();
+            assert_eq!(k.len(), 2 * half.len() - 1, "sigma {sigma}");
+            for (i, &want) in half.iter().enumerate() {
+                assert_eq!(k[i].to_bits(), want, "sigma {sigma}, tap {i}");
+                assert_eq!(
+                    k[k.len() - 1 - i].to_bits(),
+                    want,
+                    "sigma {sigma}, tap -{i}"
+                );
+            }
+        }
     }
 
     /// The separable blur of a whole image with the row kernels, as the keypoint pyramid runs

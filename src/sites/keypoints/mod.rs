@@ -174,7 +174,8 @@ fn level_sigmas(p: &SiftParams) -> Vec<f64> {
     let mut sig = vec![p.sigma; n + 3];
     let k = 2f64.powf(1.0 / n as f64);
     for (i, s) in sig.iter_mut().enumerate().skip(1) {
-        let prev = k.powi(i as i32 - 1) * p.sigma;
+        // `pow`, as OpenCV (`powi` multiplies, which differs in the last bit for some `i`).
+        let prev = k.powf((i - 1) as f64) * p.sigma;
         let total = prev * k;
         *s = (total * total - prev * prev).sqrt();
     }
