@@ -64,7 +64,19 @@ fn main() {
         .collect();
     for (w, h, n) in cases {
         let name = format!("{w}x{h}/{n}");
-        if !filter.is_empty() && !filter.iter().any(|f| name.contains(f.as_str())) {
+        // A filter naming a case exactly selects that case alone (`3840x2160/10000` would
+        // otherwise also match `3840x2160/100000`).
+        let exact = filter
+            .iter()
+            .any(|f| cases.iter().any(|&(a, b, c)| *f == format!("{a}x{b}/{c}")));
+        let selected = |f: &String| {
+            if exact {
+                name == *f
+            } else {
+                name.contains(f.as_str())
+            }
+        };
+        if !filter.is_empty() && !filter.iter().any(selected) {
             continue;
         }
         let img: Vec<u8> = (0..w * h)
@@ -85,7 +97,7 @@ fn main() {
             };
             let r = std::hint::black_box(lloyd(&sites, &d, &opts).unwrap());
             println!(
-                "{name}: one step, energy {:.6e}, q_all {:.6}, {:.2} table bytes/pixel",
+                "{name}: one step, energy {:.17e}, q_all {:.17}, {:.2} table bytes/pixel",
                 r.steps[0].energy,
                 r.steps[0].q_all,
                 d.table_bytes() as f64 / (w * h) as f64

@@ -737,10 +737,40 @@ fn index(v: f64, max: f64) -> usize {
     unsafe { c.to_int_unchecked::<u32>() as usize }
 }
 
+/// Requests the table entry of every row the edge `p -> q` crosses (where the edge meets the
+/// row's centre line), so that the cache misses of a later walk overlap: the walk jumps to a
+/// new row of the table at every step in y, and the table is far larger than the caches.
+#[inline(always)]
+fn prefetch_edge(t: &TableView, p: Point, q: Point) {
+    let dy = q.y - p.y;
+    if dy == 0.0 || dy.is_nan() {
+        return;
+    }
+    let w1 = t.width + 1;
+    let imax = (t.width - 1) as f64;
+    let jmax = (t.height - 1) as f64;
+    let (ya, yb) = if dy > 0.0 { (p.y, q.y) } else { (q.y, p.y) };
+    let ja = index(ya + 0.5, jmax);
+    let jb = index(yb + 0.5, jmax);
+    let slope = (q.x - p.x) / dy;
+    for j in ja..=jb {
+        let x = p.x + (j as f64 - p.y) * slope;
+        let i = index(x + 0.5, imax);
+        prefetch(t.table.as_ptr().wrapping_add(j * w1 + i));
+    }
+}
+
 /// Adds `∮ G dy` and `-∮ H dx` along the edge `p -> q` to `acc`, piece by piece of the pixel
 /// grid.
 #[inline]
 fn edge_integral(t: &TableView, p: Point, q: Point, out: &mut Acc) {
+    prefetch_edge(t, p, q);
+    edge_integral_walk(t, p, q, out);
+}
+
+/// [`edge_integral`] without the prefetch (for callers that requested the rows earlier).
+#[inline(always)]
+fn edge_integral_walk(t: &TableView, p: Point, q: Point, out: &mut Acc) {
     // Accumulate in a local (kept in registers), then add once.
     let mut acc = Acc::default();
     edge_walk(t, p, q, &mut acc);
@@ -758,19 +788,6 @@ fn edge_walk(t: &TableView, p: Point, q: Point, acc: &mut Acc) {
     let dy = y2 - y1;
     if dx == 0.0 && dy == 0.0 {
         return;
-    }
-    // The walk jumps to a new row of the table at every step in y; request the entry of
-    // every row the edge crosses up front so the misses overlap.
-    if dy != 0.0 {
-        let (ya, yb) = if dy > 0.0 { (y1, y2) } else { (y2, y1) };
-        let ja = index(ya + 0.5, jmax);
-        let jb = index(yb + 0.5, jmax);
-        let slope = dx / dy;
-        for j in ja..=jb {
-            let x = x1 + (j as f64 - y1) * slope;
-            let i = index(x + 0.5, imax);
-            prefetch(table.as_ptr().wrapping_add(j * w1 + i));
-        }
     }
     // Next vertical grid line x = k + 0.5 in the direction of travel, and its parameter.
     let (mut nbx, sx) = if dx > 0.0 {
@@ -799,29 +816,19 @@ fn edge_walk(t: &TableView, p: Point, q: Point, acc: &mut Acc) {
     let step_ty = inv_dy.abs();
     let mut a = p;
     loop {
-        let (b, last);
-        if tx >= 1.0 && ty >= 1.0 {
-            b = q;
-            last = true;
-        } else if tx < ty {
-            b = Point::new(nbx, y1 + dy * tx);
-            nbx += sx;
-            tx += step_tx;
-            last = false;
-        } else if ty < tx {
-            b = Point::new(x1 + dx * ty, nby);
-            nby += sy;
-            ty += step_ty;
-            last = false;
-        } else {
-            // Through a grid corner.
-            b = Point::new(nbx, nby);
-            nbx += sx;
-            tx += step_tx;
-            nby += sy;
-            ty += step_ty;
-            last = false;
-        }
+        // The next crossing: a vertical grid line (tx < ty), a horizontal one (ty < tx), a
+        // grid corner (both), or the end of the edge. The values are selected rather than
+        // branched on (the order of crossings is data-dependent and mispredicts).
+        let last = tx >= 1.0 && ty >= 1.0;
+        let xstep = tx <= ty;
+        let ystep = ty <= tx;
+        let bx = if xstep { nbx } else { x1 + dx * ty };
+        let by = if ystep { nby } else { y1 + dy * tx };
+        let b = if last { q } else { Point::new(bx, by) };
+        nbx += if xstep { sx } else { 0.0 };
+        tx += if xstep { step_tx } else { 0.0 };
+        nby += if ystep { sy } else { 0.0 };
+        ty += if ystep { step_ty } else { 0.0 };
         // The piece's pixel, from its midpoint (coordinates are >= -0.5).
         let i = index(0.5 * (a.x + b.x) + 0.5, imax);
         let j = index(0.5 * (a.y + b.y) + 0.5, jmax);
@@ -908,6 +915,72 @@ fn moments_impl(t: &Tessellation, density: &Density, parallel: bool) -> Vec<Cell
     }
 }
 
+/// How many edge slots ahead of the walk [`shared_edge_moments`] prefetches the table rows.
+const PREFETCH_AHEAD: usize = 2;
+
+/// Edge slots per job of the parallel first pass of [`shared_edge_moments`].
+const PASS_CHUNK: usize = 256;
+
+/// The first pass of [`shared_edge_moments`]: the integral of every owned edge slot.
+struct EdgePass<'a> {
+    tv: &'a TableView<'a>,
+    verts: &'a [Point],
+    offs: &'a [u32],
+    labels: &'a [i32],
+    cell_of_slot: &'a [u32],
+}
+
+impl EdgePass<'_> {
+    /// The integrals of the slots `first..first + out.len()` into `out` (zero for the slots
+    /// the cell does not own).
+    fn run(&self, first: usize, out: &mut [Acc]) {
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2.
+            return unsafe { self.run_avx2(first, out) };
+        }
+        self.run_impl(first, out)
+    }
+
+    /// [`EdgePass::run`] compiled for AVX2: the same operations in the same order (Rust does
+    /// not fuse multiply-adds on its own, so the results are the same bits), in fewer
+    /// instructions (three-operand forms, no register copies).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn run_avx2(&self, first: usize, out: &mut [Acc]) {
+        self.run_impl(first, out)
+    }
+
+    #[inline(always)]
+    fn run_impl(&self, first: usize, out: &mut [Acc]) {
+        let n = self.verts.len();
+        let next = |c: usize, k: usize| {
+            if k + 1 == self.offs[c + 1] as usize {
+                self.offs[c] as usize
+            } else {
+                k + 1
+            }
+        };
+        let owned = |c: usize, k: usize| self.labels[k] < 0 || self.labels[k] as usize > c;
+        for (d, o) in out.iter_mut().enumerate() {
+            let k = first + d;
+            // The rows of the edge PREFETCH_AHEAD slots ahead are requested before this one
+            // is walked, so that their misses overlap with the walk.
+            let ahead = k + PREFETCH_AHEAD;
+            if ahead < n {
+                let c = self.cell_of_slot[ahead] as usize;
+                if owned(c, ahead) {
+                    prefetch_edge(self.tv, self.verts[ahead], self.verts[next(c, ahead)]);
+                }
+            }
+            let c = self.cell_of_slot[k] as usize;
+            if owned(c, k) {
+                edge_integral_walk(self.tv, self.verts[k], self.verts[next(c, k)], o);
+            }
+        }
+    }
+}
+
 /// Pixel moments of all cells, integrating every Voronoi edge once: the edge between cells
 /// `c < d` is walked as an edge of `c`, and `d` takes its negation (the same segment traversed
 /// the other way). Border edges belong to their one cell. This halves the work and the memory
@@ -931,23 +1004,22 @@ fn shared_edge_moments(t: &Tessellation, tv: &TableView, parallel: bool) -> Vec<
     for c in 0..m {
         cell_of_slot.extend(slot_range(c).map(|_| c as u32));
     }
-    let edge = |k: usize| -> Acc {
-        let c = cell_of_slot[k] as usize;
-        let mut acc = Acc::default();
-        if owned(c, k) {
-            edge_integral(tv, verts[k], verts[next(c, k)], &mut acc);
-        }
-        acc
+    let pass = EdgePass {
+        tv,
+        verts,
+        offs,
+        labels,
+        cell_of_slot: &cell_of_slot,
     };
-    let slots: Vec<Acc> = if parallel {
-        (0..verts.len())
-            .into_par_iter()
-            .with_min_len(256)
-            .map(edge)
-            .collect()
+    let mut slots = vec![Acc::default(); verts.len()];
+    if parallel {
+        slots
+            .par_chunks_mut(PASS_CHUNK)
+            .enumerate()
+            .for_each(|(i, out)| pass.run(i * PASS_CHUNK, out));
     } else {
-        (0..verts.len()).map(edge).collect()
-    };
+        pass.run(0, &mut slots);
+    }
     // Pass 2: each cell sums its own edges and the negated shared edges of its neighbours.
     let finish_cell = |c: usize| -> CellMoments {
         let mut acc = Acc::default();
@@ -1688,6 +1760,43 @@ mod tests {
             lloyd(&sites, &d, &o(1)).unwrap(),
             lloyd(&sites, &d, &o(2)).unwrap()
         );
+    }
+
+    /// The AVX2 build of the edge pass gives the portable build's bits (no fused operations).
+    #[test]
+    fn edge_pass_is_the_same_bits_with_and_without_avx2() {
+        let mut g = Gen(29);
+        let (w, h) = (90, 70);
+        let img = random_image(&mut g, w, h);
+        let d = Density::intensity(&img, w, h, w, 1.0).unwrap();
+        let Kind::Pixels { table } = &d.kind else {
+            panic!("a pixel density")
+        };
+        let tv = d.view(table);
+        let sites = random_sites(&mut g, 400, w, h);
+        let t = Tessellation::new(&sites, d.domain()).unwrap();
+        let offs = t.offsets();
+        let cell_of_slot: Vec<u32> = (0..t.cell_count())
+            .flat_map(|c| (offs[c]..offs[c + 1]).map(move |_| c as u32))
+            .collect();
+        let pass = EdgePass {
+            tv: &tv,
+            verts: t.vertices(),
+            offs,
+            labels: t.edge_labels(),
+            cell_of_slot: &cell_of_slot,
+        };
+        let n = t.vertices().len();
+        let (mut a, mut b) = (vec![Acc::default(); n], vec![Acc::default(); n]);
+        pass.run(0, &mut a);
+        pass.run_impl(0, &mut b);
+        let bits = |v: &[Acc]| -> Vec<[u64; 6]> {
+            v.iter()
+                .map(|x| [x.m, x.mx, x.my, x.mxx, x.myy, x.scale].map(f64::to_bits))
+                .collect()
+        };
+        assert_eq!(bits(&a), bits(&b));
+        assert!(a.iter().any(|x| x.m != 0.0));
     }
 
     #[test]
