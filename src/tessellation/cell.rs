@@ -74,6 +74,13 @@ pub(super) fn delaunay_cell(
             opp_deg,
         });
     }
+    ring_cell(s, all_inner, domain, sc);
+}
+
+/// Computes the clipped cell of the site `s` into `sc.a` from its Delaunay neighbours in
+/// `sc.nbr` (counter-clockwise; `all_inner`: every left face is inner, the site is not on the
+/// hull).
+pub(super) fn ring_cell(s: Point, all_inner: bool, domain: &Rect, sc: &mut Scratch) {
     let k = sc.nbr.len();
     // Edge j (to neighbour j) is degenerate (dual to a zero-length Voronoi edge) when both its
     // triangles, left (s, w_j, w_{j+1}) and right (s, w_{j-1}, w_j), are inner and co-circular.

@@ -15,7 +15,9 @@
 //!    (crossing the border) is its ring, or for a site on the convex hull its unbounded cell cut
 //!    to a far box, clipped to the domain side by side. Delaunay edges whose two triangles are
 //!    co-circular (exact in-circle test) are dual to zero-length Voronoi edges and are dropped,
-//!    so every interior cell of a square lattice is an exact square with four vertices.
+//!    so every interior cell of a square lattice is an exact square with four vertices. The
+//!    cells read only each site's neighbour ring, which is packed from the triangulation
+//!    (`rings.rs`, 4 bytes a neighbour) so that the triangulation is dropped first.
 //! 5. Every vertex is correctly rounded: the double nearest to the exact vertex of the double
 //!    inputs (`construct.rs`: floating point with a forward error bound, exact rational
 //!    arithmetic where the bound cannot certify the rounding). So a vertex has one value in
@@ -53,6 +55,7 @@ mod collapse;
 pub(crate) mod construct;
 mod exact;
 mod hilbert;
+mod rings;
 mod split;
 #[cfg(test)]
 mod tests;
@@ -65,6 +68,7 @@ use crate::quality::QualitySummary;
 use cell::{strip_cell, Scratch};
 use chunk::{assemble, run_cells, CellChunk};
 pub(crate) use hilbert::hilbert_order;
+use rings::Rings;
 use spade::Triangulation;
 use split::{split_cells, SPLIT_MIN_SITES};
 use triangulate::{degenerate_edges, find_seed, handles, triangulate};
@@ -437,12 +441,28 @@ fn build(
                     let dt = triangulate(sites, hilbert_cells, seed)?;
                     let handle_of = handles(&dt, m);
                     let deg = degenerate_edges(&dt, parallel);
-                    let cell_fn = |c: usize, sc: &mut Scratch, out: &mut CellChunk| {
-                        cell::delaunay_cell(sites[c], dt.vertex(handle_of[c]), &deg, &domain, sc);
-                        out.push(sites[c], sc, tol);
-                        true
-                    };
-                    run_cells(hilbert_cells, parallel, &cell_fn)
+                    match Rings::new(&dt, &handle_of, &deg, parallel) {
+                        Some(rings) => {
+                            // The cells need only the rings: the triangulation goes first.
+                            drop((dt, handle_of, deg));
+                            let cell_fn = |c: usize, sc: &mut Scratch, out: &mut CellChunk| {
+                                let all_inner = rings.neighbors(c, sites, sc);
+                                cell::ring_cell(sites[c], all_inner, &domain, sc);
+                                out.push(sites[c], sc, tol);
+                                true
+                            };
+                            run_cells(hilbert_cells, parallel, &cell_fn)
+                        }
+                        None => {
+                            let cell_fn = |c: usize, sc: &mut Scratch, out: &mut CellChunk| {
+                                let v = dt.vertex(handle_of[c]);
+                                cell::delaunay_cell(sites[c], v, &deg, &domain, sc);
+                                out.push(sites[c], sc, tol);
+                                true
+                            };
+                            run_cells(hilbert_cells, parallel, &cell_fn)
+                        }
+                    }
                 }
             }
         }
