@@ -45,6 +45,17 @@ impl CellChunk {
         }
     }
 
+    /// The bytes its arrays hold (their capacities).
+    fn bytes(&self) -> usize {
+        use std::mem::size_of;
+        (self.cells.capacity() + self.failed.capacity() + self.counts.capacity()) * 4
+            + self.vertices.capacity() * size_of::<Point>()
+            + self.labels.capacity() * 4
+            + (self.area.capacity() + self.perimeter.capacity() + self.quality.capacity()) * 8
+            + self.on_border.capacity()
+            + self.merged.capacity() * size_of::<(Point, Point)>()
+    }
+
     /// Appends the cell of `site` built in `sc.a`, after collapsing its edges shorter than
     /// `tol` (absolute; 0 keeps every edge). Area, perimeter and quality come from the
     /// vertices relative to the site, the stored vertices are the absolute ones.
@@ -172,22 +183,35 @@ pub(super) fn assemble(
     Ok(t)
 }
 
-fn scatter(chunks: Vec<CellChunk>, m: usize, domain: Rect, parallel: bool) -> Result<Tessellation> {
-    // Scatter the chunks into the flat arrays, in cell order.
-    // Chunks holding consecutive cells in order are the output as they stand (the usual case:
-    // cells are numbered in the order they are built).
-    let mut next = 0usize;
-    let in_order = chunks.iter().all(|ch| {
-        let ok = ch
+fn scatter(
+    mut chunks: Vec<CellChunk>,
+    m: usize,
+    domain: Rect,
+    parallel: bool,
+) -> Result<Tessellation> {
+    // One chunk holding every cell in order (one thread) is the output as it stands.
+    if chunks.len() == 1
+        && chunks[0].cells.len() == m
+        && chunks[0]
             .cells
             .iter()
             .enumerate()
-            .all(|(k, &c)| c as usize == next + k);
-        next += ch.cells.len();
-        ok
-    }) && next == m;
-    if in_order {
-        return concatenate(chunks, m, domain);
+            .all(|(k, &c)| c as usize == k)
+    {
+        let mut ch = chunks.pop().expect("one chunk");
+        ch.vertices.shrink_to_fit();
+        ch.labels.shrink_to_fit();
+        return from_counts(&ch.counts, m).map(|offsets| Tessellation {
+            domain,
+            offsets,
+            vertices: ch.vertices,
+            labels: ch.labels,
+            area: ch.area,
+            perimeter: ch.perimeter,
+            quality: ch.quality,
+            on_border: ch.on_border,
+            ..Tessellation::empty()
+        });
     }
     // Every cell must have been built exactly once (the parallel scatter relies on it).
     let mut counts = vec![u32::MAX; m];
@@ -202,26 +226,19 @@ fn scatter(chunks: Vec<CellChunk>, m: usize, domain: Rect, parallel: bool) -> Re
     if let Some(c) = counts.iter().position(|&k| k == u32::MAX) {
         return Err(Error::internal(format!("cell {c} was not built")));
     }
-    let mut offsets = Vec::with_capacity(m + 1);
-    offsets.push(0u32);
-    let mut total = 0usize;
-    for &k in &counts {
-        total += k as usize;
-        if total > u32::MAX as usize {
-            return Err(Error::overflow(format!(
-                "more than {} cell vertices exceed the u32 offsets",
-                u32::MAX
-            )));
-        }
-        offsets.push(total as u32);
-    }
+    let offsets = from_counts(&counts, m)?;
     drop(counts);
-    let mut vertices = vec![Point::default(); total];
-    let mut labels = vec![0i32; total];
-    let mut area = vec![0.0; m];
-    let mut perimeter = vec![0.0; m];
-    let mut quality = vec![0.0; m];
-    let mut on_border = vec![false; m];
+    let total = offsets[m] as usize;
+    // The output arrays are reserved, not written: their pages become resident as the chunks
+    // are copied in, and each chunk is freed once copied and its memory given back to the
+    // system as the copy proceeds ([`release_freed`]), so that the peak stays near the size
+    // of the output, not twice it.
+    let mut vertices: Vec<Point> = Vec::with_capacity(total);
+    let mut labels: Vec<i32> = Vec::with_capacity(total);
+    let mut area: Vec<f64> = Vec::with_capacity(m);
+    let mut perimeter: Vec<f64> = Vec::with_capacity(m);
+    let mut quality: Vec<f64> = Vec::with_capacity(m);
+    let mut on_border: Vec<bool> = Vec::with_capacity(m);
     {
         let out = ScatterTarget {
             vertices: vertices.as_mut_ptr(),
@@ -232,6 +249,8 @@ fn scatter(chunks: Vec<CellChunk>, m: usize, domain: Rect, parallel: bool) -> Re
             on_border: on_border.as_mut_ptr(),
         };
         let out = &out; // captured whole: the struct is Sync, its raw fields are not
+        let offsets = &offsets;
+        let freed = std::sync::atomic::AtomicUsize::new(0);
         let scatter = |ch: CellChunk| {
             let mut src = 0usize;
             for (i, &c) in ch.cells.iter().enumerate() {
@@ -239,7 +258,8 @@ fn scatter(chunks: Vec<CellChunk>, m: usize, domain: Rect, parallel: bool) -> Re
                 let (dst, k) = (offsets[c] as usize, ch.counts[i] as usize);
                 // SAFETY: each cell occurs in exactly one chunk (checked above), so the ranges
                 // `dst..dst + k` (within `total`, by the offsets) and the slots `c` (< m) that
-                // different chunks write never overlap, and the arrays outlive the scatter.
+                // different chunks write never overlap, and they lie within the reserved
+                // capacities, which outlive the scatter.
                 unsafe {
                     std::ptr::copy_nonoverlapping(
                         ch.vertices[src..].as_ptr(),
@@ -251,19 +271,33 @@ fn scatter(chunks: Vec<CellChunk>, m: usize, domain: Rect, parallel: bool) -> Re
                         out.labels.add(dst),
                         k,
                     );
-                    *out.area.add(c) = ch.area[i];
-                    *out.perimeter.add(c) = ch.perimeter[i];
-                    *out.quality.add(c) = ch.quality[i];
-                    *out.on_border.add(c) = ch.on_border[i];
+                    out.area.add(c).write(ch.area[i]);
+                    out.perimeter.add(c).write(ch.perimeter[i]);
+                    out.quality.add(c).write(ch.quality[i]);
+                    out.on_border.add(c).write(ch.on_border[i]);
                 }
                 src += k;
             }
+            let bytes = ch.bytes();
+            drop(ch);
+            release_freed(&freed, bytes);
         };
         if parallel {
-            chunks.into_par_iter().for_each(scatter);
+            chunks.into_par_iter().rev().for_each(scatter);
         } else {
-            chunks.into_iter().for_each(scatter);
+            chunks.into_iter().rev().for_each(scatter);
         }
+    }
+    // SAFETY: every cell was copied exactly once (the counts check): the first `total`
+    // vertices and labels (the sum of the cells' counts, by the offsets) and the `m` per-cell
+    // values are initialised.
+    unsafe {
+        vertices.set_len(total);
+        labels.set_len(total);
+        area.set_len(m);
+        perimeter.set_len(m);
+        quality.set_len(m);
+        on_border.set_len(m);
     }
     Ok(Tessellation {
         domain,
@@ -276,6 +310,42 @@ fn scatter(chunks: Vec<CellChunk>, m: usize, domain: Rect, parallel: bool) -> Re
         on_border,
         ..Tessellation::empty()
     })
+}
+
+/// Bytes freed between two returns of free memory to the system in [`scatter`].
+const RELEASE_EVERY: usize = 16 << 20;
+
+/// Counts `bytes` more freed by the scatter in `freed`, and every [`RELEASE_EVERY`] bytes
+/// asks the allocator to give its free pages back to the system. The chunks are heap blocks
+/// below glibc's mmap threshold, which `free` keeps in the arenas; without this the scatter's
+/// peak would hold the chunks and the output at once.
+fn release_freed(freed: &std::sync::atomic::AtomicUsize, bytes: usize) {
+    let before = freed.fetch_add(bytes, std::sync::atomic::Ordering::Relaxed);
+    if before / RELEASE_EVERY != (before + bytes) / RELEASE_EVERY {
+        #[cfg(all(target_os = "linux", target_env = "gnu"))]
+        // SAFETY: malloc_trim only returns free memory of the allocator's arenas to the system.
+        unsafe {
+            libc::malloc_trim(0);
+        }
+    }
+}
+
+/// The cell offsets (`m + 1`, from 0) of the per-cell vertex counts.
+fn from_counts(counts: &[u32], m: usize) -> Result<Vec<u32>> {
+    debug_assert_eq!(counts.len(), m);
+    let mut offsets = Vec::with_capacity(m + 1);
+    offsets.push(0u32);
+    let mut total = 0u32;
+    for &k in counts {
+        total = total.checked_add(k).ok_or_else(|| {
+            Error::overflow(format!(
+                "more than {} cell vertices exceed the u32 offsets",
+                u32::MAX
+            ))
+        })?;
+        offsets.push(total);
+    }
+    Ok(offsets)
 }
 
 /// The exact area of the polygon (vertices of the cell of `site`), rounded; `None` for far
@@ -296,60 +366,6 @@ fn exact_area(site: Point, poly: &[PVertex]) -> Option<f64> {
 }
 
 pub(super) const CHUNK: usize = 4096;
-
-/// The tessellation from chunks that hold cells `0..m` in order.
-fn concatenate(mut chunks: Vec<CellChunk>, m: usize, domain: Rect) -> Result<Tessellation> {
-    let mut all = if chunks.len() == 1 {
-        chunks.pop().expect("one chunk")
-    } else {
-        let total: usize = chunks.iter().map(|c| c.vertices.len()).sum();
-        let mut all = CellChunk {
-            counts: Vec::with_capacity(m),
-            vertices: Vec::with_capacity(total),
-            labels: Vec::with_capacity(total),
-            area: Vec::with_capacity(m),
-            perimeter: Vec::with_capacity(m),
-            quality: Vec::with_capacity(m),
-            on_border: Vec::with_capacity(m),
-            ..CellChunk::default()
-        };
-        for ch in chunks {
-            all.counts.extend_from_slice(&ch.counts);
-            all.vertices.extend_from_slice(&ch.vertices);
-            all.labels.extend_from_slice(&ch.labels);
-            all.area.extend_from_slice(&ch.area);
-            all.perimeter.extend_from_slice(&ch.perimeter);
-            all.quality.extend_from_slice(&ch.quality);
-            all.on_border.extend_from_slice(&ch.on_border);
-        }
-        all
-    };
-    let mut offsets = Vec::with_capacity(m + 1);
-    offsets.push(0u32);
-    let mut total = 0u32;
-    for &k in &all.counts {
-        total = total.checked_add(k).ok_or_else(|| {
-            Error::overflow(format!(
-                "more than {} cell vertices exceed the u32 offsets",
-                u32::MAX
-            ))
-        })?;
-        offsets.push(total);
-    }
-    all.vertices.shrink_to_fit();
-    all.labels.shrink_to_fit();
-    Ok(Tessellation {
-        domain,
-        offsets,
-        vertices: all.vertices,
-        labels: all.labels,
-        area: all.area,
-        perimeter: all.perimeter,
-        quality: all.quality,
-        on_border: all.on_border,
-        ..Tessellation::empty()
-    })
-}
 
 /// Raw pointers to the output arrays of the scatter, shared by its workers.
 pub(super) struct ScatterTarget {

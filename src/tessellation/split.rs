@@ -1,12 +1,12 @@
 //! The two-thread construction: two halves of the Hilbert order triangulated in parallel, and
 //! the seam between them.
 
-use super::cell::{delaunay_cell, PVertex, Scratch};
+use super::cell::{delaunay_cell, ring_cell, PVertex, Scratch};
 use super::chunk::{run_cells, CellChunk};
+use super::rings::Rings;
 use super::triangulate::{degenerate_edges, find_seed, handles, triangulate, Dt};
 use crate::error::Result;
 use crate::geometry::{Point, Rect};
-use spade::handles::FixedVertexHandle;
 use spade::Triangulation;
 
 /// Below this many sites the two-thread split does not pay for its seam work.
@@ -173,26 +173,32 @@ pub(super) fn split_cells(
     );
     let (dt1, dt2) = (dt1?, dt2?);
     drop((list1, list2));
-    let ((hd1, deg1), (hd2, deg2)) = rayon::join(
-        || (handles(&dt1, m), degenerate_edges(&dt1, true)),
-        || (handles(&dt2, m), degenerate_edges(&dt2, true)),
-    );
-    let half_cell =
-        |dt: &Dt, hd: &[FixedVertexHandle], deg: &[bool], c: usize, sc: &mut Scratch| {
-            delaunay_cell(sites[c], dt.vertex(hd[c]), deg, domain, sc);
-        };
+    // Each half's cells need only its neighbour rings: the triangulations go first.
+    let pack = |dt: Dt| {
+        let hd = handles(&dt, m);
+        let deg = degenerate_edges(&dt, true);
+        Rings::new(&dt, &hd, &deg, true)
+    };
+    let (r1, r2) = rayon::join(|| pack(dt1), || pack(dt2));
+    let (Some(r1), Some(r2)) = (r1, r2) else {
+        return Ok(None); // beyond the packing: one triangulation
+    };
+    let half_cell = |rings: &Rings, c: usize, sc: &mut Scratch| {
+        let all_inner = rings.neighbors(c, sites, sc);
+        ring_cell(sites[c], all_inner, domain, sc);
+    };
     let safe_in = |k: u8, c: usize, sc: &Scratch| {
         for_each_disk_cell(&grid, sites[c], &sc.a, |g| covered[g] & (1 << k) != 0)
     };
     let f1 = |c: usize, sc: &mut Scratch, out: &mut CellChunk| {
-        half_cell(&dt1, &hd1, &deg1, c, sc);
+        half_cell(&r1, c, sc);
         safe_in(0, c, sc) && {
             out.push(sites[c], sc, tol);
             true
         }
     };
     let f2 = |c: usize, sc: &mut Scratch, out: &mut CellChunk| {
-        half_cell(&dt2, &hd2, &deg2, c, sc);
+        half_cell(&r2, c, sc);
         safe_in(1, c, sc) && {
             out.push(sites[c], sc, tol);
             true
@@ -213,18 +219,14 @@ pub(super) fn split_cells(
     let mut sc = Scratch::default();
     for &c in &failed {
         let c = c as usize;
-        if side[c] == 0 {
-            half_cell(&dt1, &hd1, &deg1, c, &mut sc);
-        } else {
-            half_cell(&dt2, &hd2, &deg2, c, &mut sc);
-        }
+        half_cell(if side[c] == 0 { &r1 } else { &r2 }, c, &mut sc);
         needed[grid.cell(sites[c])] = true;
         for_each_disk_cell(&grid, sites[c], &sc.a, |g| {
             needed[g] = true;
             true
         });
     }
-    drop((dt1, dt2, hd1, hd2, deg1, deg2));
+    drop((r1, r2));
     let seam: Vec<u32> = hilbert_cells
         .iter()
         .copied()
