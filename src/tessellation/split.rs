@@ -88,8 +88,11 @@ fn for_each_disk_cell(
 /// its own thread together with a halo of the other half's sites near the seam. A cell is taken
 /// from its half's triangulation when every site that could cut it (those in the closed disks
 /// through the site around its vertices) is in that triangulation; the remaining seam cells
-/// are rebuilt from a third triangulation of every site near them. The result is the same
-/// tessellation as the one-triangulation construction. `None` when a half is degenerate.
+/// are rebuilt from a third triangulation of every site near them. The halves' cells are built
+/// from their neighbour rings ([`Rings`]), packed once each half is triangulated, so that both
+/// triangulations are dropped before the cells take their memory. The result is the same
+/// tessellation as the one-triangulation construction. `None` when a half is degenerate or
+/// beyond the rings' packing.
 pub(super) fn split_cells(
     sites: &[Point],
     hilbert_cells: &[u32],
