@@ -365,7 +365,17 @@ fn exact_area(site: Point, poly: &[PVertex]) -> Option<f64> {
     Some(exact::round(&a2) * 0.5)
 }
 
+/// The most cells in a chunk of the parallel construction.
 pub(super) const CHUNK: usize = 4096;
+/// The fewest cells in a chunk, unless there are fewer cells.
+const MIN_CHUNK: usize = 512;
+
+/// Cells per chunk when `n` cells are built in parallel: at least four chunks per thread when
+/// that leaves [`MIN_CHUNK`] cells or more in each (so that a few thousand cells are shared out
+/// rather than built by one thread), at most [`CHUNK`].
+fn chunk_len(n: usize, threads: usize) -> usize {
+    n.div_ceil(4 * threads.max(1)).clamp(MIN_CHUNK, CHUNK)
+}
 
 /// Raw pointers to the output arrays of the scatter, shared by its workers.
 pub(super) struct ScatterTarget {
@@ -402,9 +412,25 @@ pub(super) fn run_cells(order: &[u32], parallel: bool, cell_fn: &CellFn<'_>) -> 
         out
     };
     if parallel {
-        order.par_chunks(CHUNK).map(chunk).collect()
+        let len = chunk_len(order.len(), rayon::current_num_threads());
+        order.par_chunks(len).map(chunk).collect()
     } else {
         // One chunk: in cell order it becomes the output arrays without a copy.
         vec![chunk(order)]
+    }
+}
+
+#[cfg(test)]
+mod chunk_tests {
+    use super::{chunk_len, CHUNK, MIN_CHUNK};
+
+    #[test]
+    fn chunks_share_small_inputs_and_stay_bounded() {
+        assert_eq!(chunk_len(100, 2), MIN_CHUNK); // one chunk of 100
+        assert_eq!(chunk_len(4000, 2), 512); // 8 chunks
+        assert_eq!(chunk_len(10_000, 2), 1250); // 8 chunks
+        assert_eq!(chunk_len(1_000_000, 2), CHUNK);
+        assert_eq!(chunk_len(1_000_000, 0), CHUNK);
+        assert_eq!(chunk_len(20_000, 8), 625);
     }
 }
