@@ -387,7 +387,7 @@ pub(super) struct ScatterTarget {
     on_border: *mut bool,
 }
 
-// SAFETY: the workers write disjoint elements only (see the scatter in `build`).
+// SAFETY: the workers write disjoint elements only (see `scatter`).
 unsafe impl Sync for ScatterTarget {}
 
 /// Builds cell `c` into the chunk and returns true, or returns false (pushing nothing) when the
