@@ -68,6 +68,7 @@ use crate::quality::QualitySummary;
 use cell::{strip_cell, Scratch};
 use chunk::{assemble, run_cells, CellChunk};
 pub(crate) use hilbert::hilbert_order;
+use rayon::prelude::*;
 use rings::Rings;
 use spade::Triangulation;
 use split::{split_cells, SPLIT_MIN_SITES};
@@ -229,21 +230,9 @@ impl Tessellation {
         let pts = validate_sites(sites, &domain)?;
         let order = hilbert_order(&pts, &domain, options.threads != 1);
 
-        // Group equal sites (adjacent after the sort); cells are numbered along the Hilbert
-        // curve, so that neighbouring cells are close in memory.
-        let n = pts.len();
-        let mut input_cell = vec![0u32; n];
-        let mut sites_out = Vec::new();
-        let mut i = 0;
-        while i < n {
-            let r = order[i] as usize;
-            let cell = sites_out.len() as u32;
-            sites_out.push(pts[r]);
-            while i < n && pts[order[i] as usize] == pts[r] {
-                input_cell[order[i] as usize] = cell;
-                i += 1;
-            }
-        }
+        // Cells are numbered along the Hilbert curve, so that neighbouring cells are close in
+        // memory.
+        let (sites_out, input_cell) = group_equal(&pts, &order, options.threads != 1);
         drop(order);
         drop(pts);
         let hilbert_cells: Vec<u32> = (0..sites_out.len() as u32).collect();
@@ -382,6 +371,59 @@ impl Tessellation {
     pub fn mean_quality(&self) -> f64 {
         self.quality.iter().sum::<f64>() / self.quality.len() as f64
     }
+}
+
+/// Groups the equal sites of `pts`, which are adjacent in `order` (a permutation of their
+/// indices): the distinct sites in that order (the first of each run of equal ones) and, for
+/// each input site, the index of its distinct site (its cell). In parallel when asked: one
+/// gather, then blocks of the order numbered from the counts of the blocks before them.
+fn group_equal(pts: &[Point], order: &[u32], parallel: bool) -> (Vec<Point>, Vec<u32>) {
+    use std::sync::atomic::{AtomicU32, Ordering::Relaxed};
+    const BLOCK: usize = 1 << 15;
+    let n = order.len();
+    let mut sorted: Vec<Point> = if parallel {
+        order.par_iter().map(|&r| pts[r as usize]).collect()
+    } else {
+        order.iter().map(|&r| pts[r as usize]).collect()
+    };
+    let starts = |i: usize| i == 0 || sorted[i] != sorted[i - 1];
+    let blocks: Vec<(usize, usize)> = (0..n.div_ceil(BLOCK))
+        .map(|b| (b * BLOCK, ((b + 1) * BLOCK).min(n)))
+        .collect();
+    let count = |&(lo, hi): &(usize, usize)| (lo..hi).filter(|&i| starts(i)).count();
+    let counts: Vec<usize> = if parallel {
+        blocks.par_iter().map(count).collect()
+    } else {
+        blocks.iter().map(count).collect()
+    };
+    // Cell of the last run started before each block (wrapping to u32::MAX before the first).
+    let mut before = Vec::with_capacity(blocks.len());
+    let mut cells = 0u32;
+    for &k in &counts {
+        before.push(cells.wrapping_sub(1));
+        cells += k as u32;
+    }
+    // `order` is a permutation: every slot is stored exactly once.
+    let cell_of: Vec<AtomicU32> = (0..n).map(|_| AtomicU32::new(0)).collect();
+    let number = |(&(lo, hi), &c0): (&(usize, usize), &u32)| {
+        let mut c = c0;
+        for i in lo..hi {
+            if starts(i) {
+                c = c.wrapping_add(1);
+            }
+            cell_of[order[i] as usize].store(c, Relaxed);
+        }
+    };
+    if parallel {
+        blocks.par_iter().zip(&before).for_each(number);
+    } else {
+        blocks.iter().zip(&before).for_each(number);
+    }
+    if cells as usize != n {
+        sorted.dedup();
+    }
+    let input_cell = cell_of.into_iter().map(AtomicU32::into_inner).collect();
+    (sorted, input_cell)
 }
 
 /// The cells of the distinct `sites` (in cell order); the caller fills in `sites` and

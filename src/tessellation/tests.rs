@@ -139,3 +139,38 @@ fn bad_input_is_rejected() {
     let e = Tessellation::new(&[Point::new(1.0, 1.0)], Rect::new(0.0, 0.0, 0.0, 1.0)).unwrap_err();
     assert_eq!(e.kind(), ErrorKind::InvalidArgument);
 }
+
+#[test]
+fn equal_sites_are_grouped_alike_in_parallel_and_serially() {
+    // Runs of equal sites, some across the blocks of the parallel numbering (2^15 sites).
+    let mut st = 11u64;
+    let mut r = || {
+        st = st
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        st >> 33
+    };
+    let mut pts = Vec::new();
+    while pts.len() < 100_000 {
+        let p = Point::new((r() % 1000) as f64, (r() % 1000) as f64);
+        for _ in 0..1 + r() % 3 {
+            pts.push(p);
+        }
+    }
+    let order: Vec<u32> = {
+        let mut o: Vec<u32> = (0..pts.len() as u32).collect();
+        o.sort_by(|&a, &b| {
+            let (p, q) = (pts[a as usize], pts[b as usize]);
+            p.x.total_cmp(&q.x).then(p.y.total_cmp(&q.y))
+        });
+        o
+    };
+    let (s1, c1) = group_equal(&pts, &order, false);
+    assert_eq!((s1.clone(), c1.clone()), group_equal(&pts, &order, true));
+    // Every input site's cell holds its position, and the cells are distinct and in order.
+    for (i, &c) in c1.iter().enumerate() {
+        assert_eq!(s1[c as usize], pts[i]);
+    }
+    assert!(s1.windows(2).all(|w| w[0] != w[1]));
+    assert!(s1.len() < pts.len() && s1.len() > pts.len() / 3);
+}
