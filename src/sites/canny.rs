@@ -321,17 +321,78 @@ impl Rows<'_, '_> {
         );
         let dst = self.hrows.claim(r);
         let (d, s) = dst.split_at_mut(w);
-        if self.ksize == 3 {
-            // Fused aperture-3 pass: [-1, 0, 1] and [1, 2, 1].
-            let p = &self.pad;
-            for (x, (d, s)) in d.iter_mut().zip(s.iter_mut()).enumerate() {
-                let (a, b, c) = (p[x], p[x + 1], p[x + 2]);
-                *d = c - a;
-                *s = a + 2 * b + c;
+        correlate_row(&self.pad, self.deriv, d);
+        correlate_row(&self.pad, self.smooth, s);
+    }
+
+    /// Row `y` of the gradient for aperture 3, straight from the three source rows in one
+    /// pass: `dx = sum [1 2 1]_k (r_k[x+1] - r_k[x-1])`, `dy = sum [-1 0 1]_k (r_k[x-1] +
+    /// 2 r_k[x] + r_k[x+1])`, replicated borders. Exact integers (|dx|, |dy| <= 1020, so no
+    /// clamping to 16 bits), the same values as the separable passes.
+    #[inline(always)]
+    fn grad_row3(&mut self, y: usize) {
+        let (w, h) = (self.view.width(), self.view.height());
+        let r0 = self
+            .view
+            .row(border_index(y as isize - 1, h, Border::Replicate));
+        let r1 = self.view.row(y);
+        let r2 = self
+            .view
+            .row(border_index(y as isize + 1, h, Border::Replicate));
+        let l2 = self.l2;
+        let dst = self.grad.claim(y);
+        dst[0] = 0;
+        dst[w + 1] = 0;
+        let (mag, rest) = dst.split_at_mut(w + 2);
+        let (dx, dy) = rest.split_at_mut(w);
+        let mag = &mut mag[1..w + 1];
+        let px = |x: usize, xl: usize, xr: usize| {
+            let (a0, b0, c0) = (r0[xl] as i32, r0[x] as i32, r0[xr] as i32);
+            let (a1, c1) = (r1[xl] as i32, r1[xr] as i32);
+            let (a2, b2, c2) = (r2[xl] as i32, r2[x] as i32, r2[xr] as i32);
+            let gx = (c0 - a0) + 2 * (c1 - a1) + (c2 - a2);
+            let gy = (a2 + 2 * b2 + c2) - (a0 + 2 * b0 + c0);
+            let m = if l2 {
+                gx * gx + gy * gy
+            } else {
+                gx.abs() + gy.abs()
+            };
+            (gx, gy, m)
+        };
+        let mut edge = |x: usize| {
+            let (gx, gy, m) = px(x, x.saturating_sub(1), (x + 1).min(w - 1));
+            dx[x] = gx;
+            dy[x] = gy;
+            mag[x] = m;
+        };
+        edge(0);
+        if w > 1 {
+            edge(w - 1);
+        }
+        if w > 2 {
+            let n = w - 2;
+            let (r0, r1, r2) = (&r0[..w], &r1[..w], &r2[..w]);
+            let (dx, dy, mag) = (&mut dx[1..w - 1], &mut dy[1..w - 1], &mut mag[1..w - 1]);
+            // One vector loop, L1 and L2 apart.
+            macro_rules! interior {
+                ($m:expr) => {
+                    for i in 0..n {
+                        let (a0, b0, c0) = (r0[i] as i32, r0[i + 1] as i32, r0[i + 2] as i32);
+                        let (a1, c1) = (r1[i] as i32, r1[i + 2] as i32);
+                        let (a2, b2, c2) = (r2[i] as i32, r2[i + 1] as i32, r2[i + 2] as i32);
+                        let gx = (c0 - a0) + 2 * (c1 - a1) + (c2 - a2);
+                        let gy = (a2 + 2 * b2 + c2) - (a0 + 2 * b0 + c0);
+                        dx[i] = gx;
+                        dy[i] = gy;
+                        mag[i] = $m(gx, gy);
+                    }
+                };
             }
-        } else {
-            correlate_row(&self.pad, self.deriv, d);
-            correlate_row(&self.pad, self.smooth, s);
+            if l2 {
+                interior!(|a: i32, b: i32| a * a + b * b);
+            } else {
+                interior!(|a: i32, b: i32| a.abs() + b.abs());
+            }
         }
     }
 
@@ -340,6 +401,10 @@ impl Rows<'_, '_> {
         let w = self.view.width();
         let h = self.view.height();
         let kr = self.ksize / 2;
+        if self.ksize == 3 {
+            self.grad_row3(y);
+            return;
+        }
         let mut src = [0usize; 7];
         for (i, s) in src.iter_mut().enumerate().take(self.ksize) {
             let r = border_index(y as isize - kr as isize + i as isize, h, Border::Replicate);
@@ -353,25 +418,9 @@ impl Rows<'_, '_> {
             let dst = grad.claim(y);
             let (mag, rest) = dst.split_at_mut(w + 2);
             let (dx, dy) = rest.split_at_mut(w);
-            if self.ksize == 3 {
-                let (r0, r1, r2) = (
-                    self.hrows.row(src[0]),
-                    self.hrows.row(src[1]),
-                    self.hrows.row(src[2]),
-                );
-                let (d0, s0) = r0.split_at(w);
-                let (d1, _) = r1.split_at(w);
-                let (d2, s2) = r2.split_at(w);
-                for x in 0..w {
-                    dx[x] = d0[x] + 2 * d1[x] + d2[x];
-                    dy[x] = s2[x] - s0[x];
-                }
-            } else {
-                dx.fill(0);
-                dy.fill(0);
-            }
-            let general = if self.ksize == 3 { 0 } else { self.ksize };
-            for (k, &sr) in src.iter().enumerate().take(general) {
+            dx.fill(0);
+            dy.fill(0);
+            for (k, &sr) in src.iter().enumerate().take(self.ksize) {
                 let row = self.hrows.row(sr);
                 let (hd, hs) = row.split_at(w);
                 let (cs, cd) = (self.smooth[k], self.deriv[k]);
@@ -432,9 +481,20 @@ fn nms_band_generic(
         ksize: p.aperture_size,
         smooth,
         deriv,
-        hrows: RowRing::new(p.aperture_size + 2, 2 * w),
+        // Aperture 3 reads the source rows directly (`grad_row3`).
+        hrows: RowRing::new(
+            p.aperture_size + 2,
+            if p.aperture_size == 3 { 0 } else { 2 * w },
+        ),
         grad: RowRing::new(4, 3 * w + 2),
-        pad: vec![0; w + 2 * (p.aperture_size / 2)],
+        pad: vec![
+            0;
+            if p.aperture_size == 3 {
+                0
+            } else {
+                w + 2 * (p.aperture_size / 2)
+            }
+        ],
         l2: p.l2_gradient,
     };
     let zero = vec![0i32; w + 2];
@@ -529,33 +589,23 @@ fn suppress_span(
         let yy = ys.wrapping_abs() << 15;
         let tg22x = x.wrapping_mul(TG22);
         let tg67x = tg22x.wrapping_add(x << 16);
-        let horizontal = yy < tg22x;
-        let vertical = !horizontal && yy > tg67x;
-        let diagonal = !horizontal && !vertical;
-        let same_sign = (xs ^ ys) >= 0;
-        // Every neighbour loaded, then selected (no load under a branch: a vector loop).
+        // All-ones / all-zero masks, selections by bit operations: the compiler makes index
+        // selections (`if c { a[j] } else { b[j] }`) into per-lane gathers.
+        let horizontal = -i32::from(yy < tg22x);
+        let vertical = !horizontal & -i32::from(yy > tg67x);
+        let diagonal = !horizontal & !vertical;
+        let differ = (xs ^ ys) >> 31;
+        let sel = |mask: i32, a: i32, b: i32| (a & mask) | (b & !mask);
         let (left, right) = (mag_a[j], mag_a[j + 2]);
         let (up_left, up, up_right) = (mag_p[j], mag_p[j + 1], mag_p[j + 2]);
         let (down_left, down, down_right) = (mag_n[j], mag_n[j + 1], mag_n[j + 2]);
-        let diag_first = if same_sign { up_left } else { up_right };
-        let diag_second = if same_sign { down_right } else { down_left };
-        let first = if horizontal {
-            left
-        } else if vertical {
-            up
-        } else {
-            diag_first
-        };
-        let second = if horizontal {
-            right
-        } else if vertical {
-            down
-        } else {
-            diag_second
-        };
+        let diag_first = sel(differ, up_right, up_left);
+        let diag_second = sel(differ, down_left, down_right);
+        let first = sel(horizontal, left, sel(vertical, up, diag_first));
+        let second = sel(horizontal, right, sel(vertical, down, diag_second));
         // `m > second` on the diagonal is `m >= second + 1`: no magnitude is 2^31 - 1 (L1 ones
         // are below 2^17, and a sum of two squares is never 3 mod 4).
-        let keep = (m > low) & (m > first) & (m >= second.wrapping_add(i32::from(diagonal)));
+        let keep = (m > low) & (m > first) & (m >= second.wrapping_add(diagonal & 1));
         let strong = m > high;
         out[j] = if keep { u8::from(strong) * 2 } else { 1 };
     }
@@ -650,6 +700,73 @@ mod tests {
         assert_eq!(div16_round_even(-24), -2);
         assert_eq!(div16_round_even(-25), -2);
         assert_eq!(div16_round_even(-23), -1);
+    }
+
+    /// The fused aperture-3 gradient against the Sobel sums written out, with replicated
+    /// borders, on every small shape (1 to 5 pixels wide) and both magnitudes.
+    #[test]
+    fn aperture3_gradient_is_the_sobel_sum() {
+        let mut s = 5u32;
+        for (w, h) in [
+            (1, 1),
+            (1, 3),
+            (2, 1),
+            (2, 2),
+            (3, 2),
+            (4, 5),
+            (5, 3),
+            (37, 4),
+        ] {
+            let v: Vec<u8> = (0..w * h)
+                .map(|_| {
+                    s = s.wrapping_mul(1664525).wrapping_add(1013904223);
+                    (s >> 24) as u8
+                })
+                .collect();
+            let img = GrayImage::from_vec(v, w, h).unwrap();
+            let view = img.view();
+            let at = |x: isize, y: isize| {
+                view.get(
+                    x.clamp(0, w as isize - 1) as usize,
+                    y.clamp(0, h as isize - 1) as usize,
+                ) as i32
+            };
+            for l2 in [false, true] {
+                let (smooth, deriv) = sobel_kernels(3).unwrap();
+                let mut rows = Rows {
+                    view: &view,
+                    ksize: 3,
+                    smooth,
+                    deriv,
+                    hrows: RowRing::new(5, 0),
+                    grad: RowRing::new(4, 3 * w + 2),
+                    pad: Vec::new(),
+                    l2,
+                };
+                for y in 0..h {
+                    rows.grad_row(y);
+                    let g = rows.grad.row(y);
+                    assert_eq!((g[0], g[w + 1]), (0, 0));
+                    for x in 0..w {
+                        let (xi, yi) = (x as isize, y as isize);
+                        let mut gx = 0;
+                        let mut gy = 0;
+                        for k in -1..=1isize {
+                            let sk = [1, 2, 1][(k + 1) as usize];
+                            gx += sk * (at(xi + 1, yi + k) - at(xi - 1, yi + k));
+                            gy += sk * (at(xi + k, yi + 1) - at(xi + k, yi - 1));
+                        }
+                        let m = if l2 {
+                            gx * gx + gy * gy
+                        } else {
+                            gx.abs() + gy.abs()
+                        };
+                        let got = (g[x + 1], g[w + 2 + x], g[2 * w + 2 + x]);
+                        assert_eq!(got, (m, gx, gy), "{w}x{h} at ({x}, {y}), l2 {l2}");
+                    }
+                }
+            }
+        }
     }
 
     #[test]
