@@ -599,13 +599,12 @@ macro_rules! simd_row_kernels {
                             hi[v][k] = c;
                         }
                     }
-                    for j in 1..=r {
+                    // Tap j: lo gains row r - j at its front, hi row r + K - 1 + j at its back.
+                    let mut tap = |j: usize| {
                         let kj = $set1(*half.get_unchecked(j));
                         let plo = p.get_unchecked(r - j);
                         let phi = p.get_unchecked(r + K - 1 + j);
                         for v in 0..VB {
-                            // Slide: lo gains row r - j at its front, hi row r + K - 1 + j at
-                            // its back.
                             for k in (1..K).rev() {
                                 lo[v][k] = lo[v][k - 1];
                             }
@@ -618,6 +617,21 @@ macro_rules! simd_row_kernels {
                                 acc[v][k] = $fmadd(kj, $add(lo[v][k], hi[v][k]), acc[v][k]);
                             }
                         }
+                    };
+                    // K taps per iteration: the window's slide is then a renaming of
+                    // registers (after K slides every slot holds a row loaded in the same
+                    // iteration), not K - 1 register copies per tap. The same operations in
+                    // the same order.
+                    let mut j = 1;
+                    while j + K <= r + 1 {
+                        for t in 0..K {
+                            tap(j + t);
+                        }
+                        j += K;
+                    }
+                    while j <= r {
+                        tap(j);
+                        j += 1;
                     }
                     for v in 0..VB {
                         for k in 0..K {
@@ -860,6 +874,41 @@ mod tests {
                 .iter()
                 .zip(&want)
                 .all(|(x, y)| (x - y).abs() <= 1e-3 * (1.0 + y.abs())));
+        }
+    }
+
+    /// The multi-row vertical pass gives each output row the bits of the one-row pass, for
+    /// every radius (the taps in groups of `VROWS` and the remainder) and ragged widths.
+    #[test]
+    fn vblur_rows_is_vblur_row_by_row() {
+        for r in 1..=13usize {
+            let half: Vec<f32> = (0..=r).map(|j| 1.0 / (1.0 + j as f32 * 0.37)).collect();
+            for n in [1usize, 7, 8, 16, 31, 33, 100] {
+                let stride = n + 3;
+                let rows: Vec<Vec<f32>> = (0..2 * r + VROWS)
+                    .map(|i| {
+                        (0..n)
+                            .map(|x| ((i * 131 + x * 7919) % 997) as f32 * 0.013 - 3.0)
+                            .collect()
+                    })
+                    .collect();
+                let refs: Vec<&[f32]> = rows.iter().map(|v| v.as_slice()).collect();
+                for isa in Isa::available() {
+                    let mut out = vec![0f32; (VROWS - 1) * stride + n];
+                    vblur_rows(isa, &refs, &half, &mut out, n, stride);
+                    for k in 0..VROWS {
+                        let mut one = vec![0f32; n];
+                        vblur(isa, &refs[k..k + 2 * r + 1], &half, &mut one);
+                        let got = &out[k * stride..k * stride + n];
+                        assert!(
+                            got.iter()
+                                .zip(&one)
+                                .all(|(a, b)| a.to_bits() == b.to_bits()),
+                            "{isa:?} r {r} n {n} row {k}"
+                        );
+                    }
+                }
+            }
         }
     }
 
