@@ -586,56 +586,85 @@ macro_rules! simd_row_kernels {
                 let p = p.as_slice();
                 let k0 = $set1(half[0]);
                 let mut x = 0;
-                while x + VB * $w <= n {
-                    let mut acc: [[$v; K]; VB] = [[$set1(0.0); K]; VB];
-                    // lo[v][k] = row (r + k - j), hi[v][k] = row (r + k + j) at tap j.
-                    let mut lo: [[$v; K]; VB] = [[$set1(0.0); K]; VB];
-                    let mut hi: [[$v; K]; VB] = [[$set1(0.0); K]; VB];
-                    for v in 0..VB {
-                        for k in 0..K {
-                            let c = $loadu(p.get_unchecked(r + k).add(x + v * $w));
-                            acc[v][k] = $mul(k0, c);
-                            lo[v][k] = c;
-                            hi[v][k] = c;
-                        }
-                    }
-                    // Tap j: lo gains row r - j at its front, hi row r + K - 1 + j at its back.
-                    let mut tap = |j: usize| {
-                        let kj = $set1(*half.get_unchecked(j));
-                        let plo = p.get_unchecked(r - j);
-                        let phi = p.get_unchecked(r + K - 1 + j);
+                // The window of rows, as named registers: at tap j, output row k (of K = 4)
+                // needs rows r + k - j (the `l` window) and r + k + j (the `h` window). From one
+                // tap to the next, each window drops one row and loads one; taken four taps at a
+                // time, that is a fixed rotation of the names (no copies), written out below.
+                debug_assert_eq!(K, 4);
+                let ld = |row: usize, x: usize| -> [$v; VB] {
+                    let q = p.get_unchecked(row).add(x);
+                    std::array::from_fn(|v| $loadu(q.add(v * $w)))
+                };
+                macro_rules! fma {
+                    ($kj:expr, $a:ident, $l:ident, $h:ident) => {
                         for v in 0..VB {
-                            for k in (1..K).rev() {
-                                lo[v][k] = lo[v][k - 1];
-                            }
-                            lo[v][0] = $loadu(plo.add(x + v * $w));
-                            for k in 0..K - 1 {
-                                hi[v][k] = hi[v][k + 1];
-                            }
-                            hi[v][K - 1] = $loadu(phi.add(x + v * $w));
-                            for k in 0..K {
-                                acc[v][k] = $fmadd(kj, $add(lo[v][k], hi[v][k]), acc[v][k]);
-                            }
+                            $a[v] = $fmadd($kj, $add($l[v], $h[v]), $a[v]);
                         }
                     };
-                    // K taps per iteration: the window's slide is then a renaming of
-                    // registers (after K slides every slot holds a row loaded in the same
-                    // iteration), not K - 1 register copies per tap. The same operations in
-                    // the same order.
+                }
+                while x + VB * $w <= n {
+                    let (mut l0, mut l1, mut l2, mut l3) =
+                        (ld(r, x), ld(r + 1, x), ld(r + 2, x), ld(r + 3, x));
+                    // h0 (row r) is never read: every tap loads its own.
+                    let mut h0: [$v; VB];
+                    let (mut h1, mut h2, mut h3) = (l1, l2, l3);
+                    let start =
+                        |c: [$v; VB]| -> [$v; VB] { std::array::from_fn(|v| $mul(k0, c[v])) };
+                    let (mut a0, mut a1, mut a2, mut a3) =
+                        (start(l0), start(l1), start(l2), start(l3));
+                    let tap = |j: usize| $set1(*half.get_unchecked(j));
                     let mut j = 1;
-                    while j + K <= r + 1 {
-                        for t in 0..K {
-                            tap(j + t);
-                        }
-                        j += K;
+                    while j + 3 <= r {
+                        // Tap j: roles (l3 l0 l1 l2), (h1 h2 h3 h0).
+                        let kj = tap(j);
+                        l3 = ld(r - j, x);
+                        h0 = ld(r + 3 + j, x);
+                        fma!(kj, a0, l3, h1);
+                        fma!(kj, a1, l0, h2);
+                        fma!(kj, a2, l1, h3);
+                        fma!(kj, a3, l2, h0);
+                        // Tap j + 1: roles (l2 l3 l0 l1), (h2 h3 h0 h1).
+                        let kj = tap(j + 1);
+                        l2 = ld(r - j - 1, x);
+                        h1 = ld(r + 4 + j, x);
+                        fma!(kj, a0, l2, h2);
+                        fma!(kj, a1, l3, h3);
+                        fma!(kj, a2, l0, h0);
+                        fma!(kj, a3, l1, h1);
+                        // Tap j + 2: roles (l1 l2 l3 l0), (h3 h0 h1 h2).
+                        let kj = tap(j + 2);
+                        l1 = ld(r - j - 2, x);
+                        h2 = ld(r + 5 + j, x);
+                        fma!(kj, a0, l1, h3);
+                        fma!(kj, a1, l2, h0);
+                        fma!(kj, a2, l3, h1);
+                        fma!(kj, a3, l0, h2);
+                        // Tap j + 3: roles (l0 l1 l2 l3), (h0 h1 h2 h3) again.
+                        let kj = tap(j + 3);
+                        l0 = ld(r - j - 3, x);
+                        h3 = ld(r + 6 + j, x);
+                        fma!(kj, a0, l0, h0);
+                        fma!(kj, a1, l1, h1);
+                        fma!(kj, a2, l2, h2);
+                        fma!(kj, a3, l3, h3);
+                        j += 4;
                     }
                     while j <= r {
-                        tap(j);
+                        // One tap, sliding by copies.
+                        let kj = tap(j);
+                        (l3, l2, l1) = (l2, l1, l0);
+                        l0 = ld(r - j, x);
+                        (h0, h1, h2) = (h1, h2, h3);
+                        h3 = ld(r + 3 + j, x);
+                        fma!(kj, a0, l0, h0);
+                        fma!(kj, a1, l1, h1);
+                        fma!(kj, a2, l2, h2);
+                        fma!(kj, a3, l3, h3);
                         j += 1;
                     }
-                    for v in 0..VB {
-                        for k in 0..K {
-                            $storeu(o.add(k * stride + x + v * $w), acc[v][k]);
+                    for (k, a) in [a0, a1, a2, a3].iter().enumerate() {
+                        for (v, a) in a.iter().enumerate() {
+                            $storeu(o.add(k * stride + x + v * $w), *a);
                         }
                     }
                     x += VB * $w;
