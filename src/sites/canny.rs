@@ -177,6 +177,9 @@ pub fn canny_sites(
         .collect())
 }
 
+/// The fewest pixels of a band worth a thread of its own.
+const BAND_PIXELS: usize = 1 << 18;
+
 /// The hysteresis map, `(w + 2) x (h + 2)` with a border of 1: 0 candidate, 1 not an edge,
 /// 2 edge. Returns the map and its row step.
 fn edge_map(view: &GrayView<'_>, params: &CannyParams) -> Result<(Vec<u8>, usize)> {
@@ -188,7 +191,9 @@ fn edge_map(view: &GrayView<'_>, params: &CannyParams) -> Result<(Vec<u8>, usize
         return Err(Error::overflow("image too large for the Canny map"));
     }
     let mut map = vec![1u8; total];
-    let chunks = row_chunks(h, num_threads(), 32);
+    // Bands of at least BAND_PIXELS: at 512x512 (0.8 ms on one thread) waking a second
+    // thread cost more than it saved (1.06 ms on two).
+    let chunks = row_chunks(h, num_threads(), (BAND_PIXELS / w.max(1)).max(32));
     let mut seeds: Vec<u32>;
     {
         let body = &mut map[ms..(h + 1) * ms];
@@ -785,7 +790,9 @@ mod tests {
 
     #[test]
     fn bands_and_roi_agree() {
-        let (w, h) = (120, 90);
+        // Tall enough for two bands of BAND_PIXELS (with two or more threads).
+        let (w, h) = (300, 1800);
+        assert!(row_chunks(h, 2, (BAND_PIXELS / w).max(32)).len() == 2);
         let mut s = 99u32;
         let v: Vec<u8> = (0..w * h)
             .map(|i| {
