@@ -2,40 +2,27 @@
 //! `cargo run --release --example cannyperf -- [IMAGE] [WIDTH HEIGHT] [REPS] [THREADS]` (the
 //! image is resized bilinearly to WIDTH x HEIGHT when given, plus uniform noise in 0..8 as in
 //! `c_tests/bench_opencv_corners_edges.cpp`). Prints the median wall time and the edge count.
+#[path = "support/bench_image.rs"]
+mod bench_image;
+
 use std::time::Instant;
 use voronoi_quality::image::GrayImage;
 use voronoi_quality::sites::{canny_into, set_num_threads, CannyParams};
 fn main() {
     let a: Vec<String> = std::env::args().collect();
-    let path = a
-        .get(1)
-        .map(String::as_str)
-        .unwrap_or("tests/data/astronaut.png");
-    let mut img = GrayImage::load(path).unwrap();
-    if let (Some(w), Some(h)) = (
-        a.get(2)
-            .and_then(|s| s.parse::<u32>().ok())
-            .filter(|&w| w > 0),
-        a.get(3).and_then(|s| s.parse::<u32>().ok()),
-    ) {
-        let v = img.view();
-        let g = image::GrayImage::from_raw(
-            v.width() as u32,
-            v.height() as u32,
-            img.as_bytes().to_vec(),
-        )
-        .unwrap();
-        let r = image::imageops::resize(&g, w, h, image::imageops::FilterType::Triangle);
+    let (mut img, resized) = bench_image::load(&a, "tests/data/astronaut.png");
+    if resized {
         let mut s = 7u32;
-        let px = r
-            .into_raw()
-            .into_iter()
-            .map(|p| {
+        let (w, h) = (img.view().width(), img.view().height());
+        let px = img
+            .as_bytes()
+            .iter()
+            .map(|&p| {
                 s = s.wrapping_mul(1664525).wrapping_add(1013904223);
                 p.saturating_add((s >> 29) as u8)
             })
             .collect();
-        img = GrayImage::from_vec(px, w as usize, h as usize).unwrap();
+        img = GrayImage::from_vec(px, w, h).unwrap();
     }
     let reps: usize = a.get(4).and_then(|s| s.parse().ok()).unwrap_or(9);
     let threads: usize = a.get(5).and_then(|s| s.parse().ok()).unwrap_or(1);

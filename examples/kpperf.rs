@@ -1,32 +1,14 @@
 //! Quick timing of the keypoint detector on one thread:
 //! `cargo run --release --example kpperf -- IMAGE [WIDTH HEIGHT] [REPS] [THREADS] [noori]` (the image is resized
 //! bilinearly to WIDTH x HEIGHT when given).
+#[path = "support/bench_image.rs"]
+mod bench_image;
+
 use std::time::Instant;
-use voronoi_quality::image::GrayImage;
 use voronoi_quality::sites::{detect_keypoints, set_num_threads, SiftParams};
 fn main() {
     let a: Vec<String> = std::env::args().collect();
-    let path = a
-        .get(1)
-        .map(String::as_str)
-        .unwrap_or("tests/data/camera.png");
-    let mut img = GrayImage::load(path).unwrap();
-    if let (Some(w), Some(h)) = (
-        a.get(2)
-            .and_then(|s| s.parse::<u32>().ok())
-            .filter(|&w| w > 0),
-        a.get(3).and_then(|s| s.parse::<u32>().ok()),
-    ) {
-        let v = img.view();
-        let g = image::GrayImage::from_raw(
-            v.width() as u32,
-            v.height() as u32,
-            img.as_bytes().to_vec(),
-        )
-        .unwrap();
-        let r = image::imageops::resize(&g, w, h, image::imageops::FilterType::Triangle);
-        img = GrayImage::from_vec(r.into_raw(), w as usize, h as usize).unwrap();
-    }
+    let (img, _) = bench_image::load(&a, "tests/data/camera.png");
     let reps: usize = a.get(4).and_then(|s| s.parse().ok()).unwrap_or(5);
     let threads: usize = a.get(5).and_then(|s| s.parse().ok()).unwrap_or(1);
     // A sixth argument `noori` turns the orientations off.

@@ -614,52 +614,34 @@ macro_rules! simd_row_kernels {
                         (start(l0), start(l1), start(l2), start(l3));
                     let tap = |j: usize| $set1(*half.get_unchecked(j));
                     let mut j = 1;
+                    // Tap j + d: the new rows r - j - d and r + 3 + j + d go to `$ln` and `$hn`,
+                    // and output k takes the k-th of the `l` and `h` names listed.
+                    macro_rules! step {
+                        ($j:ident, $d:expr, $ln:ident, $hn:ident,
+                         [$l0:ident $l1:ident $l2:ident $l3:ident],
+                         [$h0:ident $h1:ident $h2:ident $h3:ident]) => {
+                            let kj = tap($j + $d);
+                            $ln = ld(r - $j - $d, x);
+                            $hn = ld(r + 3 + $j + $d, x);
+                            fma!(kj, a0, $l0, $h0);
+                            fma!(kj, a1, $l1, $h1);
+                            fma!(kj, a2, $l2, $h2);
+                            fma!(kj, a3, $l3, $h3);
+                        };
+                    }
                     while j + 3 <= r {
-                        // Tap j: roles (l3 l0 l1 l2), (h1 h2 h3 h0).
-                        let kj = tap(j);
-                        l3 = ld(r - j, x);
-                        h0 = ld(r + 3 + j, x);
-                        fma!(kj, a0, l3, h1);
-                        fma!(kj, a1, l0, h2);
-                        fma!(kj, a2, l1, h3);
-                        fma!(kj, a3, l2, h0);
-                        // Tap j + 1: roles (l2 l3 l0 l1), (h2 h3 h0 h1).
-                        let kj = tap(j + 1);
-                        l2 = ld(r - j - 1, x);
-                        h1 = ld(r + 4 + j, x);
-                        fma!(kj, a0, l2, h2);
-                        fma!(kj, a1, l3, h3);
-                        fma!(kj, a2, l0, h0);
-                        fma!(kj, a3, l1, h1);
-                        // Tap j + 2: roles (l1 l2 l3 l0), (h3 h0 h1 h2).
-                        let kj = tap(j + 2);
-                        l1 = ld(r - j - 2, x);
-                        h2 = ld(r + 5 + j, x);
-                        fma!(kj, a0, l1, h3);
-                        fma!(kj, a1, l2, h0);
-                        fma!(kj, a2, l3, h1);
-                        fma!(kj, a3, l0, h2);
-                        // Tap j + 3: roles (l0 l1 l2 l3), (h0 h1 h2 h3) again.
-                        let kj = tap(j + 3);
-                        l0 = ld(r - j - 3, x);
-                        h3 = ld(r + 6 + j, x);
-                        fma!(kj, a0, l0, h0);
-                        fma!(kj, a1, l1, h1);
-                        fma!(kj, a2, l2, h2);
-                        fma!(kj, a3, l3, h3);
+                        step!(j, 0, l3, h0, [l3 l0 l1 l2], [h1 h2 h3 h0]);
+                        step!(j, 1, l2, h1, [l2 l3 l0 l1], [h2 h3 h0 h1]);
+                        step!(j, 2, l1, h2, [l1 l2 l3 l0], [h3 h0 h1 h2]);
+                        // Back to the starting roles.
+                        step!(j, 3, l0, h3, [l0 l1 l2 l3], [h0 h1 h2 h3]);
                         j += 4;
                     }
                     while j <= r {
                         // One tap, sliding by copies.
-                        let kj = tap(j);
                         (l3, l2, l1) = (l2, l1, l0);
-                        l0 = ld(r - j, x);
                         (h0, h1, h2) = (h1, h2, h3);
-                        h3 = ld(r + 3 + j, x);
-                        fma!(kj, a0, l0, h0);
-                        fma!(kj, a1, l1, h1);
-                        fma!(kj, a2, l2, h2);
-                        fma!(kj, a3, l3, h3);
+                        step!(j, 0, l0, h3, [l0 l1 l2 l3], [h0 h1 h2 h3]);
                         j += 1;
                     }
                     for (k, a) in [a0, a1, a2, a3].iter().enumerate() {
