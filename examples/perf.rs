@@ -4,7 +4,8 @@
 //! KIND: `uniform` (default; N random sites in 3840x2160), `lattice` (N x N integer lattice,
 //! pixel-convention domain), `holed` (that lattice with 20% of the sites removed, seeded),
 //! `hex` (hexagonal lattice of about N x N sites, spacing 1). RUNS: default 3 (1 for
-//! instruction counts under callgrind).
+//! instruction counts under callgrind). Each run prints a checksum of every bit of the vertices,
+//! areas and perimeters, to compare the output of two builds.
 use std::time::Instant;
 use voronoi_quality::{Point, Rect, Tessellation, TessellationOptions};
 fn main() {
@@ -67,9 +68,18 @@ fn main() {
             },
         )
         .unwrap();
+        let ms = t0.elapsed().as_secs_f64() * 1e3;
+        // FNV-1a over the bits of the output's floats.
+        let mut h = 0xcbf2_9ce4_8422_2325u64;
+        let bits = t.vertices().iter().flat_map(|p| [p.x, p.y]);
+        for v in bits
+            .chain(t.areas().iter().copied())
+            .chain(t.perimeters().iter().copied())
+        {
+            h = (h ^ v.to_bits()).wrapping_mul(0x100_0000_01b3);
+        }
         println!(
-            "{kind} {m} sites, {threads} threads: {:.1} ms, q_all {:.9}, {:?}",
-            t0.elapsed().as_secs_f64() * 1e3,
+            "{kind} {m} sites, {threads} threads: {ms:.1} ms, q_all {:.9}, checksum {h:016x}, {:?}",
             t.mean_quality(),
             t.construction_stats()
         );

@@ -107,45 +107,71 @@ fn split(a: f64) -> (f64, f64) {
     (hi, a - hi)
 }
 
-/// `a * b` exactly (Dekker; no FMA needed).
-#[inline]
-fn two_prod(a: f64, b: f64) -> Dd {
+/// `a * b` exactly: with a fused multiply-add (`FMA`; the CPU must have one, see
+/// [`has_fma`]), else by Dekker's splits. Both give the exact error term of the product (no
+/// overflow or underflow here: the operands are bounded by the site validation), so the two
+/// are the same bits and every double-double result below is the same on every CPU. (The
+/// site validation bounds the coordinates' magnitudes to [2^-142, 2^201]: the products and
+/// their error terms here stay far from the ends of the double range.)
+#[inline(always)]
+fn two_prod<const FMA: bool>(a: f64, b: f64) -> Dd {
     let p = a * b;
-    let (ah, al) = split(a);
-    let (bh, bl) = split(b);
-    let e = ((ah * bh - p) + ah * bl + al * bh) + al * bl;
+    let e = if FMA {
+        a.mul_add(b, -p)
+    } else {
+        let (ah, al) = split(a);
+        let (bh, bl) = split(b);
+        ((ah * bh - p) + ah * bl + al * bh) + al * bl
+    };
     Dd { hi: p, lo: e }
 }
 
+/// Whether the CPU has a fused multiply-add for [`two_prod`] (cached by the standard library).
+#[inline]
+fn has_fma() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("fma")
+    }
+    #[cfg(target_arch = "aarch64")]
+    {
+        true
+    }
+    #[cfg(not(any(target_arch = "x86_64", target_arch = "aarch64")))]
+    {
+        false
+    }
+}
+
 impl Dd {
-    #[inline]
+    #[inline(always)]
     fn diff(a: f64, b: f64) -> Dd {
         let (hi, lo) = two_sum(a, -b);
         Dd { hi, lo }
     }
-    #[inline]
+    #[inline(always)]
     fn add(self, o: Dd) -> Dd {
         let (s, e) = two_sum(self.hi, o.hi);
         fast_two_sum(s, e + (self.lo + o.lo))
     }
-    #[inline]
+    #[inline(always)]
     fn neg(self) -> Dd {
         Dd {
             hi: -self.hi,
             lo: -self.lo,
         }
     }
-    #[inline]
-    fn mul(self, o: Dd) -> Dd {
-        let p = two_prod(self.hi, o.hi);
+    #[inline(always)]
+    fn mul<const FMA: bool>(self, o: Dd) -> Dd {
+        let p = two_prod::<FMA>(self.hi, o.hi);
         fast_two_sum(p.hi, p.lo + (self.hi * o.lo + self.lo * o.hi))
     }
-    #[inline]
-    fn div(self, o: Dd) -> Dd {
+    #[inline(always)]
+    fn div<const FMA: bool>(self, o: Dd) -> Dd {
         let q1 = self.hi / o.hi;
-        let r = self.add(o.mul(Dd { hi: q1, lo: 0.0 }).neg());
+        let r = self.add(o.mul::<FMA>(Dd { hi: q1, lo: 0.0 }).neg());
         let q2 = r.hi / o.hi;
-        let r = r.add(o.mul(Dd { hi: q2, lo: 0.0 }).neg());
+        let r = r.add(o.mul::<FMA>(Dd { hi: q2, lo: 0.0 }).neg());
         let q3 = r.hi / o.hi;
         let q = fast_two_sum(q1, q2);
         q.add(Dd { hi: q3, lo: 0.0 })
@@ -153,19 +179,46 @@ impl Dd {
 }
 
 /// The circumcentre of `(s, b, c)` relative to `s` in double-double arithmetic, with a bound of
-/// its error per coordinate; `None` when the triangle is too flat for it.
+/// its error per coordinate; `None` when the triangle is too flat for it. With the CPU's fused
+/// multiply-add when it has one (the same bits, about twice as fast).
 fn circumcenter_dd(s: Point, b: Point, c: Point) -> Option<(Dd, Dd, f64, f64)> {
+    #[cfg(target_arch = "x86_64")]
+    {
+        /// # Safety
+        /// The CPU has FMA.
+        #[target_feature(enable = "fma")]
+        unsafe fn with_fma(s: Point, b: Point, c: Point) -> Option<(Dd, Dd, f64, f64)> {
+            circumcenter_dd_impl::<true>(s, b, c)
+        }
+        if has_fma() {
+            // SAFETY: the CPU has FMA.
+            return unsafe { with_fma(s, b, c) };
+        }
+        circumcenter_dd_impl::<false>(s, b, c)
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        if has_fma() {
+            circumcenter_dd_impl::<true>(s, b, c)
+        } else {
+            circumcenter_dd_impl::<false>(s, b, c)
+        }
+    }
+}
+
+#[inline(always)]
+fn circumcenter_dd_impl<const F: bool>(s: Point, b: Point, c: Point) -> Option<(Dd, Dd, f64, f64)> {
     let (ux, uy) = (Dd::diff(b.x, s.x), Dd::diff(b.y, s.y));
     let (vx, vy) = (Dd::diff(c.x, s.x), Dd::diff(c.y, s.y));
-    let u2 = ux.mul(ux).add(uy.mul(uy));
-    let v2 = vx.mul(vx).add(vy.mul(vy));
-    let d = ux.mul(vy).add(uy.mul(vx).neg());
+    let u2 = ux.mul::<F>(ux).add(uy.mul::<F>(uy));
+    let v2 = vx.mul::<F>(vx).add(vy.mul::<F>(vy));
+    let d = ux.mul::<F>(vy).add(uy.mul::<F>(vx).neg());
     let d = Dd {
         hi: 2.0 * d.hi,
         lo: 2.0 * d.lo,
     };
-    let nx = vy.mul(u2).add(uy.mul(v2).neg());
-    let ny = ux.mul(v2).add(vx.mul(u2).neg());
+    let nx = vy.mul::<F>(u2).add(uy.mul::<F>(v2).neg());
+    let ny = ux.mul::<F>(v2).add(vx.mul::<F>(u2).neg());
     // Magnitudes of the terms, for the error bound (each dd operation errs by a few u^2 of its
     // operands' magnitude).
     let md = 2.0 * ((ux.hi * vy.hi).abs() + (uy.hi * vx.hi).abs());
@@ -176,8 +229,8 @@ fn circumcenter_dd(s: Point, b: Point, c: Point) -> Option<(Dd, Dd, f64, f64)> {
     if rd.is_nan() || rd >= 1e-6 {
         return None;
     }
-    let cx = nx.div(d);
-    let cy = ny.div(d);
+    let cx = nx.div::<F>(d);
+    let cy = ny.div::<F>(d);
     let k = 1.1 * (1.0 + 2.0 * rd);
     let ex = k * (64.0 * U * U * mx / ad + cx.hi.abs() * rd) + 8.0 * U * U * cx.hi.abs();
     let ey = k * (64.0 * U * U * my / ad + cy.hi.abs() * rd) + 8.0 * U * U * cy.hi.abs();
@@ -188,18 +241,44 @@ fn circumcenter_dd(s: Point, b: Point, c: Point) -> Option<(Dd, Dd, f64, f64)> {
 /// relative to `s` in double-double arithmetic, with an error bound (`None` when the bisector
 /// is parallel to the line).
 fn bisector_dd(s: Point, w: Point, x: f64) -> Option<(Dd, f64)> {
+    #[cfg(target_arch = "x86_64")]
+    {
+        /// # Safety
+        /// The CPU has FMA.
+        #[target_feature(enable = "fma")]
+        unsafe fn with_fma(s: Point, w: Point, x: f64) -> Option<(Dd, f64)> {
+            bisector_dd_impl::<true>(s, w, x)
+        }
+        if has_fma() {
+            // SAFETY: the CPU has FMA.
+            return unsafe { with_fma(s, w, x) };
+        }
+        bisector_dd_impl::<false>(s, w, x)
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        if has_fma() {
+            bisector_dd_impl::<true>(s, w, x)
+        } else {
+            bisector_dd_impl::<false>(s, w, x)
+        }
+    }
+}
+
+#[inline(always)]
+fn bisector_dd_impl<const F: bool>(s: Point, w: Point, x: f64) -> Option<(Dd, f64)> {
     let (dx, dy) = (Dd::diff(w.x, s.x), Dd::diff(w.y, s.y));
     if dy.hi == 0.0 {
         return None;
     }
     let t = Dd::diff(x, s.x);
-    let h = dx.mul(dx).add(dy.mul(dy));
+    let h = dx.mul::<F>(dx).add(dy.mul::<F>(dy));
     let half = Dd {
         hi: 0.5 * h.hi,
         lo: 0.5 * h.lo,
     };
-    let n = half.add(dx.mul(t).neg());
-    let y = n.div(dy);
+    let n = half.add(dx.mul::<F>(t).neg());
+    let y = n.div::<F>(dy);
     let mn = half.hi.abs() + (dx.hi * t.hi).abs();
     let ey = 1.1 * (64.0 * U * U * mn / dy.hi.abs() + 8.0 * U * U * y.hi.abs());
     Some((y, ey))
@@ -333,14 +412,27 @@ pub(crate) fn circumcenter(
             }
         }
     }
-    rounded_circumcenter(s, b, c, counts)
+    // A canonical vertex that missed its bound would miss the certificate in double relative
+    // to `s` too (one vertex in millions passes it): straight to double-double.
+    rounded_circumcenter(s, b, c, shared, counts)
 }
 
 /// The circumcentre of `s`, `b`, `c`, correctly rounded: double relative to `s` with a
-/// certificate, double-double, or exact rationals.
-fn rounded_circumcenter(s: Point, b: Point, c: Point, counts: &mut Counts) -> Vertex {
+/// certificate (when `try_double`), double-double, or exact rationals.
+fn rounded_circumcenter(
+    s: Point,
+    b: Point,
+    c: Point,
+    try_double: bool,
+    counts: &mut Counts,
+) -> Vertex {
     let def = Def::Circum(b, c);
-    if let Some((cx, cy, ex, ey)) = circum_fast(s, b, c) {
+    let fast = if try_double {
+        circum_fast(s, b, c)
+    } else {
+        None
+    };
+    if let Some((cx, cy, ex, ey)) = fast {
         let big = cx.abs().max(cy.abs());
         if ex <= REL_BOUND * big && ey <= REL_BOUND * big {
             if let (Some(ax), Some(ay)) = (certify(s.x, cx, ex), certify(s.y, cy, ey)) {
