@@ -683,6 +683,57 @@ mod tests {
     }
 
     #[test]
+    fn fused_and_split_products_give_the_same_double_doubles() {
+        // The FMA path runs on CPUs that have one, Dekker's splits on the others: the
+        // double-double constructions must be the same bits either way, at every scale the
+        // site validation admits and for thin triangles.
+        let mut st = 5u64;
+        let mut r = || {
+            st = st
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (st >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let bits = |d: Dd| (d.hi.to_bits(), d.lo.to_bits());
+        let same = |a: Option<(Dd, Dd, f64, f64)>, b: Option<(Dd, Dd, f64, f64)>| match (a, b) {
+            (None, None) => true,
+            (Some(a), Some(b)) => {
+                (bits(a.0), bits(a.1), a.2.to_bits(), a.3.to_bits())
+                    == (bits(b.0), bits(b.1), b.2.to_bits(), b.3.to_bits())
+            }
+            _ => false,
+        };
+        let mut compared = 0;
+        for i in 0..20_000 {
+            let scale = 2f64.powi((i % 60) * 6 - 140);
+            let spread = 2f64.powi(-((i / 60) % 40));
+            let a = Point::new((r() + 0.5) * scale, (r() + 0.5) * scale);
+            let off = |r: &mut dyn FnMut() -> f64| (r() - 0.5) * scale * spread;
+            let b = Point::new(a.x + off(&mut r), a.y + off(&mut r));
+            let c = Point::new(b.x + off(&mut r) * 1e-3, b.y + off(&mut r));
+            for (s, p, q) in [(a, b, c), (b, c, a), (c, a, b)] {
+                let (f, d) = (
+                    circumcenter_dd_impl::<true>(s, p, q),
+                    circumcenter_dd_impl::<false>(s, p, q),
+                );
+                assert!(same(f, d), "circumcentre of {s:?} {p:?} {q:?}");
+                compared += usize::from(f.is_some());
+                let (f, d) = (
+                    bisector_dd_impl::<true>(s, p, q.x),
+                    bisector_dd_impl::<false>(s, p, q.x),
+                );
+                assert_eq!(
+                    f.map(|(y, e)| (bits(y), e.to_bits())),
+                    d.map(|(y, e)| (bits(y), e.to_bits())),
+                    "bisector of {s:?} {p:?} at x = {}",
+                    q.x
+                );
+            }
+        }
+        assert!(compared > 30_000, "{compared} circumcentres compared");
+    }
+
+    #[test]
     fn close_pair_reproducer_gets_the_exact_vertex() {
         // Issue 12, F1: a pair of sites 1e-12 apart and a far one.
         let a = Point::new(786.28303796307637, 26.918374125765784);
