@@ -447,7 +447,9 @@ fn vblur_generic<const FMA: bool>(rows: &[&[f32]], half: &[f32], out: &mut [f32]
 }
 
 /// The float row kernels for one x86-64 vector width: `$w` lanes of `$v`, blocks of `BLOCK`
-/// accumulators per tap loop, the remainder one lane at a time with the same fused operations.
+/// accumulators per tap loop, the last vector (or block) of a row ending at the row's end,
+/// overlapping the one before it; rows narrower than that one lane at a time with the same
+/// fused operations.
 #[cfg(target_arch = "x86_64")]
 macro_rules! simd_row_kernels {
     ($module:ident, $feature:literal, $v:ty, $w:literal, $vb:literal, $set1:ident, $loadu:ident,
@@ -488,7 +490,11 @@ macro_rules! simd_row_kernels {
                     }
                     x += BLOCK * $w;
                 }
-                while x + $w <= n {
+                // Single vectors; the last one ends at `n`, overlapping the one before it
+                // (the pixels it writes again get the same bits), so that only rows narrower
+                // than a vector take the lane-at-a-time loop.
+                while x < n && n >= $w {
+                    x = x.min(n - $w);
                     let mut a = $mul($set1(tap(0)), $loadu(p.add(x)));
                     for k in 1..=2 * r {
                         a = $fmadd($set1(tap(k)), $loadu(p.add(x + k)), a);
@@ -537,7 +543,9 @@ macro_rules! simd_row_kernels {
                     }
                     x += BLOCK * $w;
                 }
-                while x + $w <= n {
+                // As in `hblur`: the last vector ends at `n`.
+                while x < n && n >= $w {
+                    x = x.min(n - $w);
                     let mut a = $mul(
                         $set1(half[0]),
                         $loadu(rows.get_unchecked(r).as_ptr().add(x)),
@@ -602,7 +610,10 @@ macro_rules! simd_row_kernels {
                         }
                     };
                 }
-                while x + VB * $w <= n {
+                // Blocks of VB vectors; the last one ends at `n`, overlapping the one before
+                // it (as in `hblur`).
+                while x < n && n >= VB * $w {
+                    x = x.min(n - VB * $w);
                     let (mut l0, mut l1, mut l2, mut l3) =
                         (ld(r, x), ld(r + 1, x), ld(r + 2, x), ld(r + 3, x));
                     // h0 (row r) is never read: every tap loads its own.
