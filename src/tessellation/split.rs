@@ -114,10 +114,18 @@ pub(super) fn split_cells(
     for &c in h2 {
         side[c as usize] = 1;
     }
-    // Which halves have sites in each grid cell (bit 0: first half, bit 1: second).
-    let mut has = vec![0u8; ng];
-    for (c, p) in sites.iter().enumerate() {
-        has[grid.cell(*p)] |= 1 << side[c];
+    // Which halves have sites in each grid cell (bit 0: first half, bit 1: second), one half
+    // on each thread.
+    let occupied = |list: &[u32], bit: u8| {
+        let mut has = vec![0u8; ng];
+        for &c in list {
+            has[grid.cell(sites[c as usize])] = bit;
+        }
+        has
+    };
+    let (mut has, has2) = rayon::join(|| occupied(h1, 1), || occupied(h2, 2));
+    for (a, b) in has.iter_mut().zip(has2) {
+        *a |= b;
     }
     // near[g] bit k: a site of half k lies within HALO_RINGS grid cells (a box dilation).
     let dilate = |bits: &[u8]| -> Vec<u8> {
@@ -165,8 +173,7 @@ pub(super) fn split_cells(
         );
         list
     };
-    let list1 = with_halo(h1, h2, 0);
-    let list2 = with_halo(h2, h1, 1);
+    let (list1, list2) = rayon::join(|| with_halo(h1, h2, 0), || with_halo(h2, h1, 1));
     let (Some(seed1), Some(seed2)) = (find_seed(sites, h1), find_seed(sites, h2)) else {
         return Ok(None);
     };
