@@ -38,21 +38,25 @@ pub(super) enum Source<'a> {
 }
 
 /// The rows of a [`Source`], with the horizontally upsampled input rows cached (each input
-/// row serves up to four output rows).
+/// row serves up to four output rows). Only the columns `cols` of a row are computed (a patch
+/// needs a narrow window of the image's rows); the others are left as they are.
 struct SourceRows {
     out: Vec<f32>,
     cache: [(usize, Vec<f32>); 2],
+    cols: (usize, usize),
 }
 
 impl SourceRows {
-    fn new(w: usize) -> Self {
+    fn new(w: usize, cols: (usize, usize)) -> Self {
+        assert!(cols.0 < cols.1 && cols.1 <= w);
         SourceRows {
             out: vec![0f32; w],
             cache: [(usize::MAX, vec![0f32; w]), (usize::MAX, vec![0f32; w])],
+            cols,
         }
     }
 
-    /// Input row `y` upsampled horizontally, from the cache.
+    /// Input row `y` upsampled horizontally (at least the columns `self.cols`), from the cache.
     fn upsampled(&mut self, isa: Isa, img: &GrayView<'_>, y: usize) -> usize {
         if let Some(i) = self.cache.iter().position(|(k, _)| *k == y) {
             return i;
@@ -63,12 +67,19 @@ impl SourceRows {
             (_, usize::MAX) => 1,
             (a, b) => usize::from(a > b),
         };
-        upsample_row(isa, img.row(y), &mut self.cache[i].1);
+        // Output columns 2k+1 and 2k+2 come from input columns k and k+1: input columns ka..kb
+        // give every output column from 2 ka + 1 to 2 kb - 2 as the whole row does (and the
+        // row's ends where the window reaches them).
+        let (c0, c1) = self.cols;
+        let src = img.row(y);
+        let ka = c0.saturating_sub(1) / 2;
+        let kb = (c1.div_ceil(2) + 1).min(src.len());
+        upsample_row(isa, &src[ka..kb], &mut self.cache[i].1[2 * ka..2 * kb]);
         self.cache[i].0 = y;
         i
     }
 
-    /// Row `y` of the source (`w` samples).
+    /// Row `y` of the source (`w` samples, of which the columns `self.cols` are computed).
     fn row<'s>(
         &'s mut self,
         src: &'s Source<'_>,
@@ -83,7 +94,8 @@ impl SourceRows {
                 img,
                 upsample: false,
             } => {
-                for (d, &s) in self.out.iter_mut().zip(img.row(y)) {
+                let (c0, c1) = self.cols;
+                for (d, &s) in self.out[c0..c1].iter_mut().zip(&img.row(y)[c0..c1]) {
                     *d = s as f32;
                 }
                 &self.out[..w]
@@ -105,8 +117,9 @@ impl SourceRows {
                     (ih - 1, 0.0)
                 };
                 let i = self.upsampled(isa, img, sy);
+                let (x0, x1) = self.cols;
                 if f == 0.0 {
-                    self.out.copy_from_slice(&self.cache[i].1);
+                    self.out[x0..x1].copy_from_slice(&self.cache[i].1[x0..x1]);
                 } else {
                     let j = self.upsampled(isa, img, sy + 1);
                     let [c0, c1] = &self.cache;
@@ -116,7 +129,7 @@ impl SourceRows {
                         (&c1.1, &c0.1)
                     };
                     debug_assert_ne!(i, j);
-                    blend(isa, a, b, f, &mut self.out);
+                    blend(isa, &a[x0..x1], &b[x0..x1], f, &mut self.out[x0..x1]);
                 }
                 &self.out[..w]
             }
@@ -551,7 +564,7 @@ pub(super) fn run_band(
     let mut cols_found = Vec::new();
     let rmax = plan.kernels.iter().map(|k| k.len() - 1).max().unwrap_or(0);
     let mut pad = vec![0f32; w + 2 * rmax];
-    let mut source_rows = SourceRows::new(w);
+    let mut source_rows = SourceRows::new(w, stages[0].cin);
     // A DoG stage keeps its input rows padded for the horizontal pass (the padded row covers
     // every input column the stage uses); the others pad into a scratch row.
     let push = |st: &mut Stage<'_>, y: usize, row: &[f32], pad: &mut [f32]| {
