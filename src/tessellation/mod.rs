@@ -482,11 +482,10 @@ fn build(
                 None => {
                     let dt = triangulate(sites, hilbert_cells, seed)?;
                     let handle_of = handles(&dt, m);
-                    let deg = degenerate_edges(&dt, parallel);
-                    match Rings::new(&dt, &handle_of, &deg, parallel) {
+                    match Rings::new(&dt, &handle_of, parallel) {
                         Some(rings) => {
                             // The cells need only the rings: the triangulation goes first.
-                            drop((dt, handle_of, deg));
+                            drop((dt, handle_of));
                             let cell_fn = |c: usize, sc: &mut Scratch, out: &mut CellChunk| {
                                 let all_inner = rings.neighbors(c, sites, sc);
                                 cell::ring_cell(sites[c], all_inner, &domain, sc);
@@ -496,6 +495,7 @@ fn build(
                             run_cells(hilbert_cells, parallel, &cell_fn)
                         }
                         None => {
+                            let deg = degenerate_edges(&dt, parallel);
                             let cell_fn = |c: usize, sc: &mut Scratch, out: &mut CellChunk| {
                                 let v = dt.vertex(handle_of[c]);
                                 cell::delaunay_cell(sites[c], v, &deg, &domain, sc);

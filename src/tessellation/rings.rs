@@ -4,10 +4,16 @@
 //! so that the triangulation (about 144 bytes per site in spade's DCEL) is dropped before the
 //! cells are built. At 1M sites that takes the peak from the DCEL plus every output array to
 //! the larger of the two.
+//!
+//! The degenerate edges are found on the way, from the ring itself: edge `s -> w_j` is
+//! degenerate when its two faces, `(s, w_j, w_{j+1})` and `(s, w_{j-1}, w_j)`, are inner and
+//! co-circular (exact in-circle test on points the walk has at hand), tested from the end with
+//! the smaller cell. The flags of the few degenerate edges (none for sites in general position)
+//! are then set in the rings of their two ends and of their two opposite vertices.
 
 use super::cell::{Neighbor, Scratch};
 use super::triangulate::{Dt, SiteVertex};
-use crate::geometry::Point;
+use crate::geometry::{incircle, Point};
 use rayon::prelude::*;
 use spade::handles::{FixedVertexHandle, VertexHandle};
 use spade::Triangulation;
@@ -31,23 +37,48 @@ pub(super) struct Rings {
     entries: Vec<u32>,
 }
 
-/// The packed neighbours of the site of `vh` (`deg`: the degenerate edges by index).
-fn pack(vh: VertexHandle<'_, SiteVertex>, deg: &[bool], out: &mut [u32]) {
-    debug_assert_eq!(vh.out_edges().count(), out.len(), "the ring's degree");
-    for (o, e) in out.iter_mut().zip(vh.out_edges()) {
-        let inner = !e.face().is_outer();
-        let mut v = e.to().data().cell;
-        if inner {
-            v |= INNER;
-            if deg[e.next().as_undirected().fix().index()] {
-                v |= OPP_DEG;
+/// One neighbour of a ring being packed: its cell, its position, and whether the face to the
+/// left of the edge towards it is inner.
+type RingEntry = (u32, Point, bool);
+
+/// Packs the ring of the site of `vh` (cell `c`) into `out` (the flags but the degenerate
+/// ones), and appends to `deg` the degenerate edges from it to a neighbour with a larger cell,
+/// as `(c, neighbour)`. `ring` is scratch.
+fn pack(
+    vh: VertexHandle<'_, SiteVertex>,
+    c: u32,
+    out: &mut [u32],
+    ring: &mut Vec<RingEntry>,
+    deg: &mut Vec<(u32, u32)>,
+) {
+    ring.clear();
+    ring.extend(vh.out_edges().map(|e| {
+        let to = e.to();
+        let p = to.position();
+        (to.data().cell, Point::new(p.x, p.y), !e.face().is_outer())
+    }));
+    debug_assert_eq!(ring.len(), out.len(), "the ring's degree");
+    let s = {
+        let p = vh.position();
+        Point::new(p.x, p.y)
+    };
+    let k = ring.len();
+    for (j, o) in out.iter_mut().enumerate() {
+        let (cell, w, inner) = ring[j];
+        *o = if inner { cell | INNER } else { cell };
+        if c < cell && inner && k >= 3 {
+            let (_, prev, prev_inner) = ring[(j + k - 1) % k];
+            let (_, next, _) = ring[(j + 1) % k];
+            if prev_inner && incircle(s, w, next, prev) == 0.0 {
+                deg.push((c, cell));
             }
         }
-        if deg[e.as_undirected().fix().index()] {
-            v |= DEG;
-        }
-        *o = v;
     }
+}
+
+/// The position in `ring` (packed entries) of the neighbour `cell`.
+fn find(ring: &[u32], cell: u32) -> Option<usize> {
+    ring.iter().position(|&v| v & CELL == cell)
 }
 
 impl Rings {
@@ -55,12 +86,7 @@ impl Rings {
     /// handle_of.len()` cells absent from `dt` get empty rings); `None` when the cells or the
     /// neighbour count do not fit the packing (more than 2^29 cells or 2^32 entries), where
     /// the cells are built from the triangulation itself.
-    pub(super) fn new(
-        dt: &Dt,
-        handle_of: &[FixedVertexHandle],
-        deg: &[bool],
-        parallel: bool,
-    ) -> Option<Rings> {
+    pub(super) fn new(dt: &Dt, handle_of: &[FixedVertexHandle], parallel: bool) -> Option<Rings> {
         let m = handle_of.len();
         if m > CELL as usize {
             return None;
@@ -92,22 +118,54 @@ impl Rings {
             jobs.push((c0, head));
             rest = tail;
         }
-        let fill = |(c0, out): (usize, &mut [u32])| {
+        let fill = |(c0, out): (usize, &mut [u32])| -> Vec<(u32, u32)> {
             let base = offsets[c0] as usize;
             let c1 = (c0 + JOB).min(m);
+            let (mut ring, mut deg) = (Vec::new(), Vec::new());
             for c in c0..c1 {
                 let (a, b) = (offsets[c] as usize - base, offsets[c + 1] as usize - base);
                 if a < b {
-                    pack(dt.vertex(handle_of[c]), deg, &mut out[a..b]);
+                    let vh = dt.vertex(handle_of[c]);
+                    pack(vh, c as u32, &mut out[a..b], &mut ring, &mut deg);
                 }
             }
+            deg
         };
-        if parallel {
-            jobs.into_par_iter().for_each(fill);
+        let deg: Vec<Vec<(u32, u32)>> = if parallel {
+            jobs.into_par_iter().map(fill).collect()
         } else {
-            jobs.into_iter().for_each(fill);
+            jobs.into_iter().map(fill).collect()
+        };
+        let mut rings = Rings { offsets, entries };
+        for &(a, b) in deg.iter().flatten() {
+            rings.mark_degenerate(a, b);
         }
-        Some(Rings { offsets, entries })
+        Some(rings)
+    }
+
+    /// Flags the degenerate edge between cells `a` and `b`: DEG in the rings of both, and
+    /// OPP_DEG in the rings of the two vertices opposite to it, at the face the edge bounds.
+    fn mark_degenerate(&mut self, a: u32, b: u32) {
+        let range =
+            |c: u32| self.offsets[c as usize] as usize..self.offsets[c as usize + 1] as usize;
+        let ra = range(a);
+        let k = ra.len();
+        let j = find(&self.entries[ra.clone()], b).expect("b is a neighbour of a");
+        // Left face (a, b, c) and right face (a, d, b) of the edge a -> b.
+        let c = self.entries[ra.start + (j + 1) % k] & CELL;
+        let d = self.entries[ra.start + (j + k - 1) % k] & CELL;
+        self.entries[ra.start + j] |= DEG;
+        let rb = range(b);
+        let i = find(&self.entries[rb.clone()], a).expect("a is a neighbour of b");
+        self.entries[rb.start + i] |= DEG;
+        // Face (c, a, b) is the left face of c -> a, whose opposite edge is a -> b; face
+        // (d, b, a) the left face of d -> b.
+        for (v, w) in [(c, a), (d, b)] {
+            let rv = range(v);
+            let i = find(&self.entries[rv.clone()], w).expect("a face's vertex");
+            debug_assert!(self.entries[rv.start + i] & INNER != 0);
+            self.entries[rv.start + i] |= OPP_DEG;
+        }
     }
 
     /// Fills `sc.nbr` with the neighbours of cell `c` (`sites`: the sites by cell); returns

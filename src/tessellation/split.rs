@@ -186,8 +186,7 @@ pub(super) fn split_cells(
     // Each half's cells need only its neighbour rings: the triangulations go first.
     let pack = |dt: Dt| {
         let hd = handles(&dt, m);
-        let deg = degenerate_edges(&dt, true);
-        Rings::new(&dt, &hd, &deg, true)
+        Rings::new(&dt, &hd, true)
     };
     let (r1, r2) = rayon::join(|| pack(dt1), || pack(dt2));
     let (Some(r1), Some(r2)) = (r1, r2) else {

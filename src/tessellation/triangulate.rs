@@ -81,7 +81,9 @@ pub(super) fn handles(dt: &Dt, m: usize) -> Vec<FixedVertexHandle> {
 /// For each undirected edge of `dt` (by index): whether both its triangles are inner and
 /// co-circular (exact in-circle test), i.e. whether it is dual to a zero-length Voronoi edge.
 /// Computed once per edge, for the cells of its two end points and of its two opposite
-/// vertices.
+/// vertices, where cells are built from the triangulation itself (the seam of the two-thread
+/// construction, rings beyond the packing); the packed rings find theirs on the way
+/// ([`super::rings`]).
 pub(super) fn degenerate_edges(dt: &Dt, parallel: bool) -> Vec<bool> {
     use rayon::prelude::*;
     use spade::handles::FixedUndirectedEdgeHandle;
