@@ -99,6 +99,35 @@ fn fast_two_sum(a: f64, b: f64) -> Dd {
     }
 }
 
+/// Calls `$imp::<true>` (fused products) when the CPU has FMA, compiled for it, else
+/// `$imp::<false>` (Dekker's splits): the same bits either way (see [`two_prod`]).
+macro_rules! with_fma_if_any {
+    ($imp:ident($($a:ident: $t:ty),*) -> $r:ty) => {{
+        #[cfg(target_arch = "x86_64")]
+        {
+            /// # Safety
+            /// The CPU has FMA.
+            #[target_feature(enable = "fma")]
+            unsafe fn fused($($a: $t),*) -> $r {
+                $imp::<true>($($a),*)
+            }
+            if has_fma() {
+                // SAFETY: the CPU has FMA.
+                return unsafe { fused($($a),*) };
+            }
+            $imp::<false>($($a),*)
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            if has_fma() {
+                $imp::<true>($($a),*)
+            } else {
+                $imp::<false>($($a),*)
+            }
+        }
+    }};
+}
+
 /// Dekker's split of `a` into two halves of 26 bits.
 #[inline]
 fn split(a: f64) -> (f64, f64) {
@@ -182,28 +211,7 @@ impl Dd {
 /// its error per coordinate; `None` when the triangle is too flat for it. With the CPU's fused
 /// multiply-add when it has one (the same bits, about twice as fast).
 fn circumcenter_dd(s: Point, b: Point, c: Point) -> Option<(Dd, Dd, f64, f64)> {
-    #[cfg(target_arch = "x86_64")]
-    {
-        /// # Safety
-        /// The CPU has FMA.
-        #[target_feature(enable = "fma")]
-        unsafe fn with_fma(s: Point, b: Point, c: Point) -> Option<(Dd, Dd, f64, f64)> {
-            circumcenter_dd_impl::<true>(s, b, c)
-        }
-        if has_fma() {
-            // SAFETY: the CPU has FMA.
-            return unsafe { with_fma(s, b, c) };
-        }
-        circumcenter_dd_impl::<false>(s, b, c)
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        if has_fma() {
-            circumcenter_dd_impl::<true>(s, b, c)
-        } else {
-            circumcenter_dd_impl::<false>(s, b, c)
-        }
-    }
+    with_fma_if_any!(circumcenter_dd_impl(s: Point, b: Point, c: Point) -> Option<(Dd, Dd, f64, f64)>)
 }
 
 #[inline(always)]
@@ -241,28 +249,7 @@ fn circumcenter_dd_impl<const F: bool>(s: Point, b: Point, c: Point) -> Option<(
 /// relative to `s` in double-double arithmetic, with an error bound (`None` when the bisector
 /// is parallel to the line).
 fn bisector_dd(s: Point, w: Point, x: f64) -> Option<(Dd, f64)> {
-    #[cfg(target_arch = "x86_64")]
-    {
-        /// # Safety
-        /// The CPU has FMA.
-        #[target_feature(enable = "fma")]
-        unsafe fn with_fma(s: Point, w: Point, x: f64) -> Option<(Dd, f64)> {
-            bisector_dd_impl::<true>(s, w, x)
-        }
-        if has_fma() {
-            // SAFETY: the CPU has FMA.
-            return unsafe { with_fma(s, w, x) };
-        }
-        bisector_dd_impl::<false>(s, w, x)
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        if has_fma() {
-            bisector_dd_impl::<true>(s, w, x)
-        } else {
-            bisector_dd_impl::<false>(s, w, x)
-        }
-    }
+    with_fma_if_any!(bisector_dd_impl(s: Point, w: Point, x: f64) -> Option<(Dd, f64)>)
 }
 
 #[inline(always)]
@@ -638,19 +625,24 @@ pub(crate) fn cmp_bisector(s: Point, w: Point, v: &Vertex) -> Ordering {
 mod tests {
     use super::*;
 
+    /// Uniform doubles in [0, 1) from a seeded linear congruential generator.
+    fn uniform(seed: u64) -> impl FnMut() -> f64 {
+        let mut st = seed;
+        move || {
+            st = st
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (st >> 11) as f64 / (1u64 << 53) as f64
+        }
+    }
+
     fn exact_round(s: Point, b: Point, c: Point) -> Point {
         exact::round_point(&exact::circumcenter(s, b, c).unwrap())
     }
 
     #[test]
     fn circumcentres_are_correctly_rounded_in_every_frame() {
-        let mut st = 11u64;
-        let mut r = || {
-            st = st
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (st >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut r = uniform(11);
         let mut counts = Counts::default();
         for _ in 0..2000 {
             let a = Point::new(r() * 1000.0, r() * 1000.0);
@@ -687,13 +679,7 @@ mod tests {
         // The FMA path runs on CPUs that have one, Dekker's splits on the others: the
         // double-double constructions must be the same bits either way, at every scale the
         // site validation admits and for thin triangles.
-        let mut st = 5u64;
-        let mut r = || {
-            st = st
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (st >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut r = uniform(5);
         let bits = |d: Dd| (d.hi.to_bits(), d.lo.to_bits());
         let same = |a: Option<(Dd, Dd, f64, f64)>, b: Option<(Dd, Dd, f64, f64)>| match (a, b) {
             (None, None) => true,
