@@ -2,6 +2,7 @@
 //! far box, the strips of collinear sites, and the clipping to the domain with exact decisions.
 
 use super::construct::{self, Counts, Vertex};
+use super::triangle_cache::TriangleCache;
 use super::triangulate::SiteVertex;
 use super::{BORDER_X_MAX, BORDER_X_MIN, BORDER_Y_MAX, BORDER_Y_MIN};
 use crate::geometry::{Point, Rect};
@@ -40,6 +41,17 @@ pub(super) struct Scratch {
     pub b: Vec<PVertex>,
     pub nbr: Vec<Neighbor>,
     pub counts: Counts,
+    pub cache: TriangleCache,
+}
+
+impl Scratch {
+    /// The scratch of a worker that builds about `cells` cells.
+    pub fn for_cells(cells: usize) -> Self {
+        Scratch {
+            cache: TriangleCache::for_cells(cells),
+            ..Scratch::default()
+        }
+    }
 }
 
 #[inline]
@@ -74,13 +86,13 @@ pub(super) fn delaunay_cell(
             opp_deg,
         });
     }
-    ring_cell(s, all_inner, domain, sc);
+    ring_cell(s, vh.data().cell, all_inner, domain, sc);
 }
 
-/// Computes the clipped cell of the site `s` into `sc.a` from its Delaunay neighbours in
-/// `sc.nbr` (counter-clockwise; `all_inner`: every left face is inner, the site is not on the
-/// hull).
-pub(super) fn ring_cell(s: Point, all_inner: bool, domain: &Rect, sc: &mut Scratch) {
+/// Computes the clipped cell of the site `s` (cell `cell`) into `sc.a` from its Delaunay
+/// neighbours in `sc.nbr` (counter-clockwise; `all_inner`: every left face is inner, the site
+/// is not on the hull).
+pub(super) fn ring_cell(s: Point, cell: u32, all_inner: bool, domain: &Rect, sc: &mut Scratch) {
     let k = sc.nbr.len();
     // Edge j (to neighbour j) is degenerate (dual to a zero-length Voronoi edge) when both its
     // triangles, left (s, w_j, w_{j+1}) and right (s, w_{j-1}, w_j), are inner and co-circular.
@@ -96,7 +108,7 @@ pub(super) fn ring_cell(s: Point, all_inner: bool, domain: &Rect, sc: &mut Scrat
             if degenerate(&sc.nbr, jn) {
                 continue;
             }
-            let c = ring_vertex(s, &sc.nbr, j, &mut sc.counts);
+            let c = ring_vertex(s, cell, j, sc);
             // Strictly inside, decided exactly: beyond the vertex's error bound.
             let e = c.abs_err;
             inside &= c.abs.x - domain.x_min > e
@@ -114,19 +126,27 @@ pub(super) fn ring_cell(s: Point, all_inner: bool, domain: &Rect, sc: &mut Scrat
         }
         return;
     }
-    hull_chain(s, domain, sc, &degenerate);
+    hull_chain(s, cell, domain, sc, &degenerate);
     clip_to_domain(s, domain, sc);
 }
 
 /// Vertex `j` of the ring of `s`: the circumcentre of the left face of edge `j`,
 /// `(s, w_j, w_{j+1})`, correctly rounded when the vertex is shared by more than three cells
 /// (a co-circular neighbour across one of the triangle's edges), so that every cell, whichever
-/// triangle of the co-circular fan it sees, gets the same value.
-fn ring_vertex(s: Point, nbr: &[Neighbor], j: usize, counts: &mut Counts) -> Vertex {
+/// triangle of the co-circular fan it sees, gets the same value. Otherwise the triangle's
+/// canonical vertex, from the worker's cache when another cell of the triangle computed it.
+fn ring_vertex(s: Point, cell: u32, j: usize, sc: &mut Scratch) -> Vertex {
+    let nbr = &sc.nbr;
     let k = nbr.len();
     let jn = (j + 1) % k;
-    let shared = nbr[j].deg || nbr[jn].deg || nbr[j].opp_deg;
-    construct::circumcenter(s, nbr[j].p, nbr[jn].p, shared, counts)
+    let (b, c) = (nbr[j], nbr[jn]);
+    if b.deg || c.deg || b.opp_deg {
+        return construct::circumcenter(s, b.p, c.p, true, &mut sc.counts);
+    }
+    let canonical = sc
+        .cache
+        .canonical(s, b.p, c.p, cell, b.cell as u32, c.cell as u32);
+    construct::from_canonical(canonical, s, b.p, c.p, &mut sc.counts)
 }
 
 /// The unbounded cell of the hull site `s`, cut to a far box that contains the domain and every
@@ -136,6 +156,7 @@ fn ring_vertex(s: Point, nbr: &[Neighbor], j: usize, counts: &mut Counts) -> Ver
 /// (they are far outside) and takes every point it keeps from the labelled lines.
 fn hull_chain(
     s: Point,
+    cell: u32,
     domain: &Rect,
     sc: &mut Scratch,
     degenerate: &dyn Fn(&[Neighbor], usize) -> bool,
@@ -153,7 +174,7 @@ fn hull_chain(
         if jn != j0 && degenerate(&sc.nbr, jn) {
             continue;
         }
-        let c = ring_vertex(s, &sc.nbr, j, &mut sc.counts);
+        let c = ring_vertex(s, cell, j, sc);
         let r = c.rel;
         if r.x.is_finite() && r.y.is_finite() {
             bx0 = bx0.min(r.x);

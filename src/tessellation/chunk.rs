@@ -398,7 +398,7 @@ pub(super) type CellFn<'a> = dyn Fn(usize, &mut Scratch, &mut CellChunk) -> bool
 /// the triangulation), in chunks, in parallel when asked.
 pub(super) fn run_cells(order: &[u32], parallel: bool, cell_fn: &CellFn<'_>) -> Vec<CellChunk> {
     let chunk = |cells: &[u32]| {
-        let mut sc = Scratch::default();
+        let mut sc = Scratch::for_cells(cells.len());
         let mut out = CellChunk::with_capacity(cells.len());
         for &c in cells {
             if cell_fn(c as usize, &mut sc, &mut out) {

@@ -327,12 +327,58 @@ fn lex_less(a: Point, b: Point) -> bool {
     a.x < b.x || (a.x == b.x && a.y < b.y)
 }
 
+/// The canonical circumcentre of a triangle: computed from its three sites in lexicographic
+/// order, in the frame of the smaller end of the shortest edge (where the construction is best
+/// conditioned), so that it is a function of the triangle alone and every cell of the triangle
+/// gets the same bits. `o + c` is the absolute vertex, within `abs_err` of the exact one; `c`
+/// is within `e` of `vertex - o` per coordinate.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Canonical {
+    pub o: Point,
+    pub c: Point,
+    pub e: f64,
+    pub abs_err: f64,
+}
+
+/// The canonical circumcentre of the triangle `s`, `b`, `c` (in any order); `None` when it is
+/// not within 1.5 ulps of the exact vertex (then the vertex is correctly rounded instead).
+#[inline]
+pub(crate) fn canonical_circumcenter(s: Point, b: Point, c: Point) -> Option<Canonical> {
+    let (mut t0, mut t1, mut t2) = (s, b, c);
+    if lex_less(t1, t0) {
+        std::mem::swap(&mut t0, &mut t1);
+    }
+    if lex_less(t2, t1) {
+        std::mem::swap(&mut t1, &mut t2);
+        if lex_less(t1, t0) {
+            std::mem::swap(&mut t0, &mut t1);
+        }
+    }
+    let (l01, l02, l12) = ((t1 - t0).norm2(), (t2 - t0).norm2(), (t2 - t1).norm2());
+    let (o, p, q) = if l12 < l01 && l12 < l02 {
+        (t1, t0, t2)
+    } else {
+        (t0, t1, t2)
+    };
+    let (cx, cy, ex, ey) = circum_fast(o, p, q)?;
+    let (ax, ay) = (o.x + cx, o.y + cy);
+    let (gx, gy) = (ulp(ax), ulp(ay));
+    if ex <= 1.5 * gx && ey <= 1.5 * gy {
+        Some(Canonical {
+            o,
+            c: Point::new(cx, cy),
+            e: ex.max(ey),
+            abs_err: (ex + 0.5 * gx).max(ey + 0.5 * gy) * (1.0 + 8.0 * U),
+        })
+    } else {
+        None
+    }
+}
+
 /// The circumcentre of `s`, `b`, `c` (a Delaunay triangle), as a vertex of the cell of `s`.
 ///
 /// Unless `shared` (the vertex is shared by more than three cells: co-circular sites), it is
-/// computed canonically: from the three sites in lexicographic order, in the frame of the
-/// smaller end of the triangle's shortest edge (where the construction is best conditioned), so
-/// that the three cells of the triangle get the same bits; accepted within 2 ulps of the exact
+/// the canonical vertex ([`canonical_circumcenter`]) when that is within 1.5 ulps of the exact
 /// vertex, else correctly rounded. A shared vertex is always correctly rounded, so that cells
 /// that compute it from different triangles of a co-circular fan agree.
 pub(crate) fn circumcenter(
@@ -342,66 +388,60 @@ pub(crate) fn circumcenter(
     shared: bool,
     counts: &mut Counts,
 ) -> Vertex {
-    let def = Def::Circum(b, c);
-    if !shared {
-        let (mut t0, mut t1, mut t2) = (s, b, c);
-        if lex_less(t1, t0) {
-            std::mem::swap(&mut t0, &mut t1);
-        }
-        if lex_less(t2, t1) {
-            std::mem::swap(&mut t1, &mut t2);
-            if lex_less(t1, t0) {
-                std::mem::swap(&mut t0, &mut t1);
-            }
-        }
-        let (l01, l02, l12) = ((t1 - t0).norm2(), (t2 - t0).norm2(), (t2 - t1).norm2());
-        let (o, p, q) = if l12 < l01 && l12 < l02 {
-            (t1, t0, t2)
-        } else {
-            (t0, t1, t2)
-        };
-        if let Some((cx, cy, ex, ey)) = circum_fast(o, p, q) {
-            let (ax, ay) = (o.x + cx, o.y + cy);
-            let (gx, gy) = (ulp(ax), ulp(ay));
-            if ex <= 1.5 * gx && ey <= 1.5 * gy {
-                let abs = Point::new(ax, ay);
-                let abs_err = (ex + 0.5 * gx).max(ey + 0.5 * gy) * (1.0 + 8.0 * U);
-                let (rel, err) = if o == s {
-                    (Point::new(cx, cy), ex.max(ey))
-                } else {
-                    let (dx, dy) = (o.x - s.x, o.y - s.y);
-                    let r = Point::new(dx + cx, dy + cy);
-                    let e = ex.max(ey) + U * (dx.abs().max(dy.abs()) + r.x.abs().max(r.y.abs()));
-                    (r, e)
-                };
-                if err <= REL_BOUND * rel.x.abs().max(rel.y.abs()) {
-                    return Vertex {
-                        abs,
-                        rel,
-                        err,
-                        abs_err,
-                        def,
-                    };
-                }
-                // The canonical value stands; the coordinates relative to this cell's site
-                // come from the exact vertex.
-                counts.exact += 1;
-                let e =
-                    exact::circumcenter(s, b, c).expect("a Delaunay triangle is not degenerate");
-                let rel = exact::round_relative(&e, s);
-                return Vertex {
-                    abs,
-                    rel,
-                    err: U * rel.x.abs().max(rel.y.abs()),
-                    abs_err,
-                    def,
-                };
-            }
-        }
+    if shared {
+        rounded_circumcenter(s, b, c, true, counts)
+    } else {
+        from_canonical(canonical_circumcenter(s, b, c), s, b, c, counts)
     }
-    // A canonical vertex that missed its bound would miss the certificate in double relative
-    // to `s` too (one vertex in millions passes it): straight to double-double.
-    rounded_circumcenter(s, b, c, shared, counts)
+}
+
+/// The vertex of the cell of `s` at the circumcentre of `s`, `b`, `c`, from the triangle's
+/// canonical circumcentre `k` (as [`canonical_circumcenter`] gives it: `None` when it missed
+/// its bound).
+#[inline]
+pub(crate) fn from_canonical(
+    k: Option<Canonical>,
+    s: Point,
+    b: Point,
+    c: Point,
+    counts: &mut Counts,
+) -> Vertex {
+    let def = Def::Circum(b, c);
+    let Some(k) = k else {
+        // A canonical vertex that missed its bound would miss the certificate in double
+        // relative to `s` too (one vertex in millions passes it): straight to double-double.
+        return rounded_circumcenter(s, b, c, false, counts);
+    };
+    let abs = Point::new(k.o.x + k.c.x, k.o.y + k.c.y);
+    let (rel, err) = if k.o == s {
+        (k.c, k.e)
+    } else {
+        let (dx, dy) = (k.o.x - s.x, k.o.y - s.y);
+        let r = Point::new(dx + k.c.x, dy + k.c.y);
+        let e = k.e + U * (dx.abs().max(dy.abs()) + r.x.abs().max(r.y.abs()));
+        (r, e)
+    };
+    if err <= REL_BOUND * rel.x.abs().max(rel.y.abs()) {
+        return Vertex {
+            abs,
+            rel,
+            err,
+            abs_err: k.abs_err,
+            def,
+        };
+    }
+    // The canonical value stands; the coordinates relative to this cell's site come from the
+    // exact vertex.
+    counts.exact += 1;
+    let e = exact::circumcenter(s, b, c).expect("a Delaunay triangle is not degenerate");
+    let rel = exact::round_relative(&e, s);
+    Vertex {
+        abs,
+        rel,
+        err: U * rel.x.abs().max(rel.y.abs()),
+        abs_err: k.abs_err,
+        def,
+    }
 }
 
 /// The circumcentre of `s`, `b`, `c`, correctly rounded: double relative to `s` with a

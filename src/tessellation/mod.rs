@@ -59,6 +59,7 @@ mod rings;
 mod split;
 #[cfg(test)]
 mod tests;
+mod triangle_cache;
 mod triangulate;
 mod validate;
 
@@ -488,7 +489,7 @@ fn build(
                             drop((dt, handle_of));
                             let cell_fn = |c: usize, sc: &mut Scratch, out: &mut CellChunk| {
                                 let all_inner = rings.neighbors(c, sites, sc);
-                                cell::ring_cell(sites[c], all_inner, &domain, sc);
+                                cell::ring_cell(sites[c], c as u32, all_inner, &domain, sc);
                                 out.push(sites[c], sc, tol);
                                 true
                             };

@@ -194,7 +194,7 @@ pub(super) fn split_cells(
     };
     let half_cell = |rings: &Rings, c: usize, sc: &mut Scratch| {
         let all_inner = rings.neighbors(c, sites, sc);
-        ring_cell(sites[c], all_inner, domain, sc);
+        ring_cell(sites[c], c as u32, all_inner, domain, sc);
     };
     let safe_in = |k: u8, c: usize, sc: &Scratch| {
         for_each_disk_cell(&grid, sites[c], &sc.a, |g| covered[g] & (1 << k) != 0)
