@@ -330,18 +330,24 @@ fn lex_less(a: Point, b: Point) -> bool {
 /// The canonical circumcentre of a triangle: computed from its three sites in lexicographic
 /// order, in the frame of the smaller end of the shortest edge (where the construction is best
 /// conditioned), so that it is a function of the triangle alone and every cell of the triangle
-/// gets the same bits. `o + c` is the absolute vertex, within `abs_err` of the exact one; `c`
-/// is within `e` of `vertex - o` per coordinate.
+/// gets the same bits. `abs` is the absolute vertex, within `abs_err` of the exact one;
+/// `c + lo` is within `e` of `vertex - o` per coordinate.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(crate) struct Canonical {
     pub o: Point,
     pub c: Point,
+    /// The low parts of `c` in double-double (`dd`), else 0.
+    pub lo: Point,
+    pub abs: Point,
     pub e: f64,
     pub abs_err: f64,
+    /// Whether it took double-double arithmetic (then `abs` is correctly rounded).
+    pub dd: bool,
 }
 
-/// The canonical circumcentre of the triangle `s`, `b`, `c` (in any order); `None` when it is
-/// not within 1.5 ulps of the exact vertex (then the vertex is correctly rounded instead).
+/// The canonical circumcentre of the triangle `s`, `b`, `c` (in any order): in double when
+/// that is within 1.5 ulps of the exact vertex, else correctly rounded in double-double;
+/// `None` when neither certifies it (then the vertex is computed exactly).
 #[inline]
 pub(crate) fn canonical_circumcenter(s: Point, b: Point, c: Point) -> Option<Canonical> {
     let (mut t0, mut t1, mut t2) = (s, b, c);
@@ -360,27 +366,52 @@ pub(crate) fn canonical_circumcenter(s: Point, b: Point, c: Point) -> Option<Can
     } else {
         (t0, t1, t2)
     };
-    let (cx, cy, ex, ey) = circum_fast(o, p, q)?;
-    let (ax, ay) = (o.x + cx, o.y + cy);
-    let (gx, gy) = (ulp(ax), ulp(ay));
-    if ex <= 1.5 * gx && ey <= 1.5 * gy {
-        Some(Canonical {
-            o,
-            c: Point::new(cx, cy),
-            e: ex.max(ey),
-            abs_err: (ex + 0.5 * gx).max(ey + 0.5 * gy) * (1.0 + 8.0 * U),
-        })
-    } else {
-        None
+    if let Some((cx, cy, ex, ey)) = circum_fast(o, p, q) {
+        let (ax, ay) = (o.x + cx, o.y + cy);
+        let (gx, gy) = (ulp(ax), ulp(ay));
+        if ex <= 1.5 * gx && ey <= 1.5 * gy {
+            return Some(Canonical {
+                o,
+                c: Point::new(cx, cy),
+                lo: Point::new(0.0, 0.0),
+                abs: Point::new(ax, ay),
+                e: ex.max(ey),
+                abs_err: (ex + 0.5 * gx).max(ey + 0.5 * gy) * (1.0 + 8.0 * U),
+                dd: false,
+            });
+        }
     }
+    // Double-double (about 1e-31 relative), correctly rounded when certified.
+    canonical_dd(o, p, q)
+}
+
+/// The second stage of [`canonical_circumcenter`], out of line (about one vertex in ten).
+#[inline(never)]
+fn canonical_dd(o: Point, p: Point, q: Point) -> Option<Canonical> {
+    let (cx, cy, ex, ey) = circumcenter_dd(o, p, q)?;
+    let big = cx.hi.abs().max(cy.hi.abs());
+    if ex > REL_BOUND * big || ey > REL_BOUND * big {
+        return None;
+    }
+    let ax = certify_dd(o.x, cx, ex)?;
+    let ay = certify_dd(o.y, cy, ey)?;
+    Some(Canonical {
+        o,
+        c: Point::new(cx.hi, cy.hi),
+        lo: Point::new(cx.lo, cy.lo),
+        abs: Point::new(ax, ay),
+        e: ex.max(ey),
+        abs_err: 0.0,
+        dd: true,
+    })
 }
 
 /// The circumcentre of `s`, `b`, `c` (a Delaunay triangle), as a vertex of the cell of `s`.
 ///
 /// Unless `shared` (the vertex is shared by more than three cells: co-circular sites), it is
-/// the canonical vertex ([`canonical_circumcenter`]) when that is within 1.5 ulps of the exact
-/// vertex, else correctly rounded. A shared vertex is always correctly rounded, so that cells
-/// that compute it from different triangles of a co-circular fan agree.
+/// the canonical vertex ([`canonical_circumcenter`]): within 1.5 ulps of the exact vertex, or
+/// correctly rounded. A shared vertex is always correctly rounded, so that cells that compute it
+/// from different triangles of a co-circular fan agree.
 pub(crate) fn circumcenter(
     s: Point,
     b: Point,
@@ -389,15 +420,15 @@ pub(crate) fn circumcenter(
     counts: &mut Counts,
 ) -> Vertex {
     if shared {
-        rounded_circumcenter(s, b, c, true, counts)
+        rounded_circumcenter(s, b, c, counts)
     } else {
         from_canonical(canonical_circumcenter(s, b, c), s, b, c, counts)
     }
 }
 
 /// The vertex of the cell of `s` at the circumcentre of `s`, `b`, `c`, from the triangle's
-/// canonical circumcentre `k` (as [`canonical_circumcenter`] gives it: `None` when it missed
-/// its bound).
+/// canonical circumcentre `k` (as [`canonical_circumcenter`] gives it). Its coordinates relative
+/// to `s` are `(o - s) + c`, in double-double when `k` is.
 #[inline]
 pub(crate) fn from_canonical(
     k: Option<Canonical>,
@@ -408,12 +439,30 @@ pub(crate) fn from_canonical(
 ) -> Vertex {
     let def = Def::Circum(b, c);
     let Some(k) = k else {
-        // A canonical vertex that missed its bound would miss the certificate in double
-        // relative to `s` too (one vertex in millions passes it): straight to double-double.
-        return rounded_circumcenter(s, b, c, false, counts);
+        counts.exact += 1;
+        let e = exact::circumcenter(s, b, c).expect("a Delaunay triangle is not degenerate");
+        return from_exact(&e, s, def);
     };
-    let abs = Point::new(k.o.x + k.c.x, k.o.y + k.c.y);
-    let (rel, err) = if k.o == s {
+    let (rel, err) = if k.dd {
+        counts.double_double += 1;
+        if k.o == s {
+            let r = Point::new(k.c.x + k.lo.x, k.c.y + k.lo.y);
+            (r, k.e + U * k.c.x.abs().max(k.c.y.abs()))
+        } else {
+            let rx = Dd::diff(k.o.x, s.x).add(Dd {
+                hi: k.c.x,
+                lo: k.lo.x,
+            });
+            let ry = Dd::diff(k.o.y, s.y).add(Dd {
+                hi: k.c.y,
+                lo: k.lo.y,
+            });
+            let r = Point::new(rx.hi + rx.lo, ry.hi + ry.lo);
+            // The sum errs by a few u^2 of its terms, the rounding to double by u.
+            let m = (k.o.x - s.x).abs().max((k.o.y - s.y).abs()) + k.c.x.abs().max(k.c.y.abs());
+            (r, k.e + 8.0 * U * U * m + U * r.x.abs().max(r.y.abs()))
+        }
+    } else if k.o == s {
         (k.c, k.e)
     } else {
         let (dx, dy) = (k.o.x - s.x, k.o.y - s.y);
@@ -423,7 +472,7 @@ pub(crate) fn from_canonical(
     };
     if err <= REL_BOUND * rel.x.abs().max(rel.y.abs()) {
         return Vertex {
-            abs,
+            abs: k.abs,
             rel,
             err,
             abs_err: k.abs_err,
@@ -436,7 +485,7 @@ pub(crate) fn from_canonical(
     let e = exact::circumcenter(s, b, c).expect("a Delaunay triangle is not degenerate");
     let rel = exact::round_relative(&e, s);
     Vertex {
-        abs,
+        abs: k.abs,
         rel,
         err: U * rel.x.abs().max(rel.y.abs()),
         abs_err: k.abs_err,
@@ -445,21 +494,10 @@ pub(crate) fn from_canonical(
 }
 
 /// The circumcentre of `s`, `b`, `c`, correctly rounded: double relative to `s` with a
-/// certificate (when `try_double`), double-double, or exact rationals.
-fn rounded_circumcenter(
-    s: Point,
-    b: Point,
-    c: Point,
-    try_double: bool,
-    counts: &mut Counts,
-) -> Vertex {
+/// certificate, double-double, or exact rationals.
+fn rounded_circumcenter(s: Point, b: Point, c: Point, counts: &mut Counts) -> Vertex {
     let def = Def::Circum(b, c);
-    let fast = if try_double {
-        circum_fast(s, b, c)
-    } else {
-        None
-    };
-    if let Some((cx, cy, ex, ey)) = fast {
+    if let Some((cx, cy, ex, ey)) = circum_fast(s, b, c) {
         let big = cx.abs().max(cy.abs());
         if ex <= REL_BOUND * big && ey <= REL_BOUND * big {
             if let (Some(ax), Some(ay)) = (certify(s.x, cx, ex), certify(s.y, cy, ey)) {

@@ -2,7 +2,8 @@
 //!
 //! Every inner Delaunay triangle gives one vertex to each of its three cells, and each cell
 //! computes it ([`construct::canonical_circumcenter`]: the lexicographic sort, the
-//! circumcentre in double and its error bound, about 100 instructions). The canonical vertex is
+//! circumcentre in double and its error bound, about 150 instructions, and for about one vertex
+//! in ten at a few thousand sites the correctly rounded vertex in double-double). The canonical vertex is
 //! a function of the triangle alone, so the second and third cells can take it from the first.
 //! Cells are built in Hilbert order, which keeps a triangle's three cells close: at 1M uniform
 //! sites the largest minus the smallest cell index of a triangle is under 256 for 90% of the
@@ -15,7 +16,7 @@
 use super::construct::{self, Canonical};
 use crate::geometry::Point;
 
-/// The most entries of a table (64 bytes each: 256 KiB, within a core's L2 cache).
+/// The most entries of a table (104 bytes each: 416 KiB, within a core's L2 cache).
 const MAX_SLOTS: usize = 4096;
 
 /// The fewest entries of a table in use.
@@ -25,20 +26,12 @@ const MIN_SLOTS: usize = 256;
 struct Slot {
     /// The triangle's cells, increasing; `[0, 0, 0]` (no triangle) when empty.
     key: [u32; 3],
-    /// Whether the canonical vertex is within its bound (`value` is meaningful).
-    ok: bool,
-    value: Canonical,
+    value: Option<Canonical>,
 }
 
 const EMPTY: Slot = Slot {
     key: [0; 3],
-    ok: false,
-    value: Canonical {
-        o: Point { x: 0.0, y: 0.0 },
-        c: Point { x: 0.0, y: 0.0 },
-        e: 0.0,
-        abs_err: 0.0,
-    },
+    value: None,
 };
 
 /// The cache of one worker (see the module documentation). An empty table (`Default`) caches
@@ -81,15 +74,11 @@ impl TriangleCache {
         let i = (h >> 40) as usize & (self.slots.len() - 1);
         let slot = &mut self.slots[i];
         if slot.key == key {
-            return slot.ok.then_some(slot.value);
+            return slot.value;
         }
-        let v = construct::canonical_circumcenter(s, b, c);
-        *slot = Slot {
-            key,
-            ok: v.is_some(),
-            value: v.unwrap_or(EMPTY.value),
-        };
-        v
+        let value = construct::canonical_circumcenter(s, b, c);
+        *slot = Slot { key, value };
+        value
     }
 }
 
