@@ -202,7 +202,9 @@ pub fn orient2d(a: Point, b: Point, c: Point) -> f64 {
 #[inline]
 pub fn incircle(a: Point, b: Point, c: Point, d: Point) -> f64 {
     // The vendored robust (vendor/robust/PATCHED.md) returns its first stage's determinant
-    // when that was evaluated exactly (co-circular lattice quads), without the adaptive stages.
+    // when that was evaluated exactly (co-circular lattice quads), and evaluates it in integer
+    // arithmetic when the coordinate differences are exact (nearby points), without the
+    // adaptive stages.
     robust::incircle(coord(a), coord(b), coord(c), coord(d))
 }
 
@@ -291,6 +293,65 @@ mod tests {
         );
         assert_eq!(sign(incircle(p0, p1, p2, p3)), exact_sign(p0, p1, p2, p3));
         assert_ne!(exact_sign(p0, p1, p2, p3), 0);
+
+        // Exact differences spanning 13 to 62 bits (the vendored robust's integer
+        // determinant): hexagonal lattices (rows sqrt(3)/2 apart, rounded; co-circular
+        // isosceles trapezoids and near-co-circular rectangles), fine dyadic grids far from the
+        // origin, and the same with one-ulp perturbations.
+        let h = 3.0f64.sqrt() * 0.5;
+        let (mut zeros, mut nonzeros) = (0, 0);
+        for k in 0..40_000 {
+            let row0 = [0.0, 100.0, 777.0, 1e4][k % 4] as u64;
+            let mut pt = || -> Point {
+                match (k / 4) % 3 {
+                    0 => {
+                        let (i, j) = (r(5) as f64, (row0 + r(4)) as f64);
+                        Point::new(i + 0.5 * (j as u64 & 1) as f64, j * h)
+                    }
+                    1 => {
+                        let g = [2f64.powi(-20), 2f64.powi(-40), 2f64.powi(-48)][k % 3];
+                        Point::new(1.5 + r(6) as f64 * g, -3.25 + r(6) as f64 * g)
+                    }
+                    _ => {
+                        let (i, j) = (r(5) as f64, (row0 + r(4)) as f64);
+                        let p = Point::new(i + 0.5 * (j as u64 & 1) as f64, j * h);
+                        // (Not at 0: the sites are validated away from subnormals.)
+                        match r(4) {
+                            0 if p.x != 0.0 => Point::new(p.x.next_up(), p.y),
+                            1 if p.y != 0.0 => Point::new(p.x, p.y.next_down()),
+                            _ => p,
+                        }
+                    }
+                }
+            };
+            let (a, b, c, d) = (pt(), pt(), pt(), pt());
+            let want = exact_sign(a, b, c, d);
+            assert_eq!(sign(incircle(a, b, c, d)), want, "{a:?} {b:?} {c:?} {d:?}");
+            zeros += (want == 0) as usize;
+            nonzeros += (want != 0) as usize;
+        }
+        assert!(
+            zeros > 2000 && nonzeros > 20_000,
+            "{zeros} co-circular, {nonzeros} not"
+        );
+        // A regular hexagon of the lattice around (500, 600h): the axis-symmetric trapezoid of
+        // four of its corners is co-circular; the rectangle of two opposite pairs is not
+        // (4h^2 != 3 once h is rounded).
+        let (cx, cy) = (500.0, 600.0 * h);
+        let [e, ne, nw, w, sw, se] = [
+            (1.0, 0.0),
+            (0.5, h),
+            (-0.5, h),
+            (-1.0, 0.0),
+            (-0.5, -h),
+            (0.5, -h),
+        ]
+        .map(|(x, y)| Point::new(cx + x, cy + y));
+        assert_eq!(incircle(e, ne, nw, w), 0.0);
+        assert_eq!(exact_sign(e, ne, nw, w), 0);
+        assert_eq!(sign(incircle(e, ne, w, sw)), exact_sign(e, ne, w, sw));
+        assert_ne!(exact_sign(e, ne, w, sw), 0);
+        assert_eq!(sign(incircle(se, e, nw, w)), exact_sign(se, e, nw, w));
     }
 
     #[test]

@@ -439,9 +439,7 @@ pub(crate) fn from_canonical(
 ) -> Vertex {
     let def = Def::Circum(b, c);
     let Some(k) = k else {
-        counts.exact += 1;
-        let e = exact::circumcenter(s, b, c).expect("a Delaunay triangle is not degenerate");
-        return from_exact(&e, s, def);
+        return exact_circumcenter(s, b, c, counts);
     };
     let (rel, err) = if k.dd {
         counts.double_double += 1;
@@ -482,8 +480,8 @@ pub(crate) fn from_canonical(
     // The canonical value stands; the coordinates relative to this cell's site come from the
     // exact vertex.
     counts.exact += 1;
-    let e = exact::circumcenter(s, b, c).expect("a Delaunay triangle is not degenerate");
-    let rel = exact::round_relative(&e, s);
+    let (_, rel) =
+        exact::circumcenter_rounded(s, b, c).expect("a Delaunay triangle is not degenerate");
     Vertex {
         abs: k.abs,
         rel,
@@ -527,9 +525,21 @@ fn rounded_circumcenter(s: Point, b: Point, c: Point, counts: &mut Counts) -> Ve
             }
         }
     }
+    exact_circumcenter(s, b, c, counts)
+}
+
+/// The circumcentre of `s`, `b`, `c`, in exact arithmetic, rounded.
+fn exact_circumcenter(s: Point, b: Point, c: Point, counts: &mut Counts) -> Vertex {
     counts.exact += 1;
-    let e = exact::circumcenter(s, b, c).expect("a Delaunay triangle is not degenerate");
-    from_exact(&e, s, def)
+    let (abs, rel) =
+        exact::circumcenter_rounded(s, b, c).expect("a Delaunay triangle is not degenerate");
+    Vertex {
+        abs,
+        rel,
+        err: U * rel.x.abs().max(rel.y.abs()),
+        abs_err: 0.0,
+        def: Def::Circum(b, c),
+    }
 }
 
 /// The intersection of the bisector of `s` and `w` with the vertical line `x = x` (`vertical`)
