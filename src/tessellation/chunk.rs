@@ -349,8 +349,22 @@ fn from_counts(counts: &[u32], m: usize) -> Result<Vec<u32>> {
 }
 
 /// The exact area of the polygon (vertices of the cell of `site`), rounded; `None` for far
-/// points.
+/// points. In integer arithmetic on one common denominator, rounded once; in rationals where
+/// that rounding does not cover the range.
 fn exact_area(site: Point, poly: &[PVertex]) -> Option<f64> {
+    let low = exact::common_low(poly.iter().flat_map(|v| construct::def_values(site, &v.v)));
+    let pts: Option<Vec<_>> = poly
+        .iter()
+        .map(|v| construct::exact_ipoint(site, &v.v, low))
+        .collect();
+    if let Some(a2) = exact::area2_rounded(&pts?, low) {
+        return Some(a2 * 0.5);
+    }
+    exact_area_rational(site, poly)
+}
+
+/// [`exact_area`] in rational arithmetic.
+fn exact_area_rational(site: Point, poly: &[PVertex]) -> Option<f64> {
     let pts: Option<Vec<_>> = poly
         .iter()
         .map(|v| construct::exact_point(site, &v.v))

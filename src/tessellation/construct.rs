@@ -660,6 +660,29 @@ pub(crate) fn exact_point(s: Point, v: &Vertex) -> Option<QPoint> {
     }
 }
 
+/// The doubles that define a vertex of the cell of `s` (0 for unused places), for
+/// [`exact::common_low`].
+pub(crate) fn def_values(s: Point, v: &Vertex) -> [f64; 6] {
+    match v.def {
+        Def::Corner => [v.abs.x, v.abs.y, 0.0, 0.0, 0.0, 0.0],
+        Def::Circum(b, c) => [s.x, s.y, b.x, b.y, c.x, c.y],
+        Def::BisX(w, x) | Def::BisY(w, x) => [s.x, s.y, w.x, w.y, x, 0.0],
+        Def::Far => [0.0; 6],
+    }
+}
+
+/// The exact position of a vertex of the cell of `s` as integer homogeneous coordinates in
+/// units of `2^low` (`low` at most the lowest bit of its [`def_values`]); `None` for far points.
+pub(crate) fn exact_ipoint(s: Point, v: &Vertex, low: i64) -> Option<exact::IPoint> {
+    match v.def {
+        Def::Corner => Some(exact::ipoint(v.abs, low)),
+        Def::Circum(b, c) => exact::icircumcenter(s, b, c, low),
+        Def::BisX(w, x) => exact::ibisector_at(s, w, true, x, low),
+        Def::BisY(w, y) => exact::ibisector_at(s, w, false, y, low),
+        Def::Far => None,
+    }
+}
+
 /// The exact sign of `v.x - x` (`vertical`) or `v.y - x`, for a vertex of the cell of `s`.
 /// Far points are compared approximately (they lie far outside the domain).
 pub(crate) fn cmp_axis(s: Point, v: &Vertex, vertical: bool, x: f64) -> Ordering {

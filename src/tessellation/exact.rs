@@ -51,46 +51,139 @@ pub(crate) fn circumcenter(a: Point, b: Point, c: Point) -> Option<QPoint> {
     })
 }
 
+/// A point with exact integer homogeneous coordinates: `(x / d, y / d)` in units of `2^low`
+/// (the `low` its constructor was given), `d > 0`. Built without rational normalisation, for
+/// the exact constructions that end in one rounding.
+#[derive(Clone, Debug)]
+pub(crate) struct IPoint {
+    x: BigInt,
+    y: BigInt,
+    d: BigInt,
+}
+
+/// The exponent of the lowest set bit among the finite `values` (0 when all are 0): every one
+/// of them is an integer multiple of `2^low`, the unit of [`IPoint`].
+pub(crate) fn common_low(values: impl IntoIterator<Item = f64>) -> i64 {
+    values
+        .into_iter()
+        .filter(|v| *v != 0.0)
+        .map(lowest_bit)
+        .min()
+        .unwrap_or(0)
+}
+
+/// The point `p` (coordinates multiples of `2^low`) as an [`IPoint`].
+pub(crate) fn ipoint(p: Point, low: i64) -> IPoint {
+    IPoint {
+        x: integer(p.x, low),
+        y: integer(p.y, low),
+        d: BigInt::from(1),
+    }
+}
+
+/// The exact circumcentre of `(a, b, c)` as an [`IPoint`] (coordinates multiples of
+/// `2^low`), or `None` when the points are collinear.
+pub(crate) fn icircumcenter(a: Point, b: Point, c: Point, low: i64) -> Option<IPoint> {
+    let [ax, ay, bx, by, cx, cy] = [a.x, a.y, b.x, b.y, c.x, c.y].map(|v| integer(v, low));
+    let (ux, uy) = (&bx - &ax, &by - &ay);
+    let (vx, vy) = (&cx - &ax, &cy - &ay);
+    let d: BigInt = (&ux * &vy - &uy * &vx) * 2;
+    if d.is_zero() {
+        return None;
+    }
+    let u2 = &ux * &ux + &uy * &uy;
+    let v2 = &vx * &vx + &vy * &vy;
+    // a + n / d, n in units^3, d in units^2.
+    let nx = &vy * &u2 - &uy * &v2;
+    let ny = &ux * &v2 - &vx * &u2;
+    Some(positive(IPoint {
+        x: ax * &d + nx,
+        y: ay * &d + ny,
+        d,
+    }))
+}
+
+/// The exact intersection of the bisector of `s` and `w` with the line `x = x` (`vertical`) or
+/// `y = x` as an [`IPoint`] (coordinates multiples of `2^low`), or `None` when the bisector is
+/// parallel to the line. The same point as [`bisector_at`].
+pub(crate) fn ibisector_at(s: Point, w: Point, vertical: bool, x: f64, low: i64) -> Option<IPoint> {
+    let sw = |p: Point| if vertical { p } else { Point::new(p.y, p.x) };
+    let (s, w) = (sw(s), sw(w));
+    let [sx, sy, wx, wy, x0] = [s.x, s.y, w.x, w.y, x].map(|v| integer(v, low));
+    let (dx, dy) = (&wx - &sx, &wy - &sy);
+    if dy.is_zero() {
+        return None;
+    }
+    // (w - s) . p = (|w|^2 - |s|^2) / 2 on the line x = x0: y = (|w|^2 - |s|^2 - 2 dx x0) / (2 dy).
+    let d: BigInt = dy * 2;
+    let y = &wx * &wx + &wy * &wy - &sx * &sx - &sy * &sy - dx * &x0 * 2;
+    let x = x0 * &d;
+    Some(positive(if vertical {
+        IPoint { x, y, d }
+    } else {
+        IPoint { x: y, y: x, d }
+    }))
+}
+
+/// `p` with a positive denominator.
+fn positive(p: IPoint) -> IPoint {
+    if p.d.is_negative() {
+        IPoint {
+            x: -p.x,
+            y: -p.y,
+            d: -p.d,
+        }
+    } else {
+        p
+    }
+}
+
+/// Twice the signed area of the polygon `pts` (units `2^low`, as built), exactly, rounded to
+/// the nearest double (ties to even); `None` when that would be subnormal or beyond the range
+/// the integer rounding covers. On a common denominator: the product of the distinct ones.
+pub(crate) fn area2_rounded(pts: &[IPoint], low: i64) -> Option<f64> {
+    let mut distinct: Vec<&BigInt> = Vec::new();
+    for p in pts {
+        if !distinct.contains(&&p.d) {
+            distinct.push(&p.d);
+        }
+    }
+    let common: BigInt = distinct.into_iter().product();
+    let scaled: Vec<(BigInt, BigInt)> = pts
+        .iter()
+        .map(|p| {
+            let f = &common / &p.d;
+            (&p.x * &f, &p.y * &f)
+        })
+        .collect();
+    let n = scaled.len();
+    let mut sum = BigInt::zero();
+    for k in 0..n {
+        let ((px, py), (qx, qy)) = (&scaled[k], &scaled[(k + 1) % n]);
+        sum += px * qy - qx * py;
+    }
+    round_quotient(&sum, &(&common * &common), 2 * low)
+}
+
 /// The exact circumcentre of the triangle `(s, b, c)`, rounded to the nearest doubles (ties to
 /// even): its absolute position and its position relative to `s`, or `None` when the points are
 /// collinear. The same values as rounding [`circumcenter`] with [`round_point`] and
 /// [`round_relative`], computed on integers (the coordinates in units of their smallest power
 /// of two) with one division per coordinate, without rational normalisation.
 pub(crate) fn circumcenter_rounded(s: Point, b: Point, c: Point) -> Option<(Point, Point)> {
-    let coords = [s.x, s.y, b.x, b.y, c.x, c.y];
-    let low = coords
-        .iter()
-        .filter(|v| **v != 0.0)
-        .map(|&v| lowest_bit(v))
-        .min()
-        .unwrap_or(0);
-    let [sx, sy, bx, by, cx, cy] = coords.map(|v| integer(v, low));
-    let (ux, uy) = (&bx - &sx, &by - &sy);
-    let (vx, vy) = (&cx - &sx, &cy - &sy);
-    let mut d: BigInt = (&ux * &vy - &uy * &vx) * 2;
-    if d.is_zero() {
-        return None;
-    }
-    let u2 = &ux * &ux + &uy * &uy;
-    let v2 = &vx * &vx + &vy * &vy;
-    let mut nx = &vy * &u2 - &uy * &v2;
-    let mut ny = &ux * &v2 - &vx * &u2;
-    if d.is_negative() {
-        d = -d;
-        nx = -nx;
-        ny = -ny;
-    }
-    // rel = n / d units of 2^low; abs = s + rel = (s d + n) / d.
-    let ax = &sx * &d + &nx;
-    let ay = &sy * &d + &ny;
+    let low = common_low([s.x, s.y, b.x, b.y, c.x, c.y]);
+    let p = icircumcenter(s, b, c, low)?;
+    let (sx, sy) = (integer(s.x, low), integer(s.y, low));
+    let rx = &p.x - sx * &p.d;
+    let ry = &p.y - sy * &p.d;
     let r = |n: &BigInt, fallback: &dyn Fn() -> f64| {
-        round_quotient(n, &d, low).unwrap_or_else(fallback)
+        round_quotient(n, &p.d, low).unwrap_or_else(fallback)
     };
     let e = || circumcenter(s, b, c).expect("not collinear");
-    let abs = Point::new(r(&ax, &|| round(&e().x)), r(&ay, &|| round(&e().y)));
+    let abs = Point::new(r(&p.x, &|| round(&e().x)), r(&p.y, &|| round(&e().y)));
     let rel = Point::new(
-        r(&nx, &|| round(&(&e().x - q(s.x)))),
-        r(&ny, &|| round(&(&e().y - q(s.y)))),
+        r(&rx, &|| round(&(&e().x - q(s.x)))),
+        r(&ry, &|| round(&(&e().y - q(s.y)))),
     );
     Some((abs, rel))
 }
@@ -281,10 +374,7 @@ mod tests {
         for k in 0..3000 {
             let (s, b, c) = match k % 4 {
                 0 => {
-                    let (scale, off) = (
-                        2f64.powi(k % 90 - 40),
-                        2f64.powi(k % 50) * 3.0,
-                    );
+                    let (scale, off) = (2f64.powi(k % 90 - 40), 2f64.powi(k % 50) * 3.0);
                     let mut p = || Point::new(off + r() * scale, -off + r() * scale);
                     (p(), p(), p())
                 }
@@ -325,6 +415,56 @@ mod tests {
                     || e.y == (&a + q(abs.y.next_down())) / &two)) as usize;
         }
         assert!(ties > 100, "{ties} ties");
+    }
+
+    #[test]
+    fn integer_areas_are_the_rounded_rational_ones() {
+        // Polygons of corners, circumcentres and bisector points (any order: the identity
+        // holds for any closed polyline), at several scales, thin strips included.
+        let mut st = 3u64;
+        let mut r = move || {
+            st = st
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (st >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for k in 0..2000 {
+            let (scale, off) = (
+                [1.0, 1e-6, 512.0, 3e5][k % 4],
+                [0.0, 7.0, 100.0, -2e6][k / 4 % 4],
+            );
+            let v: Vec<f64> = (0..11).map(|_| off + r() * scale).collect();
+            let pt = |i: usize| Point::new(v[i], v[i + 1]);
+            let (s, b, c, w, corner) = (pt(0), pt(2), pt(4), pt(6), pt(8));
+            let x = v[10];
+            let defs: Vec<u8> = (0..3 + k % 4).map(|j| ((k + j * 7) % 4) as u8).collect();
+            let mut qs = Vec::new();
+            let low = common_low(v.iter().copied());
+            let mut is = Vec::new();
+            for &dk in &defs {
+                let (qp_, ip) = match dk {
+                    0 => (Some(qp(corner)), Some(ipoint(corner, low))),
+                    1 => (circumcenter(s, b, c), icircumcenter(s, b, c, low)),
+                    2 => (bisector_at(s, w, true, x), ibisector_at(s, w, true, x, low)),
+                    _ => (
+                        bisector_at(s, w, false, x),
+                        ibisector_at(s, w, false, x, low),
+                    ),
+                };
+                assert_eq!(qp_.is_some(), ip.is_some());
+                if let (Some(a), Some(b)) = (qp_, ip) {
+                    qs.push(a);
+                    is.push(b);
+                }
+            }
+            let n = qs.len();
+            let mut a2 = Q::default();
+            for j in 0..n {
+                let (p, q) = (&qs[j], &qs[(j + 1) % n]);
+                a2 += &p.x * &q.y - &q.x * &p.y;
+            }
+            assert_eq!(area2_rounded(&is, low), Some(round(&a2)), "case {k}");
+        }
     }
 
     #[test]
