@@ -736,16 +736,7 @@ pub(crate) fn cmp_bisector(s: Point, w: Point, v: &Vertex) -> Ordering {
 mod tests {
     use super::*;
 
-    /// Uniform doubles in [0, 1) from a seeded linear congruential generator.
-    fn uniform(seed: u64) -> impl FnMut() -> f64 {
-        let mut st = seed;
-        move || {
-            st = st
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (st >> 11) as f64 / (1u64 << 53) as f64
-        }
-    }
+    use crate::tessellation::tests::uniform;
 
     fn exact_round(s: Point, b: Point, c: Point) -> Point {
         exact::round_point(&exact::circumcenter(s, b, c).unwrap())

@@ -34,21 +34,8 @@ pub(crate) fn qp(p: Point) -> QPoint {
 /// The exact circumcentre of the triangle `(a, b, c)`, or `None` when the three points are
 /// collinear.
 pub(crate) fn circumcenter(a: Point, b: Point, c: Point) -> Option<QPoint> {
-    let (a, b, c) = (qp(a), qp(b), qp(c));
-    let (ux, uy) = (&b.x - &a.x, &b.y - &a.y);
-    let (vx, vy) = (&c.x - &a.x, &c.y - &a.y);
-    let d = (&ux * &vy - &uy * &vx) * Q::from_integer(BigInt::from(2));
-    if d.is_zero() {
-        return None;
-    }
-    let u2 = &ux * &ux + &uy * &uy;
-    let v2 = &vx * &vx + &vy * &vy;
-    let nx = &vy * &u2 - &uy * &v2;
-    let ny = &ux * &v2 - &vx * &u2;
-    Some(QPoint {
-        x: a.x + nx / &d,
-        y: a.y + ny / d,
-    })
+    let low = common_low([a.x, a.y, b.x, b.y, c.x, c.y]);
+    icircumcenter(a, b, c, low).map(|p| p.to_rational(low))
 }
 
 /// A point with exact integer homogeneous coordinates: `(x / d, y / d)` in units of `2^low`
@@ -125,6 +112,23 @@ pub(crate) fn ibisector_at(s: Point, w: Point, vertical: bool, x: f64, low: i64)
     }))
 }
 
+impl IPoint {
+    /// The point as exact rationals (its coordinates in units of `2^low`).
+    fn to_rational(&self, low: i64) -> QPoint {
+        let q = |n: &BigInt| {
+            if low >= 0 {
+                Q::new(n << (low as usize), self.d.clone())
+            } else {
+                Q::new(n.clone(), &self.d << ((-low) as usize))
+            }
+        };
+        QPoint {
+            x: q(&self.x),
+            y: q(&self.y),
+        }
+    }
+}
+
 /// `p` with a positive denominator.
 fn positive(p: IPoint) -> IPoint {
     if p.d.is_negative() {
@@ -188,24 +192,8 @@ pub(crate) fn circumcenter_rounded(s: Point, b: Point, c: Point) -> Option<(Poin
     Some((abs, rel))
 }
 
-/// The exponent of the lowest set bit of the finite, non-zero double `v`.
-fn lowest_bit(v: f64) -> i64 {
-    let bits = v.to_bits();
-    let e = ((bits >> 52) & 0x7ff) as i64;
-    let frac = bits & ((1u64 << 52) - 1);
-    let (m, e) = if e == 0 {
-        (frac, -1074)
-    } else {
-        (frac | (1u64 << 52), e - 1075)
-    };
-    e + i64::from(m.trailing_zeros())
-}
-
-/// The finite double `v` (a multiple of `2^low`) in units of `2^low`.
-fn integer(v: f64, low: i64) -> BigInt {
-    if v == 0.0 {
-        return BigInt::zero();
-    }
+/// The finite, non-zero double `v` as `m 2^e` with `m` odd.
+fn odd_significand(v: f64) -> (u64, i64) {
     let bits = v.to_bits();
     let e = ((bits >> 52) & 0x7ff) as i64;
     let frac = bits & ((1u64 << 52) - 1);
@@ -215,7 +203,21 @@ fn integer(v: f64, low: i64) -> BigInt {
         (frac | (1u64 << 52), e - 1075)
     };
     let tz = m.trailing_zeros();
-    let i = BigInt::from(m >> tz) << ((e + i64::from(tz) - low) as usize);
+    (m >> tz, e + i64::from(tz))
+}
+
+/// The exponent of the lowest set bit of the finite, non-zero double `v`.
+fn lowest_bit(v: f64) -> i64 {
+    odd_significand(v).1
+}
+
+/// The finite double `v` (a multiple of `2^low`) in units of `2^low`.
+fn integer(v: f64, low: i64) -> BigInt {
+    if v == 0.0 {
+        return BigInt::zero();
+    }
+    let (m, e) = odd_significand(v);
+    let i = BigInt::from(m) << ((e - low) as usize);
     if v < 0.0 {
         -i
     } else {
@@ -260,27 +262,8 @@ fn round_quotient(n: &BigInt, d: &BigInt, low: i64) -> Option<f64> {
 /// The exact intersection of the bisector of `s` and `w` with the line `x = x` (when `vertical`)
 /// or `y = x` (otherwise), or `None` when the bisector is parallel to that line.
 pub(crate) fn bisector_at(s: Point, w: Point, vertical: bool, x: f64) -> Option<QPoint> {
-    // Points p with (w - s) . p = (|w|^2 - |s|^2) / 2.
-    let (s, w) = if vertical {
-        (qp(s), qp(w))
-    } else {
-        // Swap the axes, solve for the vertical line, swap back.
-        (qp(Point::new(s.y, s.x)), qp(Point::new(w.y, w.x)))
-    };
-    let dx = &w.x - &s.x;
-    let dy = &w.y - &s.y;
-    if dy.is_zero() {
-        return None;
-    }
-    let half = Q::new(BigInt::from(1), BigInt::from(2));
-    let c = (&w.x * &w.x + &w.y * &w.y - &s.x * &s.x - &s.y * &s.y) * half;
-    let xq = q(x);
-    let y = (c - &dx * &xq) / dy;
-    Some(if vertical {
-        QPoint { x: xq, y }
-    } else {
-        QPoint { x: y, y: xq }
-    })
+    let low = common_low([s.x, s.y, w.x, w.y, x]);
+    ibisector_at(s, w, vertical, x, low).map(|p| p.to_rational(low))
 }
 
 /// `v` rounded to the nearest double, ties to even (infinite beyond the double range).
@@ -343,6 +326,7 @@ pub(crate) fn dist2(a: &QPoint, b: &QPoint) -> Q {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::tessellation::tests::uniform;
 
     #[test]
     fn rounding_is_to_nearest_even() {
@@ -358,17 +342,80 @@ mod tests {
         assert_eq!(round(&third), 1.0 / 3.0);
     }
 
+    /// The circumcentre by Cramer's rule on `2 (b - a) . p = |b|^2 - |a|^2`,
+    /// `2 (c - a) . p = |c|^2 - |a|^2`, in rationals: a reference independent of
+    /// [`icircumcenter`].
+    fn cramer_circumcenter(a: Point, b: Point, c: Point) -> Option<QPoint> {
+        let (a, b, c) = (qp(a), qp(b), qp(c));
+        let two = Q::from_integer(BigInt::from(2));
+        let n2 = |p: &QPoint| &p.x * &p.x + &p.y * &p.y;
+        let (a11, a12, r1) = (&two * (&b.x - &a.x), &two * (&b.y - &a.y), n2(&b) - n2(&a));
+        let (a21, a22, r2) = (&two * (&c.x - &a.x), &two * (&c.y - &a.y), n2(&c) - n2(&a));
+        let det = &a11 * &a22 - &a12 * &a21;
+        if det.is_zero() {
+            return None;
+        }
+        Some(QPoint {
+            x: (&r1 * &a22 - &a12 * &r2) / &det,
+            y: (&a11 * &r2 - &r1 * &a21) / &det,
+        })
+    }
+
+    /// The bisector point solved directly in rationals: a reference independent of
+    /// [`ibisector_at`].
+    fn direct_bisector_at(s: Point, w: Point, vertical: bool, x: f64) -> Option<QPoint> {
+        let (s, w, x) = (qp(s), qp(w), q(x));
+        let half = Q::new(BigInt::from(1), BigInt::from(2));
+        let c = (&w.x * &w.x + &w.y * &w.y - &s.x * &s.x - &s.y * &s.y) * half;
+        let (dx, dy) = (&w.x - &s.x, &w.y - &s.y);
+        if vertical {
+            (!dy.is_zero()).then(|| QPoint {
+                y: (c - &dx * &x) / dy,
+                x,
+            })
+        } else {
+            (!dx.is_zero()).then(|| QPoint {
+                x: (c - &dy * &x) / dx,
+                y: x,
+            })
+        }
+    }
+
+    #[test]
+    fn integer_constructions_are_the_rational_ones() {
+        let mut r = uniform(7);
+        for k in 0..2000 {
+            let (scale, off) = (
+                [1.0, 1e-6, 512.0, 3e5][k % 4],
+                [0.0, 7.0, -100.0, 2e6][k / 4 % 4],
+            );
+            let mut p = || Point::new(off + r() * scale, off + (r() * 64.0).floor() * scale / 64.0);
+            let (s, b, c, w) = (p(), p(), p(), p());
+            assert_eq!(
+                circumcenter(s, b, c),
+                cramer_circumcenter(s, b, c),
+                "{s:?} {b:?} {c:?}"
+            );
+            for vertical in [true, false] {
+                let x = off + scale * 0.5;
+                assert_eq!(
+                    bisector_at(s, w, vertical, x),
+                    direct_bisector_at(s, w, vertical, x),
+                    "{s:?} {w:?} {vertical} {x}"
+                );
+            }
+        }
+        // Collinear points, a bisector parallel to the line.
+        let (a, b) = (Point::new(1.0, 1.0), Point::new(2.0, 2.0));
+        assert!(circumcenter(a, b, Point::new(3.0, 3.0)).is_none());
+        assert!(bisector_at(a, Point::new(1.0, 5.0), false, 0.0).is_none());
+    }
+
     #[test]
     fn integer_circumcentres_are_the_rounded_rational_ones() {
         // Random triangles at many scales and offsets, thin ones, hexagonal-lattice triangles
         // whose vertices are ties (halfway between two doubles), and integer triangles.
-        let mut st = 11u64;
-        let mut r = move || {
-            st = st
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (st >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut r = uniform(11);
         let h = 3.0f64.sqrt() * 0.5;
         let mut ties = 0;
         for k in 0..3000 {
@@ -421,13 +468,7 @@ mod tests {
     fn integer_areas_are_the_rounded_rational_ones() {
         // Polygons of corners, circumcentres and bisector points (any order: the identity
         // holds for any closed polyline), at several scales, thin strips included.
-        let mut st = 3u64;
-        let mut r = move || {
-            st = st
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (st >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut r = uniform(3);
         for k in 0..2000 {
             let (scale, off) = (
                 [1.0, 1e-6, 512.0, 3e5][k % 4],

@@ -9,6 +9,18 @@ pub(crate) static HALO_RINGS: AtomicUsize = AtomicUsize::new(2);
 /// Number of cells rebuilt from a seam triangulation (see `split_cells`).
 pub(crate) static SEAM_REBUILDS: AtomicUsize = AtomicUsize::new(0);
 
+/// Uniform doubles in [0, 1) from a seeded linear congruential generator (for the unit tests
+/// of the tessellation's modules).
+pub(super) fn uniform(seed: u64) -> impl FnMut() -> f64 {
+    let mut st = seed;
+    move || {
+        st = st
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (st >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
 #[test]
 fn split_with_seam_rebuild_equals_one_triangulation() {
     let d = Rect::new(0.0, 0.0, 1000.0, 700.0);
