@@ -1,6 +1,12 @@
-//! Exact rational arithmetic for the rare Voronoi vertices whose floating-point error bound
-//! cannot certify the rounding (see [`super::construct`]): the inputs are doubles, hence exact
-//! dyadic rationals, and the vertex is a rational function of them.
+//! Exact arithmetic for the rare Voronoi vertices whose floating-point error bound cannot
+//! certify the rounding (see [`super::construct`]), and for the areas of cells too thin for
+//! their bound: the inputs are doubles, hence exact dyadic rationals, and the vertex is a
+//! rational function of them.
+//!
+//! The constructions work on integers: every input in units of the lowest set bit among them,
+//! each point as integer homogeneous coordinates (`IPoint`), rounded once to the nearest double
+//! by an integer division (ties to even). Rationals (`Q`, `QPoint`), normalised, serve the exact
+//! comparisons of the clipping and the rounding beyond the integer path's exponent range.
 
 use crate::geometry::Point;
 use num_bigint::BigInt;
