@@ -64,6 +64,9 @@ use crate::geometry::{Point, Rect};
 use crate::tessellation::{Tessellation, TessellationOptions};
 use rayon::prelude::*;
 
+#[cfg(target_arch = "x86_64")]
+mod walk_x86;
+
 /// Prefix entry of pixel `(i, j)`: `row = Σ_{k<i} q(k, j)`, `col = Σ_{l<j} q(i, l)` (the
 /// quantised densities `q`). Entry `(W, j)` holds the row total and `col = 0`.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -777,6 +780,26 @@ fn edge_integral_walk(t: &TableView, p: Point, q: Point, out: &mut Acc) {
     out.add(&acc, 1.0);
 }
 
+/// The first grid line `k + 0.5` after `x1` in the direction of `dx` (the line through `x1`
+/// itself is behind when moving down), the direction `±1`, the edge parameter `t` at that line
+/// (`t = 1` is the end of the edge; infinite when `dx = 0`) and the step of `t` from one line
+/// to the next.
+#[inline(always)]
+fn grid_start(x1: f64, dx: f64) -> (f64, f64, f64, f64) {
+    let (nb, s) = if dx > 0.0 {
+        ((x1 + 0.5).floor() + 0.5, 1.0)
+    } else {
+        ((x1 + 0.5).ceil() - 1.5, -1.0)
+    };
+    let inv = if dx != 0.0 { 1.0 / dx } else { 0.0 };
+    let t = if dx != 0.0 {
+        (nb - x1) * inv
+    } else {
+        f64::INFINITY
+    };
+    (nb, s, t, inv.abs())
+}
+
 #[inline(always)]
 fn edge_walk(t: &TableView, p: Point, q: Point, acc: &mut Acc) {
     let table = t.table;
@@ -789,31 +812,8 @@ fn edge_walk(t: &TableView, p: Point, q: Point, acc: &mut Acc) {
     if dx == 0.0 && dy == 0.0 {
         return;
     }
-    // Next vertical grid line x = k + 0.5 in the direction of travel, and its parameter.
-    let (mut nbx, sx) = if dx > 0.0 {
-        ((x1 + 0.5).floor() + 0.5, 1.0)
-    } else {
-        ((x1 + 0.5).ceil() - 1.5, -1.0)
-    };
-    let (mut nby, sy) = if dy > 0.0 {
-        ((y1 + 0.5).floor() + 0.5, 1.0)
-    } else {
-        ((y1 + 0.5).ceil() - 1.5, -1.0)
-    };
-    let inv_dx = if dx != 0.0 { 1.0 / dx } else { 0.0 };
-    let inv_dy = if dy != 0.0 { 1.0 / dy } else { 0.0 };
-    let mut tx = if dx != 0.0 {
-        (nbx - x1) * inv_dx
-    } else {
-        f64::INFINITY
-    };
-    let mut ty = if dy != 0.0 {
-        (nby - y1) * inv_dy
-    } else {
-        f64::INFINITY
-    };
-    let step_tx = inv_dx.abs();
-    let step_ty = inv_dy.abs();
+    let (mut nbx, sx, mut tx, step_tx) = grid_start(x1, dx);
+    let (mut nby, sy, mut ty, step_ty) = grid_start(y1, dy);
     let mut a = p;
     loop {
         // The next crossing: a vertical grid line (tx < ty), a horizontal one (ty < tx), a
@@ -939,20 +939,33 @@ impl EdgePass<'_> {
             // SAFETY: the CPU has AVX2.
             return unsafe { self.run_avx2(first, out) };
         }
-        self.run_impl(first, out)
+        self.run_portable(first, out)
     }
 
-    /// [`EdgePass::run`] compiled for AVX2: the same operations in the same order (Rust does
-    /// not fuse multiply-adds on its own, so the results are the same bits), in fewer
-    /// instructions (three-operand forms, no register copies).
+    /// [`EdgePass::run`] compiled for AVX2, with the two-lane edge walk of [`walk_x86`]: the
+    /// same operations in the same order (Rust does not fuse multiply-adds on its own), so the
+    /// same bits as the portable build.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     unsafe fn run_avx2(&self, first: usize, out: &mut [Acc]) {
-        self.run_impl(first, out)
+        // SAFETY: the CPU has AVX2 and the table view is a density's (`(W + 1) x H` entries).
+        self.run_impl(first, out, |tv, p, q, o| {
+            o.add(&unsafe { walk_x86::edge_walk(tv, p, q) }, 1.0)
+        })
+    }
+
+    /// The portable pass.
+    fn run_portable(&self, first: usize, out: &mut [Acc]) {
+        self.run_impl(first, out, edge_integral_walk)
     }
 
     #[inline(always)]
-    fn run_impl(&self, first: usize, out: &mut [Acc]) {
+    fn run_impl(
+        &self,
+        first: usize,
+        out: &mut [Acc],
+        walk: impl Fn(&TableView, Point, Point, &mut Acc),
+    ) {
         let n = self.verts.len();
         let next = |c: usize, k: usize| {
             if k + 1 == self.offs[c + 1] as usize {
@@ -975,7 +988,7 @@ impl EdgePass<'_> {
             }
             let c = self.cell_of_slot[k] as usize;
             if owned(c, k) {
-                edge_integral_walk(self.tv, self.verts[k], self.verts[next(c, k)], o);
+                walk(self.tv, self.verts[k], self.verts[next(c, k)], o);
             }
         }
     }
@@ -1762,41 +1775,69 @@ mod tests {
         );
     }
 
-    /// The AVX2 build of the edge pass gives the portable build's bits (no fused operations).
+    /// The AVX2 build of the edge pass (the two-lane walk) gives the portable build's bits:
+    /// random sites, and lattice sites whose edges run along the pixel grid lines and through
+    /// grid corners (the crossing ties `tx == ty`), on square and elongated images.
     #[test]
     fn edge_pass_is_the_same_bits_with_and_without_avx2() {
         let mut g = Gen(29);
-        let (w, h) = (90, 70);
-        let img = random_image(&mut g, w, h);
-        let d = Density::intensity(&img, w, h, w, 1.0).unwrap();
-        let Kind::Pixels { table } = &d.kind else {
-            panic!("a pixel density")
-        };
-        let tv = d.view(table);
-        let sites = random_sites(&mut g, 400, w, h);
-        let t = Tessellation::new(&sites, d.domain()).unwrap();
-        let offs = t.offsets();
-        let cell_of_slot: Vec<u32> = (0..t.cell_count())
-            .flat_map(|c| (offs[c]..offs[c + 1]).map(move |_| c as u32))
-            .collect();
-        let pass = EdgePass {
-            tv: &tv,
-            verts: t.vertices(),
-            offs,
-            labels: t.edge_labels(),
-            cell_of_slot: &cell_of_slot,
-        };
-        let n = t.vertices().len();
-        let (mut a, mut b) = (vec![Acc::default(); n], vec![Acc::default(); n]);
-        pass.run(0, &mut a);
-        pass.run_impl(0, &mut b);
-        let bits = |v: &[Acc]| -> Vec<[u64; 6]> {
-            v.iter()
-                .map(|x| [x.m, x.mx, x.my, x.mxx, x.myy, x.scale].map(f64::to_bits))
-                .collect()
-        };
-        assert_eq!(bits(&a), bits(&b));
-        assert!(a.iter().any(|x| x.m != 0.0));
+        for (w, h, kind) in [
+            (90, 70, 0),
+            (7, 300, 0),
+            (40, 30, 1),
+            (64, 48, 2),
+            (33, 5, 2),
+        ] {
+            let img = random_image(&mut g, w, h);
+            let d = Density::intensity(&img, w, h, w, 1.0).unwrap();
+            let Kind::Pixels { table } = &d.kind else {
+                panic!("a pixel density")
+            };
+            let tv = d.view(table);
+            let grid = |step: usize, keep: &dyn Fn(usize, usize) -> bool, off: f64| {
+                let mut v: Vec<Point> = (0..h)
+                    .step_by(step)
+                    .flat_map(|j| (0..w).step_by(step).map(move |i| (i, j)))
+                    .filter(|&(i, j)| keep(i, j))
+                    .map(|(i, j)| Point::new(i as f64 + off, j as f64 + off))
+                    .collect();
+                v.push(Point::new(w as f64 * 0.37, h as f64 * 0.61));
+                v
+            };
+            let sites = match kind {
+                // One site per pixel centre: the cells are the pixels, every edge lies on a
+                // grid line and ends at grid corners.
+                1 => grid(1, &|_, _| true, 0.0),
+                // A checkerboard lattice of spacing 3 shifted to the grid corners: diamond
+                // cells whose diagonal edges pass through grid corners (the crossing ties
+                // `tx == ty`).
+                2 => grid(3, &|i, j| (i / 3 + j / 3) % 2 == 0, 0.5),
+                _ => random_sites(&mut g, 400, w, h),
+            };
+            let t = Tessellation::new(&sites, d.domain()).unwrap();
+            let offs = t.offsets();
+            let cell_of_slot: Vec<u32> = (0..t.cell_count())
+                .flat_map(|c| (offs[c]..offs[c + 1]).map(move |_| c as u32))
+                .collect();
+            let pass = EdgePass {
+                tv: &tv,
+                verts: t.vertices(),
+                offs,
+                labels: t.edge_labels(),
+                cell_of_slot: &cell_of_slot,
+            };
+            let n = t.vertices().len();
+            let (mut a, mut b) = (vec![Acc::default(); n], vec![Acc::default(); n]);
+            pass.run(0, &mut a);
+            pass.run_portable(0, &mut b);
+            let bits = |v: &[Acc]| -> Vec<[u64; 6]> {
+                v.iter()
+                    .map(|x| [x.m, x.mx, x.my, x.mxx, x.myy, x.scale].map(f64::to_bits))
+                    .collect()
+            };
+            assert_eq!(bits(&a), bits(&b), "{w}x{h}");
+            assert!(a.iter().any(|x| x.m != 0.0));
+        }
     }
 
     #[test]
