@@ -1,6 +1,6 @@
 //! The edge walk of the exact integration on two `f64` lanes (x86-64 with AVX2).
 //!
-//! [`edge_walk`](super::edge_walk) cuts an edge at the pixel grid lines and adds each piece's
+//! [`edge_walk`](super::integrate::edge_walk) cuts an edge at the pixel grid lines and adds each piece's
 //! row form (`∮ G dy`: the moments in `1, y, y²`) and column form (`-∮ H dx`: `x, x²`). The two
 //! forms are the same expressions with `x` and `y`, `h` and `-d`, the row and column prefixes
 //! swapped, so here they run side by side: lane 0 is the column form (the x coordinates, `-d`,
@@ -13,7 +13,8 @@
 //! bits; `centroidal::tests::edge_pass_is_the_same_bits_with_and_without_avx2` checks it. Lane 0
 //! of the first moment sum (the column form of the mass) is computed and dropped.
 
-use super::{grid_start, Acc, Entry, TableView};
+use super::density::Entry;
+use super::integrate::{grid_start, Acc, TableView};
 use crate::geometry::Point;
 use std::arch::x86_64::*;
 
@@ -28,7 +29,7 @@ unsafe fn u32_lanes_to_f64(v: __m128i) -> __m128d {
     )
 }
 
-/// The integral of the edge `p -> q`: [`super::edge_walk`] into a zeroed accumulator, the same
+/// The integral of the edge `p -> q`: [`edge_walk`](super::integrate::edge_walk) into a zeroed accumulator, the same
 /// bits.
 ///
 /// # Safety
