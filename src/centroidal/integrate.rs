@@ -341,6 +341,11 @@ pub(super) fn moments_impl(
 /// How many edge slots ahead of the walk [`shared_edge_moments`] prefetches the table rows.
 pub(super) const PREFETCH_AHEAD: usize = 2;
 
+/// The smallest table (in bytes) whose rows [`shared_edge_moments`] prefetches: a smaller one
+/// stays in the caches (a 1024 x 1024 image's table is 8 MiB), where the requests would only
+/// add instructions.
+pub(super) const PREFETCH_MIN_BYTES: usize = 8 << 20;
+
 /// Edge slots per job of the parallel first pass of [`shared_edge_moments`].
 pub(super) const PASS_CHUNK: usize = 256;
 
@@ -351,6 +356,8 @@ pub(super) struct EdgePass<'a> {
     pub(super) offs: &'a [u32],
     pub(super) labels: &'a [i32],
     pub(super) cell_of_slot: &'a [u32],
+    /// Whether to request the rows of the edges ahead (the table is larger than the caches).
+    pub(super) prefetch: bool,
 }
 
 impl EdgePass<'_> {
@@ -403,7 +410,7 @@ impl EdgePass<'_> {
             // The rows of the edge PREFETCH_AHEAD slots ahead are requested before this one
             // is walked, so that their misses overlap with the walk.
             let ahead = k + PREFETCH_AHEAD;
-            if ahead < n {
+            if self.prefetch && ahead < n {
                 let c = self.cell_of_slot[ahead] as usize;
                 if owned(c, ahead) {
                     prefetch_edge(self.tv, self.verts[ahead], self.verts[next(c, ahead)]);
@@ -438,7 +445,6 @@ pub(super) fn shared_edge_moments(
             k + 1
         }
     };
-    let owned = |c: usize, k: usize| labels[k] < 0 || labels[k] as usize > c;
     // Pass 1: the integral of every owned edge slot (zero for the others).
     let mut cell_of_slot = Vec::with_capacity(verts.len());
     for c in 0..m {
@@ -450,6 +456,7 @@ pub(super) fn shared_edge_moments(
         offs,
         labels,
         cell_of_slot: &cell_of_slot,
+        prefetch: std::mem::size_of_val(tv.table) >= PREFETCH_MIN_BYTES,
     };
     let mut slots = vec![Acc::default(); verts.len()];
     if parallel {
@@ -463,22 +470,29 @@ pub(super) fn shared_edge_moments(
     // Pass 2: each cell sums its own edges and the negated shared edges of its neighbours.
     let finish_cell = |c: usize| -> CellMoments {
         let mut acc = Acc::default();
+        let ci = c as i32;
         for k in slot_range(c) {
-            if owned(c, k) {
+            let d = labels[k];
+            if d < 0 || d > ci {
                 acc.add(&slots[k], 1.0);
                 continue;
             }
-            let d = labels[k] as usize;
-            let mut theirs = slot_range(d).filter(|&k2| labels[k2] as usize == c);
-            let (first, second) = (theirs.next(), theirs.next());
-            let ours = slot_range(c).filter(|&k2| labels[k2] as usize == d).count();
-            match (first, second, ours) {
-                (Some(k2), None, 1) => acc.add(&slots[k2], -1.0),
-                _ => {
-                    // The neighbour does not list this cell exactly once, or the shared edge
-                    // is split into several pieces (not expected): walk our own edge.
-                    edge_integral(tv, verts[k], verts[next(c, k)], &mut acc)
+            // The neighbour's slot of this edge: the one labelled `c`, if it is the only one
+            // and this cell lists the neighbour once.
+            let (mut twin, mut theirs) = (0, 0);
+            for k2 in slot_range(d as usize) {
+                if labels[k2] == ci {
+                    twin = k2;
+                    theirs += 1;
                 }
+            }
+            let ours = slot_range(c).filter(|&k2| labels[k2] == d).count();
+            if theirs == 1 && ours == 1 {
+                acc.add(&slots[twin], -1.0);
+            } else {
+                // The neighbour does not list this cell exactly once, or the shared edge is
+                // split into several pieces (not expected): walk our own edge.
+                edge_integral(tv, verts[k], verts[next(c, k)], &mut acc)
             }
         }
         finish(acc, &verts[slot_range(c)], t.sites()[c], tv.inv_scale)

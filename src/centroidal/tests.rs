@@ -512,6 +512,8 @@ fn edge_pass_is_the_same_bits_with_and_without_avx2() {
             offs,
             labels: t.edge_labels(),
             cell_of_slot: &cell_of_slot,
+            // The rows' requests do not change the results; the small tables skip them.
+            prefetch: true,
         };
         let n = t.vertices().len();
         let (mut a, mut b) = (vec![Acc::default(); n], vec![Acc::default(); n]);
