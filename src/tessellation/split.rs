@@ -37,17 +37,48 @@ impl Grid {
         }
     }
 
+    /// `floor((v - lo) / h)` clamped to `0..n` (NaN to 0): a clamp and one truncating
+    /// conversion (the truncation of a non-negative value is its floor).
+    #[inline]
     fn index(&self, v: f64, lo: f64, n: usize) -> usize {
-        let t = ((v - lo) * self.inv_h).floor();
-        if t <= 0.0 {
-            0
-        } else {
-            (t as usize).min(n - 1)
-        }
+        // `f64::max` returns 0 for NaN, so `t` is a number in [0, n - 1].
+        let t = ((v - lo) * self.inv_h).max(0.0).min((n - 1) as f64);
+        // SAFETY: `t` is finite and in `[0, n - 1]`, `n <= 4096`: representable as `u32`.
+        unsafe { t.to_int_unchecked::<u32>() as usize }
+    }
+
+    /// The grid column and row of `p`.
+    fn coords(&self, p: Point) -> (usize, usize) {
+        (
+            self.index(p.x, self.x0, self.nx),
+            self.index(p.y, self.y0, self.ny),
+        )
     }
 
     fn cell(&self, p: Point) -> usize {
-        self.index(p.y, self.y0, self.ny) * self.nx + self.index(p.x, self.x0, self.nx)
+        let (gx, gy) = self.coords(p);
+        gy * self.nx + gx
+    }
+
+    /// For every grid cell, the bits set in `bits` of every cell of its 3 x 3 neighbourhood
+    /// (clipped to the grid).
+    fn and_3x3(&self, bits: &[u8]) -> Vec<u8> {
+        let (nx, ny) = (self.nx, self.ny);
+        let mut rows = vec![0u8; nx * ny];
+        for gy in 0..ny {
+            for gx in 0..nx {
+                let (a, b) = (gx.saturating_sub(1), (gx + 1).min(nx - 1));
+                rows[gy * nx + gx] = (a..=b).fold(!0, |acc, x| acc & bits[gy * nx + x]);
+            }
+        }
+        let mut out = vec![0u8; nx * ny];
+        for gy in 0..ny {
+            let (a, b) = (gy.saturating_sub(1), (gy + 1).min(ny - 1));
+            for gx in 0..nx {
+                out[gy * nx + gx] = (a..=b).fold(!0, |acc, y| acc & rows[y * nx + gx]);
+            }
+        }
+        out
     }
 
     /// Grid cells overlapping the square of half-side `r` around `c`: `(x0, x1, y0, y1)`.
@@ -64,15 +95,40 @@ impl Grid {
 /// Calls `f` with every grid cell overlapped by the closed disk through the site `s` centred on
 /// each vertex of the cell polygon `poly` (relative to `s`), slightly enlarged; stops early and
 /// returns false when `f` does. These disks hold every site that could cut the polygon.
+///
+/// `near_true`: `f` is known to return true on every cell of the 3 x 3 neighbourhood of the
+/// site's grid cell, so a disk inside it is not visited cell by cell (most cells' disks are:
+/// a grid cell holds about four sites).
 fn for_each_disk_cell(
     grid: &Grid,
     s: Point,
     poly: &[PVertex],
+    near_true: bool,
     mut f: impl FnMut(usize) -> bool,
 ) -> bool {
+    let radius = |v: &PVertex| v.v.rel.norm2().sqrt() * (1.0 + 1e-9) + 1e-9 / grid.inv_h;
+    if near_true {
+        // The grid range of all the disks at once (the index is monotone, so this is the union
+        // of their ranges): when it is inside the 3 x 3 neighbourhood, no cell needs a visit.
+        // (`min` and `max` skip NaN, which the cell-by-cell visit maps to grid cell 0: any NaN
+        // takes that visit.)
+        let (mut lo, mut hi, mut nan) = (s, s, false);
+        for v in poly {
+            let (c, r) = (s + v.v.rel, radius(v));
+            let (x0, x1, y0, y1) = (c.x - r, c.x + r, c.y - r, c.y + r);
+            nan |= (x0 + x1 + y0 + y1).is_nan();
+            lo = Point::new(lo.x.min(x0), lo.y.min(y0));
+            hi = Point::new(hi.x.max(x1), hi.y.max(y1));
+        }
+        let (sx, sy) = grid.coords(s);
+        let (x0, y0) = grid.coords(lo);
+        let (x1, y1) = grid.coords(hi);
+        if !nan && x0 + 1 >= sx && x1 <= sx + 1 && y0 + 1 >= sy && y1 <= sy + 1 {
+            return true;
+        }
+    }
     for v in poly {
-        let r = v.v.rel.norm2().sqrt() * (1.0 + 1e-9) + 1e-9 / grid.inv_h;
-        let (x0, x1, y0, y1) = grid.range(s + v.v.rel, r);
+        let (x0, x1, y0, y1) = grid.range(s + v.v.rel, radius(v));
         for gy in y0..=y1 {
             for gx in x0..=x1 {
                 if !f(gy * grid.nx + gx) {
@@ -196,8 +252,10 @@ pub(super) fn split_cells(
         let all_inner = rings.neighbors(c, sites, sc);
         ring_cell(sites[c], c as u32, all_inner, domain, sc);
     };
+    let covered_3x3 = grid.and_3x3(&covered);
     let safe_in = |k: u8, c: usize, sc: &Scratch| {
-        for_each_disk_cell(&grid, sites[c], &sc.a, |g| covered[g] & (1 << k) != 0)
+        let near = covered_3x3[grid.cell(sites[c])] & (1 << k) != 0;
+        for_each_disk_cell(&grid, sites[c], &sc.a, near, |g| covered[g] & (1 << k) != 0)
     };
     let f1 = |c: usize, sc: &mut Scratch, out: &mut CellChunk| {
         half_cell(&r1, c, sc);
@@ -230,7 +288,7 @@ pub(super) fn split_cells(
         let c = c as usize;
         half_cell(if side[c] == 0 { &r1 } else { &r2 }, c, &mut sc);
         needed[grid.cell(sites[c])] = true;
-        for_each_disk_cell(&grid, sites[c], &sc.a, |g| {
+        for_each_disk_cell(&grid, sites[c], &sc.a, false, |g| {
             needed[g] = true;
             true
         });
