@@ -107,11 +107,10 @@ pub(crate) fn hilbert_order(pts: &[Point], domain: &Rect, parallel: bool) -> Vec
     } else {
         pts.iter().enumerate().map(key).collect()
     };
-    if parallel {
-        keys.par_sort_unstable();
-    } else {
-        keys.sort_unstable();
-    }
+    // The keys are made in increasing input index, so a stable sort by the Hilbert index (the
+    // high 32 bits) is the sort of the whole keys: a radix sort, four passes of 8 bits over the
+    // keys (fewer instructions on one thread than a comparison sort on two).
+    radsort::sort_by_key(&mut keys, |&k| (k >> 32) as u32);
     let mut start = 0;
     while start < keys.len() {
         let h = keys[start] >> 32;
