@@ -181,4 +181,46 @@ mod tests {
             assert_eq!(sorted, vec![0, 1, 2, 3, 4]);
         }
     }
+
+    /// The radix-sorted order is the comparison order of (Hilbert index, x, y, input index),
+    /// on clustered points with many equal Hilbert indices and on spread ones.
+    #[test]
+    fn order_is_the_reference_sort() {
+        let d = Rect::new(-3.0, 2.0, 5.0, 9.0);
+        let mut s = 11u64;
+        let mut unit = || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for (n, spread) in [(5000usize, 1.0), (3000, 1e-6), (257, 0.5)] {
+            let pts: Vec<Point> = (0..n)
+                .map(|_| {
+                    Point::new(
+                        1.0 + spread * (unit() * 4.0 - 2.0),
+                        5.0 + spread * (unit() * 3.0 - 1.5),
+                    )
+                })
+                .collect();
+            let cells = ((1u32 << ORDER) - 1) as f64;
+            let h = |p: &Point| {
+                let q = |v: f64, lo: f64, w: f64| {
+                    (((v - lo) * (cells / w)).max(0.0) as u32).min((1 << ORDER) - 1)
+                };
+                hilbert_index(q(p.x, d.x_min, d.width()), q(p.y, d.y_min, d.height()))
+            };
+            let mut reference: Vec<u32> = (0..n as u32).collect();
+            reference.sort_by(|&a, &b| {
+                let (p, q) = (&pts[a as usize], &pts[b as usize]);
+                h(p).cmp(&h(q))
+                    .then(p.x.total_cmp(&q.x))
+                    .then(p.y.total_cmp(&q.y))
+                    .then(a.cmp(&b))
+            });
+            for parallel in [false, true] {
+                assert_eq!(hilbert_order(&pts, &d, parallel), reference, "n = {n}");
+            }
+        }
+    }
 }

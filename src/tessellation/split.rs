@@ -104,17 +104,28 @@ fn for_each_disk_cell(
     s: Point,
     poly: &[PVertex],
     near_true: bool,
+    f: impl FnMut(usize) -> bool,
+) -> bool {
+    for_each_disk_cell_of(grid, s, poly.iter().map(|v| v.v.rel), near_true, f)
+}
+
+/// [`for_each_disk_cell`] with the polygon's vertices relative to `s`.
+fn for_each_disk_cell_of(
+    grid: &Grid,
+    s: Point,
+    poly: impl Iterator<Item = Point> + Clone,
+    near_true: bool,
     mut f: impl FnMut(usize) -> bool,
 ) -> bool {
-    let radius = |v: &PVertex| v.v.rel.norm2().sqrt() * (1.0 + 1e-9) + 1e-9 / grid.inv_h;
+    let radius = |rel: Point| rel.norm2().sqrt() * (1.0 + 1e-9) + 1e-9 / grid.inv_h;
     if near_true {
         // The grid range of all the disks at once (the index is monotone, so this is the union
         // of their ranges): when it is inside the 3 x 3 neighbourhood, no cell needs a visit.
         // (`min` and `max` skip NaN, which the cell-by-cell visit maps to grid cell 0: any NaN
         // takes that visit.)
         let (mut lo, mut hi, mut nan) = (s, s, false);
-        for v in poly {
-            let (c, r) = (s + v.v.rel, radius(v));
+        for rel in poly.clone() {
+            let (c, r) = (s + rel, radius(rel));
             let (x0, x1, y0, y1) = (c.x - r, c.x + r, c.y - r, c.y + r);
             nan |= (x0 + x1 + y0 + y1).is_nan();
             lo = Point::new(lo.x.min(x0), lo.y.min(y0));
@@ -127,8 +138,8 @@ fn for_each_disk_cell(
             return true;
         }
     }
-    for v in poly {
-        let (x0, x1, y0, y1) = grid.range(s + v.v.rel, radius(v));
+    for rel in poly {
+        let (x0, x1, y0, y1) = grid.range(s + rel, radius(rel));
         for gy in y0..=y1 {
             for gx in x0..=x1 {
                 if !f(gy * grid.nx + gx) {
@@ -317,4 +328,74 @@ pub(super) fn split_cells(
     };
     chunks.extend(run_cells(&failed, true, &f));
     Ok(Some(chunks))
+}
+
+#[cfg(test)]
+mod seam_tests {
+    use super::*;
+
+    /// The seam test's shortcut (a cell whose disks stay in a wholly covered 3 x 3
+    /// neighbourhood is not visited) gives the cell-by-cell visit's answer: random coverage
+    /// maps and polygons of every size against the grid, on a square and a flat domain.
+    #[test]
+    fn the_neighbourhood_shortcut_gives_the_visit_answer() {
+        let mut st = 5u64;
+        let mut unit = || {
+            st = st
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (st >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let (mut shortcuts, mut refusals) = (0, 0);
+        for (domain, m) in [
+            (Rect::new(0.0, 0.0, 100.0, 100.0), 2000),
+            (Rect::new(-5.0, 3.0, 395.0, 23.0), 700),
+        ] {
+            let grid = Grid::new(&domain, m);
+            let ng = grid.nx * grid.ny;
+            for density in [0.97, 0.8, 0.3] {
+                let covered: Vec<u8> = (0..ng)
+                    .map(|_| u8::from(unit() < density) | (u8::from(unit() < density) << 1))
+                    .collect();
+                let near = grid.and_3x3(&covered);
+                // The 3 x 3 AND, recomputed directly.
+                for gy in 0..grid.ny {
+                    for gx in 0..grid.nx {
+                        let mut all = !0u8;
+                        for y in gy.saturating_sub(1)..=(gy + 1).min(grid.ny - 1) {
+                            for x in gx.saturating_sub(1)..=(gx + 1).min(grid.nx - 1) {
+                                all &= covered[y * grid.nx + x];
+                            }
+                        }
+                        assert_eq!(near[gy * grid.nx + gx], all);
+                    }
+                }
+                for _ in 0..3000 {
+                    let s = Point::new(
+                        domain.x_min + unit() * domain.width(),
+                        domain.y_min + unit() * domain.height(),
+                    );
+                    let scale = [0.05, 0.5, 2.0, 6.0][(unit() * 4.0) as usize] / grid.inv_h;
+                    let poly: Vec<Point> = (0..3 + (unit() * 6.0) as usize)
+                        .map(|_| Point::new((unit() - 0.5) * scale, (unit() - 0.5) * scale))
+                        .collect();
+                    for k in 0..2u8 {
+                        let test = |g: usize| covered[g] & (1 << k) != 0;
+                        let fast = near[grid.cell(s)] & (1 << k) != 0;
+                        let visit =
+                            for_each_disk_cell_of(&grid, s, poly.iter().copied(), false, test);
+                        let short =
+                            for_each_disk_cell_of(&grid, s, poly.iter().copied(), fast, test);
+                        assert_eq!(short, visit, "site {s:?}, polygon {poly:?}");
+                        shortcuts += usize::from(fast && visit);
+                        refusals += usize::from(!visit);
+                    }
+                }
+            }
+        }
+        assert!(
+            shortcuts > 1000 && refusals > 1000,
+            "{shortcuts} {refusals}"
+        );
+    }
 }
