@@ -187,13 +187,7 @@ mod tests {
     #[test]
     fn order_is_the_reference_sort() {
         let d = Rect::new(-3.0, 2.0, 5.0, 9.0);
-        let mut s = 11u64;
-        let mut unit = || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut unit = crate::tessellation::tests::uniform(11);
         for (n, spread) in [(5000usize, 1.0), (3000, 1e-6), (257, 0.5)] {
             let pts: Vec<Point> = (0..n)
                 .map(|_| {

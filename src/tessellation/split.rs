@@ -339,13 +339,7 @@ mod seam_tests {
     /// maps and polygons of every size against the grid, on a square and a flat domain.
     #[test]
     fn the_neighbourhood_shortcut_gives_the_visit_answer() {
-        let mut st = 5u64;
-        let mut unit = || {
-            st = st
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (st >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut unit = crate::tessellation::tests::uniform(5);
         let (mut shortcuts, mut refusals) = (0, 0);
         for (domain, m) in [
             (Rect::new(0.0, 0.0, 100.0, 100.0), 2000),
