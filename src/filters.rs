@@ -478,9 +478,19 @@ macro_rules! simd_row_kernels {
                     for (v, a) in acc.iter_mut().enumerate() {
                         *a = $mul(k0, $loadu(p.add(x + v * $w)));
                     }
-                    for k in 1..=2 * r {
-                        let kk = $set1(tap(k));
-                        let q = p.add(x + k);
+                    // Taps 1 ..= r take `half[r - 1]` down to `half[0]`, taps r + 1 ..= 2 r
+                    // `half[1]` up to `half[r]`: two plain loops, with no index arithmetic
+                    // per tap (an inclusive range with `abs_diff` cost ten instructions a tap).
+                    for j in 0..r {
+                        let kk = $set1(*half.get_unchecked(r - 1 - j));
+                        let q = p.add(x + 1 + j);
+                        for (v, a) in acc.iter_mut().enumerate() {
+                            *a = $fmadd(kk, $loadu(q.add(v * $w)), *a);
+                        }
+                    }
+                    for j in 1..r + 1 {
+                        let kk = $set1(*half.get_unchecked(j));
+                        let q = p.add(x + r + j);
                         for (v, a) in acc.iter_mut().enumerate() {
                             *a = $fmadd(kk, $loadu(q.add(v * $w)), *a);
                         }
@@ -496,8 +506,13 @@ macro_rules! simd_row_kernels {
                 while x < n && n >= $w {
                     x = x.min(n - $w);
                     let mut a = $mul($set1(tap(0)), $loadu(p.add(x)));
-                    for k in 1..=2 * r {
-                        a = $fmadd($set1(tap(k)), $loadu(p.add(x + k)), a);
+                    for j in 0..r {
+                        let kk = $set1(*half.get_unchecked(r - 1 - j));
+                        a = $fmadd(kk, $loadu(p.add(x + 1 + j)), a);
+                    }
+                    for j in 1..r + 1 {
+                        let kk = $set1(*half.get_unchecked(j));
+                        a = $fmadd(kk, $loadu(p.add(x + r + j)), a);
                     }
                     $storeu(o.add(x), a);
                     x += $w;

@@ -36,37 +36,37 @@ pub(super) fn max_radius(sigma: f32, n_layers: usize) -> usize {
     (ORI_RADIUS as f64 * s).ceil() as usize + 1
 }
 
+/// `EXPPOLY_32F_A0` and the polynomial of `cv::hal::exp32f`, as its sources write them.
+const EXP_A0: f64 = 0.967_037_113_957_233_771_912_584_041_367_200_440_928_8e-2;
+const EXP_A4: f32 = (1.000_000_000_000_002_438_532_970_795_181_890_933_776 / EXP_A0) as f32;
+const EXP_A3: f32 = (0.693_147_180_552_144_819_680_066_961_586_477_314_464_1 / EXP_A0) as f32;
+const EXP_A2: f32 = (0.240_226_510_951_330_149_010_337_242_268_653_552_657_3 / EXP_A0) as f32;
+const EXP_A1: f32 = (0.555_033_936_675_312_521_191_532_204_700_466_693_912_8e-1 / EXP_A0) as f32;
+/// `exp32f`'s scale to 64ths of a power of two, and its input clamp.
+const EXP_PRE: f32 = (std::f64::consts::LOG2_E * 64.0) as f32;
+const EXP_MAXV: f32 = (3000.0 * 64.0 / (std::f64::consts::LOG2_E * 64.0)) as f32;
+
 /// `cv::hal::exp32f` (vector path, which the scalar tail equals on this build), with `tab` =
 /// [`exp_table`].
 #[inline(always)]
 fn exp_cv(x: f32, tab: &[f32; 64]) -> f32 {
-    const A0: f64 = 0.967_037_113_957_233_771_912_584_041_367_200_440_928_8e-2;
-    const A4: f32 = (1.000_000_000_000_002_438_532_970_795_181_890_933_776 / A0) as f32;
-    const A3: f32 = (0.693_147_180_552_144_819_680_066_961_586_477_314_464_1 / A0) as f32;
-    const A2: f32 = (0.240_226_510_951_330_149_010_337_242_268_653_552_657_3 / A0) as f32;
-    const A1: f32 = (0.555_033_936_675_312_521_191_532_204_700_466_693_912_8e-1 / A0) as f32;
-    const PRE: f64 = std::f64::consts::LOG2_E * 64.0;
-    const MAXV: f32 = (3000.0 * 64.0 / PRE) as f32;
-    let x = x.clamp(-MAXV, MAXV) * PRE as f32;
+    let x = x.clamp(-EXP_MAXV, EXP_MAXV) * EXP_PRE;
     // SAFETY: |x| <= 3000 * 64, well inside i32.
     let xi: i32 = unsafe { x.round_ties_even().to_int_unchecked() };
     let xf = (x - xi as f32) * (1.0 / 64.0);
     let t = ((xi >> 6) + 127).clamp(0, 255) as u32;
     let y = tab[(xi & 63) as usize] * f32::from_bits(t << 23);
-    let mut z = xf + A1;
-    z = z.mul_add(xf, A2);
-    z = z.mul_add(xf, A3);
-    z = z.mul_add(xf, A4);
+    let mut z = xf + EXP_A1;
+    z = z.mul_add(xf, EXP_A2);
+    z = z.mul_add(xf, EXP_A3);
+    z = z.mul_add(xf, EXP_A4);
     z * y
 }
 
 /// OpenCV's `expTab_f`: `2^(i / 64) * EXPPOLY_32F_A0` in float.
 fn exp_table() -> &'static [f32; 64] {
     static TAB: std::sync::OnceLock<[f32; 64]> = std::sync::OnceLock::new();
-    TAB.get_or_init(|| {
-        const A0: f64 = 0.967_037_113_957_233_771_912_584_041_367_200_440_928_8e-2;
-        std::array::from_fn(|i| (2f64.powf(i as f64 / 64.0) * A0) as f32)
-    })
+    TAB.get_or_init(|| std::array::from_fn(|i| (2f64.powf(i as f64 / 64.0) * EXP_A0) as f32))
 }
 
 /// The coefficients of `fastAtan2` (degrees).
@@ -209,19 +209,114 @@ fn histogram(scratch: &mut Scratch) -> [f32; BINS] {
         unsafe { samples_fma(scratch) };
         return accumulate(scratch);
     }
-    samples(scratch);
+    samples(scratch, 0);
     accumulate(scratch)
 }
 
+/// [`samples`] eight at a time: the same operations on every lane (the vector path of
+/// `exp32f` and `fastAtan2`, so not for windows shorter than 16 samples, which take the scalar
+/// tail's contraction), the last `len % 8` samples by [`samples`].
+///
+/// # Safety
+/// The CPU has AVX2 and FMA.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn samples_fma(scratch: &mut Scratch) {
-    samples(scratch)
+    use std::arch::x86_64::*;
+    let len = scratch.dx.len();
+    if len < 16 {
+        return samples(scratch, 0);
+    }
+    let tab = exp_table();
+    let (dx, dy) = (scratch.dx.as_ptr(), scratch.dy.as_ptr());
+    let w = scratch.w.as_mut_ptr();
+    let mag = scratch.mag.as_mut_ptr();
+    let bin = scratch.bin.as_mut_ptr();
+    assert!(scratch.w.len() >= len && scratch.mag.len() >= len && scratch.bin.len() >= len);
+    let set1 = _mm256_set1_ps;
+    let sign = set1(-0.0);
+    let zero = _mm256_setzero_ps();
+    let bins = _mm256_set1_epi32(BINS as i32);
+    let mut k = 0;
+    while k + 8 <= len {
+        // The weight: exp_cv.
+        let e = _mm256_mul_ps(
+            _mm256_max_ps(
+                _mm256_min_ps(_mm256_loadu_ps(w.add(k)), set1(EXP_MAXV)),
+                set1(-EXP_MAXV),
+            ),
+            set1(EXP_PRE),
+        );
+        let ei = _mm256_cvtps_epi32(e);
+        let ef = _mm256_mul_ps(_mm256_sub_ps(e, _mm256_cvtepi32_ps(ei)), set1(1.0 / 64.0));
+        let t = _mm256_add_epi32(_mm256_srai_epi32::<6>(ei), _mm256_set1_epi32(127));
+        let t = _mm256_min_epi32(
+            _mm256_max_epi32(t, _mm256_setzero_si256()),
+            _mm256_set1_epi32(255),
+        );
+        let pow = _mm256_castsi256_ps(_mm256_slli_epi32::<23>(t));
+        let idx = _mm256_and_si256(ei, _mm256_set1_epi32(63));
+        let y = _mm256_mul_ps(_mm256_i32gather_ps::<4>(tab.as_ptr(), idx), pow);
+        let mut z = _mm256_add_ps(ef, set1(EXP_A1));
+        z = _mm256_fmadd_ps(z, ef, set1(EXP_A2));
+        z = _mm256_fmadd_ps(z, ef, set1(EXP_A3));
+        z = _mm256_fmadd_ps(z, ef, set1(EXP_A4));
+        _mm256_storeu_ps(w.add(k), _mm256_mul_ps(z, y));
+        // The magnitude.
+        let (x, y) = (_mm256_loadu_ps(dx.add(k)), _mm256_loadu_ps(dy.add(k)));
+        let m = _mm256_sqrt_ps(_mm256_fmadd_ps(x, x, _mm256_mul_ps(y, y)));
+        _mm256_storeu_ps(mag.add(k), m);
+        // The angle: atan_cv's vector path.
+        let (ax, ay) = (_mm256_andnot_ps(sign, x), _mm256_andnot_ps(sign, y));
+        let c = _mm256_div_ps(
+            _mm256_min_ps(ax, ay),
+            _mm256_add_ps(_mm256_max_ps(ax, ay), set1(f64::EPSILON as f32)),
+        );
+        let cc = _mm256_mul_ps(c, c);
+        let p = _mm256_fmadd_ps(
+            _mm256_fmadd_ps(_mm256_fmadd_ps(cc, set1(P7), set1(P5)), cc, set1(P3)),
+            cc,
+            set1(P1),
+        );
+        let pc = _mm256_mul_ps(p, c);
+        let mut a = _mm256_blendv_ps(
+            _mm256_sub_ps(set1(90.0), pc),
+            pc,
+            _mm256_cmp_ps::<_CMP_GE_OQ>(ax, ay),
+        );
+        a = _mm256_blendv_ps(
+            a,
+            _mm256_sub_ps(set1(180.0), a),
+            _mm256_cmp_ps::<_CMP_LT_OQ>(x, zero),
+        );
+        a = _mm256_blendv_ps(
+            a,
+            _mm256_sub_ps(set1(360.0), a),
+            _mm256_cmp_ps::<_CMP_LT_OQ>(y, zero),
+        );
+        // The bin (rounded to nearest even, as the default rounding mode does), wrapped.
+        let mut b = _mm256_cvtps_epi32(_mm256_mul_ps(a, set1(BINS as f32 / 360.0)));
+        b = _mm256_sub_epi32(
+            b,
+            _mm256_and_si256(
+                _mm256_cmpgt_epi32(b, _mm256_set1_epi32(BINS as i32 - 1)),
+                bins,
+            ),
+        );
+        b = _mm256_add_epi32(
+            b,
+            _mm256_and_si256(_mm256_cmpgt_epi32(_mm256_setzero_si256(), b), bins),
+        );
+        _mm256_storeu_si256(bin.add(k) as *mut __m256i, b);
+        k += 8;
+    }
+    samples(scratch, k)
 }
 
-/// Weight, magnitude and bin of every sample (a loop the compiler vectorizes).
+/// Weight, magnitude and bin of the samples from `from` on (the vector path's arithmetic for
+/// windows of at least 16 samples, the scalar tail's below).
 #[inline(always)]
-fn samples(scratch: &mut Scratch) {
+fn samples(scratch: &mut Scratch, from: usize) {
     let len = scratch.dx.len();
     let tab = exp_table();
     let (dx, dy) = (&scratch.dx[..len], &scratch.dy[..len]);
@@ -231,7 +326,7 @@ fn samples(scratch: &mut Scratch) {
         &mut scratch.bin[..len],
     );
     let tail = len < 16;
-    for k in 0..len {
+    for k in from..len {
         let (x, y) = (dx[k], dy[k]);
         w[k] = exp_cv(w[k], tab);
         mag[k] = x.mul_add(x, y * y).sqrt();
@@ -306,6 +401,71 @@ mod tests {
             let e = exp_cv(x, exp_table()) as f64;
             assert!((e / (x as f64).exp() - 1.0).abs() < 1e-6, "{x}: {e}");
         }
+    }
+
+    /// The eight-lane samples are the scalar ones bit for bit: gradients on the axes and the
+    /// diagonals, signed zeros, equal magnitudes, the bin boundaries near 0 and 360 degrees,
+    /// and random ones, in windows of every length from 16 (the shortest vector window) up.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn vector_samples_are_the_scalar_samples() {
+        if !crate::filters::has_avx2() {
+            return;
+        }
+        let mut seed = 0x2545_f491_4f6c_dd1du64;
+        let mut rnd = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 40) as f32 / (1u64 << 24) as f32
+        };
+        let special = [
+            0.0f32, -0.0, 1.0, -1.0, 3.5, -3.5, 1e-7, -1e-7, 255.0, -255.0,
+        ];
+        let mut checked = 0usize;
+        for len in (16..80).chain([841, 1000]) {
+            let mut s = Scratch::default();
+            for k in 0..len {
+                let (x, y) = if k < special.len() * special.len() && len > 200 {
+                    (special[k % special.len()], special[k / special.len()])
+                } else {
+                    (rnd() * 400.0 - 200.0, rnd() * 400.0 - 200.0)
+                };
+                // Bin boundaries: angles within a rounding of k * 5 degrees.
+                let (x, y) = if k % 7 == 3 {
+                    let t = ((k % 72) as f64 * 5.0).to_radians();
+                    ((t.cos() * 40.0) as f32, (t.sin() * 40.0) as f32)
+                } else {
+                    (x, y)
+                };
+                s.dx.push(x);
+                s.dy.push(y);
+                s.w.push(-rnd() * 30.0);
+            }
+            s.mag.resize(len, 0.0);
+            s.bin.resize(len, 0);
+            let mut v = Scratch {
+                dx: s.dx.clone(),
+                dy: s.dy.clone(),
+                w: s.w.clone(),
+                mag: s.mag.clone(),
+                bin: s.bin.clone(),
+            };
+            samples(&mut s, 0);
+            // SAFETY: checked above that the CPU has AVX2 and FMA.
+            unsafe { samples_fma(&mut v) };
+            for k in 0..len {
+                assert_eq!(s.w[k].to_bits(), v.w[k].to_bits(), "weight {len} {k}");
+                assert_eq!(
+                    s.mag[k].to_bits(),
+                    v.mag[k].to_bits(),
+                    "magnitude {len} {k}"
+                );
+                assert_eq!(s.bin[k], v.bin[k], "bin {len} {k}: {} {}", s.dx[k], s.dy[k]);
+                checked += 1;
+            }
+        }
+        assert!(checked > 4000);
     }
 
     /// A ramp `v = 128 + g (cos t x - sin t y)` rising towards angle `t` (image axes, y down):
