@@ -186,7 +186,7 @@ fn level_sigmas(p: &SiftParams) -> Vec<f64> {
 trait DogRows {
     /// The 3x3x3 values around `(layer, r, c)`: `[layer - 1 ..= layer + 1][r - 1 ..= r + 1][c -
     /// 1 ..= c + 1]`, or `None` when they are not at hand.
-    fn cube(&self, layer: usize, r: usize, c: usize) -> Option<[[[f32; 3]; 3]; 3]>;
+    fn cube(&self, layer: usize, r: usize, c: usize) -> Option<scale_space::Cube>;
     fn width(&self) -> usize;
     fn height(&self) -> usize;
 }
@@ -702,14 +702,15 @@ fn detect_with_margin(
         };
         let mut oriented: Vec<Oriented> = Vec::new();
         let mut unoriented: Vec<Refined> = Vec::new();
-        let mut missing = Vec::new();
+        let (mut missing, mut known) = (Vec::new(), Vec::new());
         for f in found {
             oriented.extend(f.keypoints);
             unoriented.extend(f.unoriented);
             missing.extend(f.missing);
+            known.extend(f.known);
         }
         if !missing.is_empty() {
-            let more = refine_on_patches(&plan, &src, isa, o, &k, &missing);
+            let more = refine_on_patches(&plan, &src, isa, o, &k, &missing, &known);
             if k.orientations {
                 unoriented.extend(more);
             } else {

@@ -308,7 +308,7 @@ struct RingDogs<'a> {
 }
 
 impl DogRows for RingDogs<'_> {
-    fn cube(&self, layer: usize, r: usize, c: usize) -> Option<[[[f32; 3]; 3]; 3]> {
+    fn cube(&self, layer: usize, r: usize, c: usize) -> Option<Cube> {
         cube_of(
             |l, r| {
                 let ring = self.rings.get(l)?;
@@ -446,6 +446,32 @@ pub(super) struct BandFound {
     pub unoriented: Vec<Refined>,
     /// Extrema whose refinement left the rings.
     pub missing: Vec<Extremum>,
+    /// The cubes those refinements read from the rings before they left them (so that the
+    /// patches need not compute them again).
+    pub known: Vec<(Extremum, Cube)>,
+}
+
+/// The 3x3x3 DoG values of [`DogRows::cube`].
+pub(super) type Cube = [[[f32; 3]; 3]; 3];
+
+/// A [`DogRows`] that keeps every cube it hands out.
+struct Recording<'d, D> {
+    dogs: &'d D,
+    seen: std::cell::RefCell<Vec<(Extremum, Cube)>>,
+}
+
+impl<D: DogRows> DogRows for Recording<'_, D> {
+    fn cube(&self, layer: usize, r: usize, c: usize) -> Option<Cube> {
+        let q = self.dogs.cube(layer, r, c)?;
+        self.seen.borrow_mut().push(((layer, r, c), q));
+        Some(q)
+    }
+    fn width(&self) -> usize {
+        self.dogs.width()
+    }
+    fn height(&self) -> usize {
+        self.dogs.height()
+    }
 }
 
 /// Runs the chain of `plan` over the rows `out.a..out.b` of the octave (reading whatever rows
@@ -588,13 +614,19 @@ pub(super) fn run_band(
     let mut angles = Vec::new();
     // The stage whose input is level `l` (it keeps the input rows, padded by its radius).
     let stage_of_input = |l: usize| if plan.base_blur { l + 1 } else { l };
+    let mut seen = Vec::new();
     let mut refine =
         |stages: &[Stage<'_>], rings: &[RowRing<f32>], e: Extremum, found: &mut BandFound| {
             let Some((refine, octave)) = params else {
                 return;
             };
-            let dogs = RingDogs { rings, w, h };
-            match adjust(&dogs, octave, e.0, e.1, e.2, refine) {
+            let dogs = Recording {
+                dogs: &RingDogs { rings, w, h },
+                seen: std::cell::RefCell::new(std::mem::take(&mut seen)),
+            };
+            let adjusted = adjust(&dogs, octave, e.0, e.1, e.2, refine);
+            seen = dogs.seen.into_inner();
+            match adjusted {
                 Adjusted::Found(kp) if refine.orientations => {
                     let st = &stages[stage_of_input(kp.layer)];
                     let raw = st.raw.as_ref().expect("a DoG stage keeps its input");
@@ -609,8 +641,12 @@ pub(super) fn run_band(
                 }
                 Adjusted::Found(kp) => found.keypoints.push((kp, -1.0)),
                 Adjusted::Rejected => {}
-                Adjusted::Missing(..) => found.missing.push(e),
+                Adjusted::Missing(..) => {
+                    found.missing.push(e);
+                    found.known.extend_from_slice(&seen);
+                }
             }
+            seen.clear();
         };
     for y in src_lo..src_hi {
         {
@@ -715,15 +751,19 @@ struct Patch {
     dogs: Vec<Vec<f32>>,
 }
 
-/// DoG values from stored patches.
-struct Patches {
+/// DoG values from stored patches, and the cubes known from the rings.
+struct Patches<'k> {
     patches: Vec<Patch>,
+    known: &'k [(Extremum, Cube)],
     w: usize,
     h: usize,
 }
 
-impl DogRows for Patches {
-    fn cube(&self, layer: usize, r: usize, c: usize) -> Option<[[[f32; 3]; 3]; 3]> {
+impl DogRows for Patches<'_> {
+    fn cube(&self, layer: usize, r: usize, c: usize) -> Option<Cube> {
+        if let Some((_, q)) = self.known.iter().find(|(e, _)| *e == (layer, r, c)) {
+            return Some(*q);
+        }
         let p = self
             .patches
             .iter()
@@ -749,8 +789,8 @@ impl DogRows for Patches {
 }
 
 /// Refines the extrema whose refinement left the rings of their band, on patches of the DoG
-/// layers computed around every cube the refinement visits (the values are those of the
-/// streamed chain, bit for bit).
+/// layers computed around every cube the refinement visits that is not among the cubes
+/// `known` from the rings (the values are those of the streamed chain, bit for bit).
 pub(super) fn refine_on_patches(
     plan: &OctavePlan<'_>,
     src: &Source<'_>,
@@ -758,6 +798,7 @@ pub(super) fn refine_on_patches(
     octave: usize,
     refine: &Refine,
     missing: &[Extremum],
+    known: &[(Extremum, Cube)],
 ) -> Vec<Refined> {
     /// Half size of a patch around a missing cube.
     const HALF: usize = 8;
@@ -769,6 +810,7 @@ pub(super) fn refine_on_patches(
     };
     let mut patches = Patches {
         patches: Vec::new(),
+        known,
         w,
         h,
     };
