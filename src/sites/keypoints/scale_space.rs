@@ -702,8 +702,9 @@ pub(super) fn run_band(
                     let k = t / 2 - out.a.div_ceil(2);
                     if (k + 1) * nw <= next.len() {
                         let row = &mut next[k * nw..(k + 1) * nw];
-                        for (d, s) in row.iter_mut().zip(emitted.iter().step_by(2)) {
-                            *d = *s;
+                        // (pairs rather than `step_by(2)`, which does not vectorize)
+                        for (d, s) in row.iter_mut().zip(emitted.chunks_exact(2)) {
+                            *d = s[0];
                         }
                     }
                 }
