@@ -131,14 +131,20 @@ fn measure(poly: &[PVertex], first: usize, tol: f64) -> Measures {
     if n == 0 {
         return m;
     }
-    let at = |k: usize| {
-        let i = first + k;
-        &poly[if i >= n { i - n } else { i }]
-    };
-    let mut prev = at(n - 1).v.rel;
-    let mut cur = at(0);
-    for k in 0..n {
-        let nx = at(if k + 1 == n { 0 } else { k + 1 });
+    // The edges (vertex k, vertex k + 1) for k = 0 .. n from `first` on, with the vertex
+    // before each: iterators over the two halves of the rotation, not indices modulo n.
+    let mut prev = poly[if first == 0 { n - 1 } else { first - 1 }].v.rel;
+    let mut cur = &poly[first];
+    // max(|x|, |y|) of the current vertex's absolute position (for the tolerance filter):
+    // computed once per vertex, and the maximum over an edge's two ends is the same value as
+    // the maximum over its four coordinates.
+    let mag = |p: Point| p.x.abs().max(p.y.abs());
+    let mut cur_mag = mag(cur.v.abs);
+    let nexts = poly[first + 1..]
+        .iter()
+        .chain(&poly[..first])
+        .chain(std::iter::once(&poly[first]));
+    for nx in nexts {
         let (p, q) = (cur.v.rel, nx.v.rel);
         m.a2 += p.cross(q);
         let l2 = (q - p).norm2();
@@ -150,7 +156,9 @@ fn measure(poly: &[PVertex], first: usize, tol: f64) -> Measures {
         if tol > 0.0 {
             let (pa, pb) = (cur.v.abs, nx.v.abs);
             let e = pb - pa;
-            let mag = pa.x.abs().max(pa.y.abs()).max(pb.x.abs()).max(pb.y.abs());
+            let nx_mag = mag(pb);
+            let mag = cur_mag.max(nx_mag);
+            cur_mag = nx_mag;
             m.near_tol |=
                 e.x.abs().max(e.y.abs()) <= tol + 16.0 * f64::EPSILON * mag + f64::MIN_POSITIVE;
         }
