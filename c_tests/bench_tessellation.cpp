@@ -5,7 +5,8 @@
 // clipped to the box when it crosses it; hull vertices (unbounded cells) clip the box by the
 // bisectors of their neighbours; dimension 1 (collinear) uses the previous/next site. Polygons are
 // stored in flat arrays with area, perimeter and q, like ours.
-// Ours: vq_tessellation_new (threads = 1, 2, 0) and the per-cell value arrays.
+// Ours: vq_tessellation_new (threads = 1, 2, 0) and the per-cell value arrays; the speedup
+// over one thread at 2 threads and, where the machine has that many CPUs, at 4 and 8.
 //
 // Every (data set, implementation) pair runs in its own forked child, which generates the data
 // itself; the parent reads the child's peak RSS from wait4(). Times are medians of 3-5 runs.
@@ -362,6 +363,25 @@ int main(int argc, char** argv) {
                     "", "", cf.r.insert_ms, cf.r.cells_ms, cf.r.ms, o1.r.ms / cf.r.ms, o2.r.ms / cf.r.ms, cf.peak_kb / 1024.0);
         std::printf("%-26s %8s   q_all CGAL %.9f, CGAL framed %.9f, ours %.9f; runs: CGAL %d, ours %d\n", "", "",
                     c.r.qsum / n, cf.r.qsum / n, o1.r.qsum / n, c.r.reps, o1.r.reps);
+        {
+            // Scaling: the speedup over one thread at 2 threads, and at 4 and 8 where the
+            // machine has that many CPUs (a dedicated pool of that size each time).
+            long cpus = sysconf(_SC_NPROCESSORS_ONLN);
+            std::printf("%-26s %8s   speedup over 1 thread: 2t %.2f, 0t (all %ld CPUs) %.2f", "", "",
+                        o1.r.ms / o2.r.ms, cpus, o1.r.ms / o0.r.ms);
+            for (uint32_t k : {4u, 8u}) {
+                if (cpus < (long)k) {
+                    std::printf(", %ut not measured (%ld online CPUs)", k, cpus);
+                    continue;
+                }
+                Measured ok = measure(s, (int)k);
+                if (ok.ok)
+                    std::printf(", %ut %.2f (RSS %.1fMB)", k, o1.r.ms / ok.r.ms, ok.peak_kb / 1024.0);
+                else
+                    std::printf(", %ut failed", k);
+            }
+            std::printf("\n");
+        }
         const vq_construction_stats& st = o1.r.stats;
         std::printf("%-26s %8s   ours: double-double vertices %llu, exact vertices %llu, exact areas %llu, collapsed edges %llu\n",
                     "", "", (unsigned long long)st.double_double_vertices, (unsigned long long)st.exact_vertices,
