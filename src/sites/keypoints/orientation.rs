@@ -100,7 +100,7 @@ fn atan_cv(y: f32, x: f32, tail: bool) -> f32 {
 }
 
 /// Scratch buffers of [`orientations`].
-#[derive(Default)]
+#[derive(Default, Clone)]
 pub(super) struct Scratch {
     dx: Vec<f32>,
     dy: Vec<f32>,
@@ -444,13 +444,7 @@ mod tests {
             }
             s.mag.resize(len, 0.0);
             s.bin.resize(len, 0);
-            let mut v = Scratch {
-                dx: s.dx.clone(),
-                dy: s.dy.clone(),
-                w: s.w.clone(),
-                mag: s.mag.clone(),
-                bin: s.bin.clone(),
-            };
+            let mut v = s.clone();
             samples(&mut s, 0);
             // SAFETY: checked above that the CPU has AVX2 and FMA.
             unsafe { samples_fma(&mut v) };
