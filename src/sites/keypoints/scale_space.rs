@@ -457,7 +457,7 @@ pub(super) type Cube = [[[f32; 3]; 3]; 3];
 /// A [`DogRows`] that keeps every cube it hands out.
 struct Recording<'d, D> {
     dogs: &'d D,
-    seen: std::cell::RefCell<Vec<(Extremum, Cube)>>,
+    seen: &'d std::cell::RefCell<Vec<(Extremum, Cube)>>,
 }
 
 impl<D: DogRows> DogRows for Recording<'_, D> {
@@ -614,7 +614,7 @@ pub(super) fn run_band(
     let mut angles = Vec::new();
     // The stage whose input is level `l` (it keeps the input rows, padded by its radius).
     let stage_of_input = |l: usize| if plan.base_blur { l + 1 } else { l };
-    let mut seen = Vec::new();
+    let seen = std::cell::RefCell::new(Vec::new());
     let mut refine =
         |stages: &[Stage<'_>], rings: &[RowRing<f32>], e: Extremum, found: &mut BandFound| {
             let Some((refine, octave)) = params else {
@@ -622,11 +622,9 @@ pub(super) fn run_band(
             };
             let dogs = Recording {
                 dogs: &RingDogs { rings, w, h },
-                seen: std::cell::RefCell::new(std::mem::take(&mut seen)),
+                seen: &seen,
             };
-            let adjusted = adjust(&dogs, octave, e.0, e.1, e.2, refine);
-            seen = dogs.seen.into_inner();
-            match adjusted {
+            match adjust(&dogs, octave, e.0, e.1, e.2, refine) {
                 Adjusted::Found(kp) if refine.orientations => {
                     let st = &stages[stage_of_input(kp.layer)];
                     let raw = st.raw.as_ref().expect("a DoG stage keeps its input");
@@ -643,10 +641,10 @@ pub(super) fn run_band(
                 Adjusted::Rejected => {}
                 Adjusted::Missing(..) => {
                     found.missing.push(e);
-                    found.known.extend_from_slice(&seen);
+                    found.known.extend_from_slice(&seen.borrow());
                 }
             }
-            seen.clear();
+            seen.borrow_mut().clear();
         };
     for y in src_lo..src_hi {
         {
