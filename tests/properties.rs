@@ -1,6 +1,7 @@
 //! Property tests of the clipped Voronoi tessellation: the invariants every input must satisfy.
 
 use proptest::prelude::*;
+use voronoi_quality::tessellation::DEFAULT_EDGE_TOLERANCE;
 use voronoi_quality::{Point, Rect, Tessellation, TessellationOptions};
 
 /// Scale of the test coordinates, for tolerances.
@@ -359,35 +360,155 @@ fn two_thread_split_construction_equals_one_triangulation() {
         ));
     }
     sites.retain(|p| !(p.x > 2500.0 && p.x < 3000.0));
-    let one = Tessellation::with_options(
-        &sites,
-        d,
-        &TessellationOptions {
-            threads: 1,
-            ..Default::default()
-        },
-    )
-    .unwrap();
-    let two = Tessellation::with_options(
-        &sites,
-        d,
-        &TessellationOptions {
-            threads: 2,
-            ..Default::default()
-        },
-    )
-    .unwrap();
+    assert_threads_agree(&sites, d, DEFAULT_EDGE_TOLERANCE);
+}
+
+/// Tessellates `sites` with one thread and with two (the split construction at 20k sites and
+/// more) and checks that every cell has the same bits.
+fn assert_threads_agree(sites: &[Point], d: Rect, edge_tolerance: f64) {
+    let with = |threads| {
+        Tessellation::with_options(
+            sites,
+            d,
+            &TessellationOptions {
+                threads,
+                edge_tolerance,
+            },
+        )
+        .unwrap()
+    };
+    let (one, two) = (with(1), with(2));
     assert_eq!(one.offsets(), two.offsets());
     assert_eq!(one.edge_labels(), two.edge_labels());
+    let bits = |v: &[Point]| {
+        v.iter()
+            .map(|p| (p.x.to_bits(), p.y.to_bits()))
+            .collect::<Vec<_>>()
+    };
+    let mut differ = Vec::new();
     for c in 0..one.cell_count() {
         let (a, b) = (one.cell(c).unwrap(), two.cell(c).unwrap());
-        assert!(
-            a.vertices == b.vertices && a.area == b.area && a.quality == b.quality,
-            "cell {c} (site {:?}) differs:\n{:?}\n{:?}\nlabels {:?}",
-            a.site,
-            a.vertices,
-            b.vertices,
-            a.edge_labels
-        );
+        if bits(a.vertices) != bits(b.vertices)
+            || a.area.to_bits() != b.area.to_bits()
+            || a.quality.to_bits() != b.quality.to_bits()
+        {
+            differ.push(format!(
+                "cell {c} (site {:?}):\n{:?} area {:?}\n{:?} area {:?}",
+                a.site, a.vertices, a.area, b.vertices, b.area
+            ));
+        }
+    }
+    assert!(
+        differ.is_empty(),
+        "{} of {} cells differ between one and two threads, the first:\n{}",
+        differ.len(),
+        one.cell_count(),
+        differ[..differ.len().min(3)].join("\n")
+    );
+}
+
+/// Rings of 20 co-circular integer points (radius 25) on a 120-pixel grid in `0..w` x `0..h`,
+/// every other one with its centre: vertices shared by up to 21 cells, whose fans the two
+/// threads' triangulations cut with different diagonals.
+fn co_circular_rings(w: i32, h: i32) -> Vec<Point> {
+    let offsets = [(0, 25), (7, 24), (15, 20), (20, 15), (24, 7), (25, 0)];
+    let mut sites = Vec::new();
+    for cy in (100..h - 60).step_by(120) {
+        for cx in (100..w - 40).step_by(120) {
+            let mut ring: Vec<(i32, i32)> = Vec::new();
+            for &(a, b) in &offsets {
+                for (sx, sy) in [(1, 1), (1, -1), (-1, 1), (-1, -1)] {
+                    let p = (cx + sx * a, cy + sy * b);
+                    if !ring.contains(&p) {
+                        ring.push(p);
+                    }
+                }
+            }
+            if ((cx + cy) / 120) % 2 == 0 {
+                ring.push((cx, cy));
+            }
+            sites.extend(ring.iter().map(|&(x, y)| Point::new(x as f64, y as f64)));
+        }
+    }
+    sites
+}
+
+#[test]
+fn two_threads_equal_one_on_co_circular_rings() {
+    for (w, h, n) in [(3840, 2160, 10_803), (7680, 4320, 45_202)] {
+        let sites = co_circular_rings(w, h);
+        assert_eq!(sites.len(), n);
+        for tol in [0.0, DEFAULT_EDGE_TOLERANCE] {
+            assert_threads_agree(&sites, Rect::new(0.0, 0.0, w as f64, h as f64), tol);
+        }
+    }
+}
+
+/// Co-circular clusters (the integer points of circles of radius 25 and 65, some with the
+/// centre) at randomly jittered integer centres, square-lattice patches whose Voronoi vertices
+/// lie on the domain's edges, and a few uniform sites: seeded cases of about 7k sites, where two
+/// threads split the construction and cut some clusters' fans differently.
+#[test]
+fn two_threads_equal_one_on_random_co_circular_clusters() {
+    let circles: [&[(i32, i32)]; 2] = [
+        &[(0, 25), (7, 24), (15, 20), (20, 15), (24, 7), (25, 0)],
+        &[
+            (0, 65),
+            (16, 63),
+            (25, 60),
+            (33, 56),
+            (39, 52),
+            (52, 39),
+            (56, 33),
+            (60, 25),
+            (63, 16),
+            (65, 0),
+        ],
+    ];
+    let (w, h) = (3000, 1800);
+    for seed in 1..=4u64 {
+        let mut st = seed;
+        let mut below = |n: i32| (lcg(&mut st) * n as f64) as i32;
+        let mut cluster = Vec::new();
+        for cy in (80..h - 80).step_by(150) {
+            for cx in (80..w - 80).step_by(150) {
+                let (cx, cy) = (cx + below(21) - 10, cy + below(21) - 10);
+                let c = circles[below(2) as usize];
+                for &(a, b) in c {
+                    for (sx, sy) in [(1, 1), (1, -1), (-1, 1), (-1, -1)] {
+                        let p = (cx + sx * a, cy + sy * b);
+                        if !cluster.contains(&p) {
+                            cluster.push(p);
+                        }
+                    }
+                }
+                if below(2) == 0 {
+                    cluster.push((cx, cy));
+                }
+            }
+        }
+        let mut sites: Vec<Point> = cluster
+            .iter()
+            .map(|&(x, y)| Point::new(x as f64, y as f64))
+            .collect();
+        // Lattice patches at half-integer sites against the left and the top edge.
+        for k in 0..4 {
+            let (x0, y0) = (0.0, 300.0 * k as f64 + 40.0);
+            let (x1, y1) = (600.0 * k as f64 + 40.0, 0.0);
+            for j in 0..10 {
+                for i in 0..10 {
+                    let (di, dj) = (i as f64 + 0.5, j as f64 + 0.5);
+                    sites.push(Point::new(x0 + di, y0 + dj));
+                    sites.push(Point::new(x1 + di, y1 + dj));
+                }
+            }
+        }
+        for _ in 0..200 {
+            sites.push(Point::new(lcg(&mut st) * w as f64, lcg(&mut st) * h as f64));
+        }
+        assert!(sites.len() > 5_000, "{}", sites.len());
+        for tol in [0.0, DEFAULT_EDGE_TOLERANCE] {
+            assert_threads_agree(&sites, Rect::new(0.0, 0.0, w as f64, h as f64), tol);
+        }
     }
 }

@@ -131,17 +131,35 @@ pub(super) fn ring_cell(s: Point, cell: u32, all_inner: bool, domain: &Rect, sc:
 }
 
 /// Vertex `j` of the ring of `s`: the circumcentre of the left face of edge `j`,
-/// `(s, w_j, w_{j+1})`, correctly rounded when the vertex is shared by more than three cells
-/// (a co-circular neighbour across one of the triangle's edges), so that every cell, whichever
-/// triangle of the co-circular fan it sees, gets the same value. Otherwise the triangle's
-/// canonical vertex, from the worker's cache when another cell of the triangle computed it.
+/// `(s, w_j, w_{j+1})`.
+///
+/// When the vertex is shared by more than three cells (a co-circular neighbour across one of
+/// the triangle's edges) it is correctly rounded, so that every cell gets the same absolute
+/// position whichever triangle it computes it from, and it is computed from the triangle of `s`
+/// and its two neighbours on the co-circular polygon: `w_{j+1}` and the neighbour before the run
+/// of degenerate edges that ends at edge `j` (the polygon's sides are never degenerate, its
+/// diagonals always are). That triangle is the same in every triangulation of the sites, so the
+/// position relative to `s` (and its error bound, from which the area is summed) is the same
+/// too, whichever diagonals the triangulation chose (one thread's or a half's in the two-thread
+/// construction). Otherwise the triangle's canonical vertex, from the worker's cache when
+/// another cell of the triangle computed it.
 fn ring_vertex(s: Point, cell: u32, j: usize, sc: &mut Scratch) -> Vertex {
     let nbr = &sc.nbr;
     let k = nbr.len();
     let jn = (j + 1) % k;
     let (b, c) = (nbr[j], nbr[jn]);
     if b.deg || c.deg || b.opp_deg {
-        return construct::circumcenter(s, b.p, c.p, true, &mut sc.counts);
+        // Back over the degenerate edges to the polygon side: an inner site has at least two
+        // non-degenerate edges, a hull site's outer edge is never degenerate.
+        let mut a = j;
+        for _ in 0..k {
+            if !nbr[a].deg {
+                break;
+            }
+            a = if a == 0 { k - 1 } else { a - 1 };
+        }
+        debug_assert!(!nbr[a].deg, "a ring of degenerate edges only");
+        return construct::circumcenter(s, nbr[a].p, c.p, true, &mut sc.counts);
     }
     let canonical = sc
         .cache

@@ -37,7 +37,7 @@
 //!    fewer than three vertices keeps all of them. 0 gives the exact diagram of the double
 //!    inputs.
 //!
-//! 7. With two or more threads and at least 20k sites, the Hilbert order is cut in halves that
+//! 7. With two or more threads and at least 5k sites, the Hilbert order is cut in halves that
 //!    are triangulated in parallel, each with a halo of the other half's sites near the seam; a
 //!    cell is taken from its half only when every site that could cut it is in that
 //!    triangulation, and the few other seam cells are rebuilt from a third triangulation. The

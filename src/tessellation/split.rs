@@ -9,8 +9,14 @@ use crate::error::Result;
 use crate::geometry::{Point, Rect};
 use spade::Triangulation;
 
-/// Below this many sites the two-thread split does not pay for its seam work.
-pub(super) const SPLIT_MIN_SITES: usize = 20_000;
+/// Below this many sites the two-thread split does not pay for its seam work. Measured with
+/// `examples/perf` at 2 threads (2026-12-22, best of 21 runs): uniform sites 5k 4.5 -> 3.5 ms,
+/// 10k 7.3 -> 5.8 ms with the split, 2k-3k still 13-20% faster, 1k equal; a 50x50 lattice
+/// equal, holed and hexagonal lattices of 4k-11k sites 15-25% faster. Kept at 5k rather than
+/// lower: the split costs extra work (the halos, the seam test), which is lost where the other
+/// threads are busy with work of their own, as in a study's images (up to about 4.5k sites
+/// each with the paper's generators).
+pub(super) const SPLIT_MIN_SITES: usize = 5_000;
 
 /// A uniform grid over the domain, used to find which triangulation holds all the sites near a
 /// point.
