@@ -41,8 +41,11 @@
 //!    are triangulated in parallel, each with a halo of the other half's sites near the seam; a
 //!    cell is taken from its half only when every site that could cut it is in that
 //!    triangulation, and the few other seam cells are rebuilt from a third triangulation. The
-//!    vertices of clipped cells are recomputed from the two lines meeting at each, so the result
-//!    is bitwise the same for every thread count.
+//!    vertices of clipped cells are recomputed from the two lines meeting at each, and a vertex
+//!    shared by more than three cells is computed, in each of them, from the triangle of the
+//!    cell's site and its two neighbours on the co-circular polygon (present in every
+//!    triangulation, whichever diagonals cut the polygon), so the result is bitwise the same for
+//!    every thread count.
 //!
 //! Cells are stored in flat arrays: cell `c` owns vertices `offsets[c]..offsets[c+1]` of
 //! [`Tessellation::vertices`], counter-clockwise (positive shoelace area), and for each vertex
