@@ -3,7 +3,9 @@
 //!
 //! KIND: `uniform` (default; N random sites in 3840x2160), `lattice` (N x N integer lattice,
 //! pixel-convention domain), `holed` (that lattice with 20% of the sites removed, seeded),
-//! `hex` (hexagonal lattice of about N x N sites, spacing 1). RUNS: default 3 (1 for
+//! `hex` (hexagonal lattice of about N x N sites, spacing 1), `collinear` (N sites on a diagonal
+//! of 3840x2160, as `c_tests/bench_tessellation`'s, unshuffled) and `collinear1` (those and the
+//! point (3000, 100)). RUNS: default 3 (1 for
 //! instruction counts under callgrind). Each run prints a checksum of every bit of the vertices,
 //! areas and perimeters, to compare the output of two builds.
 use std::time::Instant;
@@ -54,7 +56,22 @@ fn main() {
                 Rect::new(-0.25, -0.4, n as f64 - 0.25, (rows - 1) as f64 * h + 0.4),
             )
         }
-        _ => panic!("unknown kind {kind}: uniform, lattice, holed or hex"),
+        "collinear" | "collinear1" => {
+            // The steps of c_tests' collinear_diagonal, halved until the line fits the box.
+            let (mut sx, mut sy) = (1.875, 1.0546875);
+            while (n - 1) as f64 * sx > 3840.0 || (n - 1) as f64 * sy > 2160.0 {
+                sx *= 0.5;
+                sy *= 0.5;
+            }
+            let mut s: Vec<Point> = (0..n)
+                .map(|k| Point::new(k as f64 * sx, k as f64 * sy))
+                .collect();
+            if kind == "collinear1" {
+                s.push(Point::new(3000.0, 100.0));
+            }
+            (s, Rect::new(0.0, 0.0, 3840.0, 2160.0))
+        }
+        _ => panic!("unknown kind {kind}: uniform, lattice, holed, hex, collinear or collinear1"),
     };
     let m = sites.len();
     for _ in 0..runs {

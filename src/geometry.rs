@@ -285,6 +285,33 @@ mod tests {
             zeros += (want == 0) as usize;
         }
         assert!(zeros > 1000, "{zeros} co-circular");
+        // Integer rectangles (co-circular) and their one-unit perturbations, with sides on
+        // both sides of the small-integer test's 4096 and corners from -2^52 to 2^52: exact
+        // signs whichever path decides them.
+        for k in 0..4_000u64 {
+            let w = [4094.0, 4095.0, 4096.0, 4097.0, 1.0, 3.0][(k % 6) as usize];
+            let h = (1 + r(4100)) as f64;
+            let x0 = [
+                0.0,
+                -7.0,
+                2f64.powi(51),
+                -(2f64.powi(52)) + 8192.0,
+                2f64.powi(52) - 8192.0,
+            ][(k / 6 % 5) as usize]
+                + r(50) as f64;
+            let y0 = -(r(100_000) as f64);
+            let (a, b, c) = (
+                Point::new(x0, y0),
+                Point::new(x0 + w, y0),
+                Point::new(x0 + w, y0 + h),
+            );
+            for dy in [0.0, 1.0, -1.0] {
+                let d = Point::new(x0, y0 + h + dy);
+                let want = exact_sign(a, b, c, d);
+                assert_eq!(sign(incircle(a, b, c, d)), want, "{a:?} {b:?} {c:?} {d:?}");
+                assert_eq!(want == 0, dy == 0.0, "{a:?} {b:?} {c:?} {d:?}");
+            }
+        }
         // Spread beyond the shortcut's 12 bits, a 1-ulp perturbation: still the exact sign.
         let (p0, p1) = (Point::new(0.0, 0.0), Point::new(8192.0, 0.0));
         let (p2, p3) = (
