@@ -77,9 +77,26 @@ fn certify(a: f64, b: f64, e: f64) -> Option<f64> {
     if !hi.is_finite() {
         return None;
     }
-    // Half the smaller gap to the neighbouring doubles (both gaps are exact differences).
-    let gap = (hi.next_up() - hi).min(hi - hi.next_down());
-    ((lo.abs() + e) * (1.0 + 4.0 * U) < 0.5 * gap).then_some(hi)
+    ((lo.abs() + e) * (1.0 + 4.0 * U) < 0.5 * min_gap(hi)).then_some(hi)
+}
+
+/// The smaller gap from the finite double `a` to its two neighbours, or less: the ulp of `a`,
+/// half of it at a power of two (the gap below), the smallest subnormal at 0 and subnormals,
+/// and 0 at the smallest normal power of two (where the true gap is the smallest subnormal:
+/// smaller only makes a certificate stricter). From the bits, without `next_up`/`next_down`.
+#[inline]
+fn min_gap(a: f64) -> f64 {
+    let bits = a.to_bits() & 0x7fff_ffff_ffff_ffff;
+    let exp = bits & 0x7ff0_0000_0000_0000;
+    if exp == 0 {
+        return f64::from_bits(1);
+    }
+    let ulp = f64::from_bits(exp) * f64::EPSILON;
+    if bits == exp {
+        0.5 * ulp
+    } else {
+        ulp
+    }
 }
 
 /// A double-double number `hi + lo`, `|lo| <= ulp(hi) / 2`, about 106 bits.
@@ -740,6 +757,24 @@ mod tests {
 
     fn exact_round(s: Point, b: Point, c: Point) -> Point {
         exact::round_point(&exact::circumcenter(s, b, c).unwrap())
+    }
+
+    #[test]
+    fn min_gap_is_the_smaller_gap_or_less() {
+        let mut r = uniform(3);
+        let mut values = vec![0.0, -0.0, f64::MAX, -f64::MAX, 1.0, -1.0, 0.75, 3.0];
+        values.extend([f64::MIN_POSITIVE, f64::from_bits(1), f64::from_bits(12345)]);
+        values.extend((-1074..1024).map(|e| 2f64.powi(e)));
+        values.extend((0..2000).map(|_| (r() - 0.5) * 2f64.powi((r() * 200.0) as i32 - 100)));
+        for a in values {
+            let want = (a.next_up() - a).min(a - a.next_down());
+            let got = min_gap(a);
+            if a.abs() == f64::MIN_POSITIVE {
+                assert_eq!(got, 0.0);
+            } else {
+                assert_eq!(got, want, "{a:e}");
+            }
+        }
     }
 
     #[test]
