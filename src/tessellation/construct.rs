@@ -86,16 +86,13 @@ fn certify(a: f64, b: f64, e: f64) -> Option<f64> {
 /// smaller only makes a certificate stricter). From the bits, without `next_up`/`next_down`.
 #[inline]
 fn min_gap(a: f64) -> f64 {
-    let bits = a.to_bits() & 0x7fff_ffff_ffff_ffff;
-    let exp = bits & 0x7ff0_0000_0000_0000;
-    if exp == 0 {
-        return f64::from_bits(1);
-    }
-    let ulp = f64::from_bits(exp) * f64::EPSILON;
-    if bits == exp {
-        0.5 * ulp
+    let u = ulp(a);
+    if u == 0.0 {
+        f64::from_bits(1)
+    } else if a.to_bits() & 0x000f_ffff_ffff_ffff == 0 {
+        0.5 * u
     } else {
-        ulp
+        u
     }
 }
 
