@@ -66,6 +66,79 @@ fn split_with_seam_rebuild_equals_one_triangulation() {
     assert_eq!(one.areas(), two.areas());
 }
 
+#[test]
+fn seam_rebuild_of_co_circular_cells_equals_one_triangulation() {
+    // Rings of the 20 integer points at distance 25 from integer centres 120 apart, a fifth of
+    // the rings left out (seeded), half with their centre: vertices shared by up to 21 cells
+    // whose circumcentres are not exact in floating point, fans that the halves' triangulations
+    // and the seam's cut with different diagonals, and cells around the gaps that reach beyond
+    // a one-ring halo.
+    let mut r = uniform(17);
+    let ring = [(0, 25), (7, 24), (15, 20), (20, 15), (24, 7), (25, 0)];
+    let mut pts: Vec<(i32, i32)> = Vec::new();
+    for cy in (100..2100).step_by(120) {
+        for cx in (100..3800).step_by(120) {
+            if r() < 0.2 {
+                continue;
+            }
+            let start = pts.len();
+            for &(a, b) in &ring {
+                for (sx, sy) in [(1, 1), (1, -1), (-1, 1), (-1, -1)] {
+                    let q = (cx + sx * a, cy + sy * b);
+                    if !pts[start..].contains(&q) {
+                        pts.push(q);
+                    }
+                }
+            }
+            if r() < 0.5 {
+                pts.push((cx, cy));
+            }
+        }
+    }
+    let sites: Vec<Point> = pts
+        .iter()
+        .map(|&(x, y)| Point::new(x as f64, y as f64))
+        .collect();
+    assert!(sites.len() > split::SPLIT_MIN_SITES);
+    let d = Rect::new(0.0, 0.0, 3840.0, 2160.0);
+    let with = |threads| {
+        Tessellation::with_options(
+            &sites,
+            d,
+            &TessellationOptions {
+                threads,
+                edge_tolerance: 0.0,
+            },
+        )
+    };
+    let one = with(1).unwrap();
+    HALO_RINGS.store(1, Ordering::Relaxed);
+    let rebuilt = SEAM_REBUILDS.load(Ordering::Relaxed);
+    let two = with(2);
+    HALO_RINGS.store(2, Ordering::Relaxed);
+    let two = two.unwrap();
+    assert!(
+        SEAM_REBUILDS.load(Ordering::Relaxed) > rebuilt,
+        "the seam rebuild did not run"
+    );
+    assert_eq!(one.offsets(), two.offsets());
+    assert_eq!(one.edge_labels(), two.edge_labels());
+    let differ = (0..one.cell_count())
+        .filter(|&c| {
+            let (a, b) = (one.cell(c).unwrap(), two.cell(c).unwrap());
+            let bits = |v: &[Point], area: f64, per: f64| -> Vec<u64> {
+                v.iter()
+                    .flat_map(|p| [p.x, p.y])
+                    .chain([area, per])
+                    .map(f64::to_bits)
+                    .collect()
+            };
+            bits(a.vertices, a.area, a.perimeter) != bits(b.vertices, b.area, b.perimeter)
+        })
+        .count();
+    assert_eq!(differ, 0, "cells that differ, of {}", one.cell_count());
+}
+
 fn rect() -> Rect {
     Rect::new(0.0, 0.0, 10.0, 6.0)
 }
