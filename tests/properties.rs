@@ -363,8 +363,9 @@ fn two_thread_split_construction_equals_one_triangulation() {
     assert_threads_agree(&sites, d, DEFAULT_EDGE_TOLERANCE);
 }
 
-/// Tessellates `sites` with one thread and with two (the split construction at 20k sites and
-/// more) and checks that every cell has the same bits.
+/// Tessellates `sites` with one thread, with two (the split construction, from 5k sites) and
+/// with four (the split, its cells in more chunks than cores) and checks that every cell has
+/// one thread's bits.
 fn assert_threads_agree(sites: &[Point], d: Rect, edge_tolerance: f64) {
     let with = |threads| {
         Tessellation::with_options(
@@ -377,34 +378,37 @@ fn assert_threads_agree(sites: &[Point], d: Rect, edge_tolerance: f64) {
         )
         .unwrap()
     };
-    let (one, two) = (with(1), with(2));
-    assert_eq!(one.offsets(), two.offsets());
-    assert_eq!(one.edge_labels(), two.edge_labels());
+    let one = with(1);
     let bits = |v: &[Point]| {
         v.iter()
             .map(|p| (p.x.to_bits(), p.y.to_bits()))
             .collect::<Vec<_>>()
     };
-    let mut differ = Vec::new();
-    for c in 0..one.cell_count() {
-        let (a, b) = (one.cell(c).unwrap(), two.cell(c).unwrap());
-        if bits(a.vertices) != bits(b.vertices)
-            || a.area.to_bits() != b.area.to_bits()
-            || a.quality.to_bits() != b.quality.to_bits()
-        {
-            differ.push(format!(
-                "cell {c} (site {:?}):\n{:?} area {:?}\n{:?} area {:?}",
-                a.site, a.vertices, a.area, b.vertices, b.area
-            ));
+    for threads in [2, 4] {
+        let two = with(threads);
+        assert_eq!(one.offsets(), two.offsets());
+        assert_eq!(one.edge_labels(), two.edge_labels());
+        let mut differ = Vec::new();
+        for c in 0..one.cell_count() {
+            let (a, b) = (one.cell(c).unwrap(), two.cell(c).unwrap());
+            if bits(a.vertices) != bits(b.vertices)
+                || a.area.to_bits() != b.area.to_bits()
+                || a.quality.to_bits() != b.quality.to_bits()
+            {
+                differ.push(format!(
+                    "cell {c} (site {:?}):\n{:?} area {:?}\n{:?} area {:?}",
+                    a.site, a.vertices, a.area, b.vertices, b.area
+                ));
+            }
         }
+        assert!(
+            differ.is_empty(),
+            "{} of {} cells differ between one and {threads} threads, the first:\n{}",
+            differ.len(),
+            one.cell_count(),
+            differ[..differ.len().min(3)].join("\n")
+        );
     }
-    assert!(
-        differ.is_empty(),
-        "{} of {} cells differ between one and two threads, the first:\n{}",
-        differ.len(),
-        one.cell_count(),
-        differ[..differ.len().min(3)].join("\n")
-    );
 }
 
 /// Rings of 20 co-circular integer points (radius 25) on a 120-pixel grid in `0..w` x `0..h`,
