@@ -24,36 +24,31 @@ pub(super) fn uniform(seed: u64) -> impl FnMut() -> f64 {
 #[test]
 fn split_with_seam_rebuild_equals_one_triangulation() {
     let d = Rect::new(0.0, 0.0, 1000.0, 700.0);
-    let mut st = 5u64;
-    let mut r = || {
-        st = st
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (st >> 11) as f64 / (1u64 << 53) as f64
-    };
+    let mut r = uniform(5);
     let sites: Vec<Point> = (0..30_000)
         .map(|_| Point::new(r() * 1000.0, r() * 700.0))
         .collect();
-    let one = Tessellation::with_options(
-        &sites,
-        d,
-        &TessellationOptions {
-            threads: 1,
-            ..Default::default()
-        },
-    )
-    .unwrap();
-    // With a one-ring halo some seam cells reach beyond it and must be rebuilt.
+    assert_seam_rebuild_equals_one_triangulation(&sites, d, DEFAULT_EDGE_TOLERANCE);
+}
+
+/// Tessellates `sites` with one thread and with two and a one-ring halo, where some seam cells
+/// reach beyond the halo and are rebuilt from the seam's triangulation, and checks that the
+/// rebuild ran and that every cell has one thread's bits.
+fn assert_seam_rebuild_equals_one_triangulation(sites: &[Point], d: Rect, edge_tolerance: f64) {
+    let with = |threads| {
+        Tessellation::with_options(
+            sites,
+            d,
+            &TessellationOptions {
+                threads,
+                edge_tolerance,
+            },
+        )
+    };
+    let one = with(1).unwrap();
     HALO_RINGS.store(1, Ordering::Relaxed);
     let rebuilt = SEAM_REBUILDS.load(Ordering::Relaxed);
-    let two = Tessellation::with_options(
-        &sites,
-        d,
-        &TessellationOptions {
-            threads: 2,
-            ..Default::default()
-        },
-    );
+    let two = with(2);
     HALO_RINGS.store(2, Ordering::Relaxed);
     let two = two.unwrap();
     assert!(
@@ -62,8 +57,20 @@ fn split_with_seam_rebuild_equals_one_triangulation() {
     );
     assert_eq!(one.offsets(), two.offsets());
     assert_eq!(one.edge_labels(), two.edge_labels());
-    assert_eq!(one.vertices(), two.vertices());
-    assert_eq!(one.areas(), two.areas());
+    let differ = (0..one.cell_count())
+        .filter(|&c| {
+            let (a, b) = (one.cell(c).unwrap(), two.cell(c).unwrap());
+            let bits = |v: &[Point], area: f64, per: f64| -> Vec<u64> {
+                v.iter()
+                    .flat_map(|p| [p.x, p.y])
+                    .chain([area, per])
+                    .map(f64::to_bits)
+                    .collect()
+            };
+            bits(a.vertices, a.area, a.perimeter) != bits(b.vertices, b.area, b.perimeter)
+        })
+        .count();
+    assert_eq!(differ, 0, "cells that differ, of {}", one.cell_count());
 }
 
 #[test]
@@ -100,43 +107,7 @@ fn seam_rebuild_of_co_circular_cells_equals_one_triangulation() {
         .map(|&(x, y)| Point::new(x as f64, y as f64))
         .collect();
     assert!(sites.len() > split::SPLIT_MIN_SITES);
-    let d = Rect::new(0.0, 0.0, 3840.0, 2160.0);
-    let with = |threads| {
-        Tessellation::with_options(
-            &sites,
-            d,
-            &TessellationOptions {
-                threads,
-                edge_tolerance: 0.0,
-            },
-        )
-    };
-    let one = with(1).unwrap();
-    HALO_RINGS.store(1, Ordering::Relaxed);
-    let rebuilt = SEAM_REBUILDS.load(Ordering::Relaxed);
-    let two = with(2);
-    HALO_RINGS.store(2, Ordering::Relaxed);
-    let two = two.unwrap();
-    assert!(
-        SEAM_REBUILDS.load(Ordering::Relaxed) > rebuilt,
-        "the seam rebuild did not run"
-    );
-    assert_eq!(one.offsets(), two.offsets());
-    assert_eq!(one.edge_labels(), two.edge_labels());
-    let differ = (0..one.cell_count())
-        .filter(|&c| {
-            let (a, b) = (one.cell(c).unwrap(), two.cell(c).unwrap());
-            let bits = |v: &[Point], area: f64, per: f64| -> Vec<u64> {
-                v.iter()
-                    .flat_map(|p| [p.x, p.y])
-                    .chain([area, per])
-                    .map(f64::to_bits)
-                    .collect()
-            };
-            bits(a.vertices, a.area, a.perimeter) != bits(b.vertices, b.area, b.perimeter)
-        })
-        .count();
-    assert_eq!(differ, 0, "cells that differ, of {}", one.cell_count());
+    assert_seam_rebuild_equals_one_triangulation(&sites, Rect::new(0.0, 0.0, 3840.0, 2160.0), 0.0);
 }
 
 fn rect() -> Rect {
