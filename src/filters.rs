@@ -4,6 +4,7 @@
 //! allocating per pixel.
 
 use crate::error::{Error, Result};
+use crate::pool::{Pooled, Recycle};
 
 /// How pixels outside the image are extrapolated.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -98,18 +99,19 @@ pub(crate) fn correlate_row(padded: &[i32], ker: &[i32], out: &mut [i32]) {
 const LINE: usize = 64;
 
 /// A zeroed buffer of `len` values whose first value starts a cache line (the vector is
-/// over-allocated and the start found in it; no unsafe code).
-pub(crate) struct LineAligned<T> {
-    data: Vec<T>,
+/// over-allocated and the start found in it; no unsafe code). Its storage comes from and goes
+/// back to the thread's pool of scratch buffers ([`crate::pool`]).
+pub(crate) struct LineAligned<T: Recycle> {
+    data: Pooled<T>,
     off: usize,
     len: usize,
 }
 
-impl<T: Copy + Default> LineAligned<T> {
+impl<T: Recycle> LineAligned<T> {
     pub(crate) fn new(len: usize) -> Self {
         let size = std::mem::size_of::<T>().max(1);
         let spare = LINE / size;
-        let data = vec![T::default(); len + spare];
+        let data = Pooled::zeroed(len + spare);
         let misalign = data.as_ptr() as usize % LINE;
         let off = if misalign == 0 || !LINE.is_multiple_of(size) {
             0
@@ -133,14 +135,14 @@ impl<T: Copy + Default> LineAligned<T> {
 /// A ring of row buffers keyed by row index: row `r` lives in slot `r % slots`. The streaming
 /// filters keep the rows of their vertical window here, so each row is computed once. Every row
 /// starts a cache line.
-pub(crate) struct RowRing<T> {
+pub(crate) struct RowRing<T: Recycle> {
     len: usize,
     stride: usize,
     keys: Vec<usize>,
     data: LineAligned<T>,
 }
 
-impl<T: Copy + Default> RowRing<T> {
+impl<T: Recycle> RowRing<T> {
     /// `slots` rows of `len` values each.
     pub(crate) fn new(slots: usize, len: usize) -> Self {
         let per_line = (LINE / std::mem::size_of::<T>().max(1)).max(1);

@@ -31,6 +31,7 @@ pub mod fuzz_checks;
 pub mod geometry;
 pub mod image;
 pub mod limits;
+mod pool;
 pub mod quality;
 pub mod render;
 pub mod sites;

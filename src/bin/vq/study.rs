@@ -139,6 +139,54 @@ enum Source {
     File(PathBuf),
 }
 
+/// Runs `process` on every image, the results in input order. With at least as many images as
+/// threads, each of the global pool's threads takes whole images in turn and runs each on itself
+/// alone (in a one-thread rayon pool): the images already keep every core busy, and a stage
+/// split across threads (keypoint bands, tessellation chunks, Lloyd) costs more CPU than it
+/// runs alone. Fewer images than threads run side by side on the global pool, their stages
+/// split over it.
+fn per_image<R: Send>(
+    srcs: &[Input],
+    folders: &[String],
+    process: &(dyn Fn((&Input, &String)) -> R + Sync),
+) -> Vec<R> {
+    let threads = rayon::current_num_threads();
+    if threads < 2 || srcs.len() < threads {
+        return srcs.par_iter().zip(folders).map(process).collect();
+    }
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let mut done: Vec<(usize, R)> = std::thread::scope(|scope| {
+        let workers: Vec<_> = (0..threads)
+            .map(|_| {
+                scope.spawn(|| {
+                    let alone = rayon::ThreadPoolBuilder::new().num_threads(1).build();
+                    let take = || {
+                        let mut mine = Vec::new();
+                        loop {
+                            let i = next.fetch_add(1, Ordering::Relaxed);
+                            if i >= srcs.len() {
+                                return mine;
+                            }
+                            mine.push((i, process((&srcs[i], &folders[i]))));
+                        }
+                    };
+                    match alone {
+                        Ok(pool) => pool.install(take),
+                        // No thread to spare: run on this one, the stages still split.
+                        Err(_) => take(),
+                    }
+                })
+            })
+            .collect();
+        workers
+            .into_iter()
+            .flat_map(|w| w.join().unwrap_or_else(|p| std::panic::resume_unwind(p)))
+            .collect()
+    });
+    done.sort_by_key(|&(i, _)| i);
+    done.into_iter().map(|(_, r)| r).collect()
+}
+
 struct Input {
     /// The name in the tables: the path as given or found.
     name: String,
@@ -460,10 +508,8 @@ pub fn run(a: StudyArgs) -> u8 {
     }
     let stop = AtomicBool::new(false);
     let bar = progress_bar(srcs.len());
-    let results: Vec<Option<ImageResult>> = srcs
-        .par_iter()
-        .zip(&folders)
-        .map(|(src, folder)| {
+    let process =
+        |(src, folder): (&Input, &String)| {
             if stop.load(Ordering::Relaxed) {
                 return None;
             }
@@ -542,8 +588,8 @@ pub fn run(a: StudyArgs) -> u8 {
                 error,
                 files,
             })
-        })
-        .collect();
+        };
+    let results: Vec<Option<ImageResult>> = per_image(&srcs, &folders, &process);
     bar.finish_and_clear();
     if a.fail_fast {
         // The first error in input order.

@@ -58,6 +58,7 @@ mod orientation;
 mod scale_space;
 use crate::geometry::Point;
 use crate::image::GrayView;
+use crate::pool::Pooled;
 
 /// OpenCV's `SIFT_IMG_BORDER`: extrema closer to the border are ignored.
 const IMG_BORDER: usize = 5;
@@ -621,17 +622,14 @@ fn detect_with_margin(
     // base: the current octave's base (after the first); next: the next octave's base. The DoG
     // layers live in the bands' rings; they are stored whole only to redo the rare refinements
     // that moved beyond the rings.
-    let mut base: Vec<f32> = Vec::new();
-    let mut next: Vec<f32> = Vec::new();
+    let mut base = Pooled::<f32>::zeroed(0);
+    let mut next = Pooled::<f32>::zeroed(0);
     let mut out: Vec<Keypoint> = Vec::new();
     let (mut ow, mut oh) = (bw, bh);
     for o in 0..n_octaves {
         let last_octave = o + 1 == n_octaves || ow / 2 == 0 || oh / 2 == 0;
         let (nw, nh) = (ow / 2, oh / 2);
-        next.clear();
-        if !last_octave {
-            next.resize(nw * nh, 0.0);
-        }
+        next.reset(if last_octave { 0 } else { nw * nh });
         let mut stage_kernels: Vec<&[f32]> = Vec::with_capacity(nl + 3);
         if o == 0 {
             stage_kernels.push(&base_half);
