@@ -327,7 +327,8 @@ fn border_line(domain: &Rect, label: i32) -> (bool, f64) {
 }
 
 /// Clips the convex polygon `sc.a` (labelled edges, vertices relative to `s`) to the domain,
-/// one side after another (Sutherland-Hodgman). Every decision is exact: which side of a line
+/// one side after another (Sutherland-Hodgman, in place; `sc.b` takes the few vertices the
+/// output overtakes). Every decision is exact: which side of a line
 /// a vertex lies on ([`construct::cmp_axis`]); every new vertex is constructed from the two
 /// lines that meet there (the edge's bisector or border, and the side).
 fn clip_to_domain(s: Point, domain: &Rect, sc: &mut Scratch) {
@@ -344,7 +345,6 @@ fn clip_to_domain(s: Point, domain: &Rect, sc: &mut Scratch) {
         clip_polygon(a, b, side.label, &f, &mut |cur, nxt| {
             crossing(s, domain, cur, nxt, side, counts)
         });
-        std::mem::swap(&mut sc.a, &mut sc.b);
     }
     debug_assert!(sc
         .a
@@ -395,35 +395,76 @@ fn crossing(
 }
 
 /// Clips the convex polygon `poly` to the half-plane where `f >= 0` (`f` gives the exact side of
-/// a vertex: Greater inside, Equal on the line); the new edge along the line gets `label`;
-/// `cross` constructs the point where an edge crosses the line. `out` is cleared and filled.
+/// a vertex: Greater inside, Equal on the line), in place; the new edge along the line gets
+/// `label`; `cross` constructs the point where an edge crosses the line.
 ///
 /// Vertices on the line are kept and produce no extra point, so a line through existing
 /// vertices creates no duplicate vertices.
+///
+/// The output is written over the input as it is read (Sutherland-Hodgman in one buffer), so a
+/// cell of 100k vertices needs no second buffer of its size. A crossing adds a vertex, and
+/// where the output would overtake the reading, the inputs it overwrites before they are read
+/// wait in `spill` (empty on return). A convex polygon never needs it: between its leaving and
+/// its entering crossing at least one vertex is dropped, so the output reaches at most the slot
+/// just read. Returns the most vertices `spill` held (0 for a convex polygon).
 fn clip_polygon(
-    poly: &[PVertex],
-    out: &mut Vec<PVertex>,
+    poly: &mut Vec<PVertex>,
+    spill: &mut Vec<PVertex>,
     label: i32,
     f: &dyn Fn(&Vertex) -> Ordering,
     cross: &mut dyn FnMut(&PVertex, &PVertex) -> Vertex,
-) {
-    out.clear();
+) -> usize {
     let len = poly.len();
     if len == 0 {
-        return;
+        return 0;
     }
-    let mut fc = f(&poly[0].v);
+    let mut most = 0;
+    spill.clear();
+    // spill[head..] are the inputs of the slots `at ..` (contiguous, the next ones to read).
+    let (mut head, mut at) = (0usize, 0usize);
+    let first = poly[0];
+    let mut cur = first;
+    let mut fc = f(&cur.v);
+    let mut w = 0usize;
     for i in 0..len {
-        let cur = poly[i];
-        let nxt = poly[if i + 1 == len { 0 } else { i + 1 }];
+        let nxt = if i + 1 == len {
+            first
+        } else if head < spill.len() && at == i + 1 {
+            let v = spill[head];
+            head += 1;
+            at += 1;
+            if head == spill.len() {
+                spill.clear();
+                head = 0;
+            }
+            v
+        } else {
+            poly[i + 1]
+        };
         let fnx = f(&nxt.v);
+        // Slots up to i + 1 are read; a later one is saved before it is overwritten.
+        let mut put = |v: PVertex, poly: &mut Vec<PVertex>| {
+            if w < len {
+                if w > i + 1 {
+                    if head == spill.len() {
+                        at = w;
+                    }
+                    spill.push(poly[w]);
+                    most = most.max(spill.len() - head);
+                }
+                poly[w] = v;
+            } else {
+                poly.push(v);
+            }
+            w += 1;
+        };
         if fc != Ordering::Less {
             // A vertex on the line whose successor is outside starts an edge along the line.
             let mut v = cur;
             if fc == Ordering::Equal && fnx == Ordering::Less {
                 v.label = label;
             }
-            out.push(v);
+            put(v, poly);
         }
         let crosses = matches!(
             (fc, fnx),
@@ -432,15 +473,27 @@ fn clip_polygon(
         if crosses {
             let x = cross(&cur, &nxt);
             // Leaving: the edge from x runs along the line; entering: it continues cur -> nxt.
-            let (l, w) = if fc == Ordering::Greater {
+            let (l, wsite) = if fc == Ordering::Greater {
                 (label, cur.w)
             } else {
                 (cur.label, cur.w)
             };
-            out.push(PVertex { v: x, label: l, w });
+            put(
+                PVertex {
+                    v: x,
+                    label: l,
+                    w: wsite,
+                },
+                poly,
+            );
         }
+        cur = nxt;
         fc = fnx;
     }
+    debug_assert!(head == spill.len(), "every saved input was read");
+    poly.truncate(w);
+    spill.clear();
+    most
 }
 
 /// The cell of `s` among collinear sites: the domain clipped by the bisectors with its
@@ -471,11 +524,118 @@ pub(super) fn strip_cell(s: Point, domain: &Rect, sc: &mut Scratch) {
             construct::bisector_at(s, w, vertical, c, counts)
                 .expect("a border edge crossing a bisector is not parallel to it")
         });
-        for v in b.iter_mut() {
+        for v in a.iter_mut() {
             if v.label == label {
                 v.w = w;
             }
         }
-        std::mem::swap(&mut sc.a, &mut sc.b);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The two-buffer Sutherland-Hodgman step that [`clip_polygon`] does in place.
+    fn clip_reference(
+        poly: &[PVertex],
+        label: i32,
+        f: &dyn Fn(&Vertex) -> Ordering,
+        cross: &mut dyn FnMut(&PVertex, &PVertex) -> Vertex,
+    ) -> Vec<PVertex> {
+        let mut out = Vec::new();
+        for i in 0..poly.len() {
+            let (cur, nxt) = (poly[i], poly[(i + 1) % poly.len()]);
+            let (fc, fnx) = (f(&cur.v), f(&nxt.v));
+            if fc != Ordering::Less {
+                let mut v = cur;
+                if fc == Ordering::Equal && fnx == Ordering::Less {
+                    v.label = label;
+                }
+                out.push(v);
+            }
+            if matches!(
+                (fc, fnx),
+                (Ordering::Greater, Ordering::Less) | (Ordering::Less, Ordering::Greater)
+            ) {
+                let l = if fc == Ordering::Greater {
+                    label
+                } else {
+                    cur.label
+                };
+                out.push(PVertex {
+                    v: cross(&cur, &nxt),
+                    label: l,
+                    w: cur.w,
+                });
+            }
+        }
+        out
+    }
+
+    fn vertex(x: f64, y: f64, label: i32) -> PVertex {
+        PVertex {
+            v: construct::far(Point::new(0.0, 0.0), Point::new(x, y)),
+            label,
+            w: Point::new(x, -y),
+        }
+    }
+
+    #[test]
+    fn clip_in_place_equals_the_two_buffer_clip() {
+        let mut st = 7u64;
+        let mut rnd = move || {
+            st = st
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (st >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut spill = Vec::new();
+        let mut star_most = 0;
+        for case in 0..3000 {
+            // Convex polygons (points on a circle) and, one case in three, star-shaped ones
+            // whose radius alternates, which cross a line many times (a long spill).
+            let n = 3 + (rnd() * 40.0) as usize;
+            let star = case % 3 == 2;
+            let poly: Vec<PVertex> = (0..n)
+                .map(|k| {
+                    let t = std::f64::consts::TAU * k as f64 / n as f64;
+                    let r = if star && k % 2 == 1 { 0.3 } else { 1.0 };
+                    // Coordinates on a grid of 1/8, so that some vertices lie on the line.
+                    let q = |v: f64| (v * 8.0).round() / 8.0;
+                    vertex(q(r * t.cos()), q(r * t.sin()), k as i32)
+                })
+                .collect();
+            let line = ((rnd() * 2.0 - 1.0) * 8.0).round() / 8.0;
+            let keep_above = rnd() < 0.5;
+            let f = |v: &Vertex| {
+                let o = v.rel.x.partial_cmp(&line).unwrap();
+                if keep_above {
+                    o
+                } else {
+                    o.reverse()
+                }
+            };
+            let mut cross = |a: &PVertex, b: &PVertex| {
+                let t = (line - a.v.rel.x) / (b.v.rel.x - a.v.rel.x);
+                let y = a.v.rel.y + (b.v.rel.y - a.v.rel.y) * t;
+                construct::far(Point::new(0.0, 0.0), Point::new(line, y))
+            };
+            let want = clip_reference(&poly, -7, &f, &mut cross);
+            let mut got = poly.clone();
+            let most = clip_polygon(&mut got, &mut spill, -7, &f, &mut cross);
+            if star {
+                star_most = star_most.max(most);
+            } else {
+                assert_eq!(most, 0, "case {case}: a convex polygon needs no spill");
+            }
+            assert_eq!(got.len(), want.len(), "case {case}");
+            for (g, w) in got.iter().zip(&want) {
+                assert_eq!((g.v, g.label, g.w), (w.v, w.label, w.w), "case {case}");
+            }
+            assert!(spill.is_empty());
+        }
+        // The stars exercised the spill, beyond one vertex.
+        assert!(star_most > 2, "{star_most}");
     }
 }
