@@ -1,6 +1,7 @@
 //! Quick timing of the keypoint detector on one thread:
 //! `cargo run --release --example kpperf -- IMAGE [WIDTH HEIGHT] [REPS] [THREADS] [noori]` (the image is resized
-//! bilinearly to WIDTH x HEIGHT when given).
+//! bilinearly to WIDTH x HEIGHT when given). Each run prints a checksum of every bit of the
+//! keypoints, to compare the output of two builds.
 #[path = "support/bench_image.rs"]
 mod bench_image;
 
@@ -29,11 +30,18 @@ fn main() {
     for _ in 0..reps {
         let (t0, c0) = (Instant::now(), cpu());
         let k = detect_keypoints(&img.view(), &params).unwrap();
+        let (wall, cpu_ms) = (t0.elapsed().as_secs_f64() * 1e3, cpu() - c0);
+        // Every bit of every keypoint, to compare the output of two builds.
+        let mut sum = 0xcbf29ce484222325u64;
+        for kp in &k {
+            for v in [kp.x, kp.y, kp.size, kp.angle, kp.response] {
+                sum = (sum ^ v.to_bits()).wrapping_mul(0x100000001b3);
+            }
+            sum = (sum ^ kp.packed_octave as u64).wrapping_mul(0x100000001b3);
+        }
         println!(
-            "{} keypoints, {:.1} ms wall, {:.1} ms cpu",
-            k.len(),
-            t0.elapsed().as_secs_f64() * 1e3,
-            cpu() - c0
+            "{} keypoints, {wall:.1} ms wall, {cpu_ms:.1} ms cpu, checksum {sum:016x}",
+            k.len()
         );
     }
 }

@@ -336,6 +336,36 @@ pub(crate) fn fill_pad(
     }
 }
 
+/// [`fill_pad`] where the input already sits in `pad` at its place (global columns `in0 ..`
+/// from index `in0 - (x0 - r)`): only the reflected ends are written, from the row itself.
+pub(crate) fn fill_pad_in_place(
+    pad: &mut [f32],
+    in0: usize,
+    w: usize,
+    x0: usize,
+    n: usize,
+    r: usize,
+) {
+    let len = n + 2 * r;
+    let first = x0 as isize - r as isize;
+    let lo = (-first).clamp(0, len as isize) as usize;
+    let hi = ((w as isize - first).clamp(0, len as isize) as usize).max(lo);
+    debug_assert_eq!(
+        first + lo as isize,
+        in0 as isize,
+        "the input starts after the left end"
+    );
+    let at = |k: usize| {
+        (border_index(first + k as isize, w, Border::Reflect101) as isize - first) as usize
+    };
+    for k in 0..lo {
+        pad[k] = pad[at(k)];
+    }
+    for k in hi..len {
+        pad[k] = pad[at(k)];
+    }
+}
+
 /// Horizontal pass of a symmetric kernel over a padded row: `out[x] = sum_k kern[k] pad[x +
 /// k]`, `k = 0 ..= 2 r` from the left, `kern[k] = half[|k - r|]`, `r = half.len() - 1`,
 /// `pad.len() >= out.len() + 2 r`. Each tap is one fused multiply-add on FMA CPUs, in OpenCV's

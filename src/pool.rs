@@ -9,7 +9,9 @@
 //!
 //! A [`Pooled`] buffer goes back to its thread's pool when it is dropped, and the next call on
 //! that thread takes it again (the smallest pooled buffer that is large enough), already
-//! resident. Every buffer is handed out zeroed, exactly as a fresh `vec![0; len]`, so no result
+//! resident; a request that no pooled buffer fits frees the (smaller) pooled ones, so that
+//! buffers left from smaller work never add to the peak of larger work. Every buffer is handed
+//! out zeroed, exactly as a fresh `vec![0; len]`, so no result
 //! can depend on what a previous call left in it. A thread keeps at most [`POOL_BYTES`]; beyond
 //! that the oldest buffers are freed. Buffers smaller than [`MIN_POOLED_BYTES`] are not pooled
 //! (the allocator's heap serves those without faults).
@@ -17,7 +19,7 @@
 use std::cell::RefCell;
 
 /// The most a thread's pool keeps, over all element types (bytes).
-pub(crate) const POOL_BYTES: usize = 64 << 20;
+pub(crate) const POOL_BYTES: usize = 32 << 20;
 /// Buffers below this size (bytes) are allocated and freed normally.
 pub(crate) const MIN_POOLED_BYTES: usize = 16 << 10;
 
@@ -67,8 +69,15 @@ fn take<T: Recycle>(len: usize) -> Vec<T> {
                 .enumerate()
                 .filter(|(_, v)| v.capacity() >= len)
                 .min_by_key(|(_, v)| v.capacity())
-                .map(|(i, _)| i)?;
-            Some(s.free.remove(best))
+                .map(|(i, _)| i);
+            if best.is_none() {
+                // Every pooled buffer is smaller than this one: they are left from smaller work
+                // (the filters ask for their largest buffers first), and kept they would only
+                // add to this work's peak. They are freed.
+                let freed: usize = s.free.drain(..).map(|v| bytes::<T>(v.capacity())).sum();
+                HELD.with(|h| h.set(h.get() - freed));
+            }
+            Some(s.free.remove(best?))
         });
         if let Some(Some(mut v)) = found {
             HELD.with(|h| h.set(h.get() - bytes::<T>(v.capacity())));
@@ -186,9 +195,31 @@ mod tests {
             let shelf: Vec<*const u8> =
                 u8::with_shelf(|s| s.free.iter().map(|v| v.as_ptr()).collect()).unwrap();
             assert!(!shelf.contains(&first), "the oldest buffer was freed");
-            // A buffer larger than the whole pool is freed at once.
+            // A buffer larger than the whole pool is freed at once (and, larger than every
+            // pooled buffer, its request freed those).
             drop(Pooled::<u8>::zeroed(POOL_BYTES + 1));
-            assert_eq!(held(), 5 * fifth);
+            assert_eq!(held(), 0);
+        })
+        .join()
+        .unwrap();
+    }
+
+    #[test]
+    fn a_request_larger_than_every_pooled_buffer_frees_them() {
+        std::thread::spawn(|| {
+            let (a, b) = (
+                Pooled::<f32>::zeroed(1 << 14),
+                Pooled::<f32>::zeroed(1 << 15),
+            );
+            drop((a, b));
+            assert_eq!(held(), bytes::<f32>((1 << 14) + (1 << 15)));
+            let big = Pooled::<f32>::zeroed(1 << 16);
+            assert_eq!(held(), 0, "the smaller buffers were freed");
+            drop(big);
+            // A smaller request is served by the larger buffer.
+            let small = Pooled::<f32>::zeroed(1 << 14);
+            assert_eq!(small.len(), 1 << 14);
+            assert_eq!(held(), 0);
         })
         .join()
         .unwrap();

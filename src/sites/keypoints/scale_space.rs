@@ -19,7 +19,8 @@
 //! depend on the row bands the work is split into.
 
 use crate::filters::{
-    border_index, fill_pad, hblur, sub, vblur, vblur_rows, Border, Isa, LineAligned, RowRing, VROWS,
+    border_index, fill_pad, fill_pad_in_place, hblur, sub, vblur, vblur_rows, Border, Isa,
+    LineAligned, RowRing, VROWS,
 };
 use crate::image::GrayView;
 
@@ -327,6 +328,91 @@ impl DogRows for RingDogs<'_> {
     }
 }
 
+/// The recent rows of the level a stage emits, each padded for the next stage's horizontal pass
+/// (`lo` samples before the `n` the stage computes, `hi` after, filled by reflection when the
+/// row is emitted), so that the next stage reads its input rows where they were computed: no
+/// level row is copied. Rows are computed [`VROWS`] at a time into consecutive slots (the
+/// slots are a multiple of [`VROWS`], and row `first` starts one); the computed samples of
+/// every row start a cache line.
+struct LevelRing {
+    lo: usize,
+    n: usize,
+    hi: usize,
+    stride: usize,
+    /// Row `r` lives in slot `(r + off) % slots`; its padded row starts at `slot * stride + shift`.
+    off: usize,
+    shift: usize,
+    keys: Vec<usize>,
+    data: LineAligned<f32>,
+}
+
+impl LevelRing {
+    /// At least `slots` rows of `lo + n + hi` samples; row `first` starts a batch.
+    fn new(slots: usize, lo: usize, n: usize, hi: usize, first: usize) -> Self {
+        let slots = slots.max(VROWS).next_multiple_of(VROWS);
+        let stride = (lo + n + hi + 15).next_multiple_of(16);
+        LevelRing {
+            lo,
+            n,
+            hi,
+            stride,
+            off: (VROWS - first % VROWS) % VROWS,
+            shift: (16 - lo % 16) % 16,
+            keys: vec![usize::MAX; slots],
+            data: LineAligned::new(slots * stride),
+        }
+    }
+
+    #[inline(always)]
+    fn slot(&self, r: usize) -> usize {
+        (r + self.off) % self.keys.len()
+    }
+
+    #[inline(always)]
+    fn has(&self, r: usize) -> bool {
+        self.keys[self.slot(r)] == r
+    }
+
+    /// Row `r` with its padding (`lo + n + hi` samples).
+    #[inline(always)]
+    fn padded(&self, r: usize) -> &[f32] {
+        let s = self.slot(r);
+        debug_assert_eq!(self.keys[s], r);
+        let a = s * self.stride + self.shift;
+        &self.data.as_slice()[a..a + self.lo + self.n + self.hi]
+    }
+
+    #[inline(always)]
+    fn padded_mut(&mut self, r: usize) -> &mut [f32] {
+        let s = self.slot(r);
+        debug_assert_eq!(self.keys[s], r);
+        let a = s * self.stride + self.shift;
+        let len = self.lo + self.n + self.hi;
+        &mut self.data.as_mut_slice()[a..a + len]
+    }
+
+    /// The computed samples of row `r`.
+    #[inline(always)]
+    fn level(&self, r: usize) -> &[f32] {
+        &self.padded(r)[self.lo..self.lo + self.n]
+    }
+
+    /// Claims rows `r .. r + count` (consecutive slots) and returns the buffer from row `r`'s
+    /// computed samples on; row `r + k`'s start `k * stride` later.
+    fn claim(&mut self, r: usize, count: usize) -> &mut [f32] {
+        let s = self.slot(r);
+        assert!(
+            s + count <= self.keys.len(),
+            "a batch wraps around the ring"
+        );
+        for k in 0..count {
+            self.keys[s + k] = r + k;
+        }
+        let a = s * self.stride + self.shift + self.lo;
+        &mut self.data.as_mut_slice()[a..]
+    }
+}
+
 /// One stage of the chain (see the module documentation), on the columns `cin` of its input
 /// and `cout` of its output (the whole width, or a patch).
 struct Stage<'k> {
@@ -344,14 +430,10 @@ struct Stage<'k> {
     received: usize,
     /// Horizontal blurs of the input rows (`cout` wide).
     hor: RowRing<f32>,
-    /// The input rows themselves, padded for the horizontal pass: global columns `cout.0 - r
-    /// .. cout.1 + r` (for the difference and the horizontal pass).
-    raw: Option<RowRing<f32>>,
-    /// Output rows computed ahead (the vertical pass makes [`VROWS`] at once): rows
-    /// `pending_lo..pending_lo + pending_n`, `cout` wide.
-    pending: LineAligned<f32>,
-    pending_lo: usize,
-    pending_n: usize,
+    /// The rows of the level this stage emits, padded for the next stage; rows `next_out ..
+    /// computed` are computed ahead (the vertical pass makes [`VROWS`] at once).
+    out: LevelRing,
+    computed: usize,
 }
 
 impl Stage<'_> {
@@ -366,7 +448,7 @@ impl Stage<'_> {
         if t >= self.hi {
             return false;
         }
-        if (self.pending_lo..self.pending_lo + self.pending_n).contains(&t) {
+        if t < self.computed {
             return true;
         }
         if t + VROWS <= self.hi {
@@ -376,11 +458,11 @@ impl Stage<'_> {
         }
     }
 
-    /// Computes the next output row (and the rest of its batch) unless it is pending.
+    /// Computes the next output row (and the rest of its batch) unless it is computed.
     fn compute(&mut self, isa: Isa, h: usize) {
         let t = self.next_out;
         let n = self.width_out();
-        if !(self.pending_lo..self.pending_lo + self.pending_n).contains(&t) {
+        if t >= self.computed {
             let count = if t + VROWS <= self.hi { VROWS } else { 1 };
             let taps: Vec<&[f32]> = (0..2 * self.r + count)
                 .map(|i| {
@@ -393,24 +475,15 @@ impl Stage<'_> {
                     self.hor.row(y)
                 })
                 .collect();
-            let stride = n.next_multiple_of(16);
-            let pending = self.pending.as_mut_slice();
+            let stride = self.out.stride;
+            let out = self.out.claim(t, count);
             if count == VROWS {
-                vblur_rows(isa, &taps, self.half, pending, n, stride);
+                vblur_rows(isa, &taps, self.half, out, n, stride);
             } else {
-                vblur(isa, &taps, self.half, &mut pending[..n]);
+                vblur(isa, &taps, self.half, &mut out[..n]);
             }
-            self.pending_lo = t;
-            self.pending_n = count;
+            self.computed = t + count;
         }
-    }
-
-    /// The next output row, once computed.
-    fn next_row(&self) -> &[f32] {
-        let n = self.width_out();
-        let stride = n.next_multiple_of(16);
-        let k = self.next_out - self.pending_lo;
-        &self.pending.as_slice()[k * stride..k * stride + n]
     }
 }
 
@@ -532,42 +605,59 @@ pub(super) fn run_band(
             .map(|(_, k)| k.len() - 1 + VROWS + 1)
             .sum()
     };
-    let mut stages: Vec<Stage<'_>> =
-        plan.kernels
-            .iter()
-            .enumerate()
-            .map(|(s, half)| {
-                let r = half.len() - 1;
-                let level = if plan.base_blur { s } else { s + 1 };
-                let dog = (level > 0).then(|| level - 1);
-                let (cin, cout) = (cols[s], cols[s + 1]);
-                let nout = cout.1 - cout.0;
-                Stage {
-                    half,
-                    r,
-                    dog,
-                    level,
-                    cin,
-                    cout,
-                    hi: rows[s].1,
-                    next_out: rows[s].0,
-                    received: 0,
-                    hor: RowRing::new(2 * r + VROWS, nout),
-                    raw: dog.map(|_| {
-                        let input = level - 1;
-                        let rows = match ori_radius {
-                            Some(rad) if (1..=plan.layers).contains(&input) => (r + VROWS + 1)
-                                .max(level_ahead(input) + 2 * plan.margin + 2 * rad + 8),
-                            _ => r + VROWS + 1,
-                        };
-                        RowRing::new(rows, nout + 2 * r)
-                    }),
-                    pending: LineAligned::new(VROWS * nout.next_multiple_of(16)),
-                    pending_lo: 0,
-                    pending_n: 0,
+    // The rows the level of stage s must keep for the next stage: its window for the
+    // horizontal pass and the difference (the rows it has received and not yet emitted), with
+    // the orientation window for the levels of the keypoints, and the batch computed ahead.
+    let keep = |s: usize| -> usize {
+        let Some(half) = plan.kernels.get(s + 1) else {
+            return VROWS;
+        };
+        let r = half.len() - 1;
+        let level = if plan.base_blur { s } else { s + 1 };
+        let rows = match ori_radius {
+            Some(rad) if (1..=plan.layers).contains(&level) => {
+                (r + VROWS + 1).max(level_ahead(level) + 2 * plan.margin + 2 * rad + 8)
+            }
+            _ => r + VROWS + 1,
+        };
+        rows + VROWS
+    };
+    let mut stages: Vec<Stage<'_>> = plan
+        .kernels
+        .iter()
+        .enumerate()
+        .map(|(s, half)| {
+            let r = half.len() - 1;
+            let level = if plan.base_blur { s } else { s + 1 };
+            let dog = (level > 0).then(|| level - 1);
+            let (cin, cout) = (cols[s], cols[s + 1]);
+            let nout = cout.1 - cout.0;
+            // The padding of the next stage's input (see `fill_pad`): columns `x0 - r' ..
+            // x1 + r'` of its output `x0..x1`, of which this stage computes `cout`.
+            let (lo, hi) = match plan.kernels.get(s + 1) {
+                Some(next) => {
+                    let rn = next.len() - 1;
+                    let (x0, x1) = cols[s + 2];
+                    (rn.saturating_sub(x0), (x1 + rn).saturating_sub(w))
                 }
-            })
-            .collect();
+                None => (0, 0),
+            };
+            Stage {
+                half,
+                r,
+                dog,
+                level,
+                cin,
+                cout,
+                hi: rows[s].1,
+                next_out: rows[s].0,
+                received: 0,
+                hor: RowRing::new(2 * r + VROWS, nout),
+                out: LevelRing::new(keep(s), lo, nout, hi, rows[s].0),
+                computed: rows[s].0,
+            }
+        })
+        .collect();
     // DoG rings (search): layer d holds the rows from REFINE_MARGIN + 1 above the row the last
     // layer has reached to as far as its own stage runs ahead of the last stage.
     let last_layer = stages.iter().filter_map(|st| st.dog).max().unwrap_or(0);
@@ -588,32 +678,28 @@ pub(super) fn run_band(
     let mut found = BandFound::default();
     let mut queue: std::collections::VecDeque<Extremum> = std::collections::VecDeque::new();
     let mut cols_found = Vec::new();
-    let rmax = plan.kernels.iter().map(|k| k.len() - 1).max().unwrap_or(0);
-    let mut pad = vec![0f32; w + 2 * rmax];
+    let r0 = plan.kernels[0].len() - 1;
+    let mut pad = vec![0f32; w + 2 * r0];
     let mut source_rows = SourceRows::new(w, stages[0].cin);
-    // A DoG stage keeps its input rows padded for the horizontal pass (the padded row covers
-    // every input column the stage uses); the others pad into a scratch row.
-    let push = |st: &mut Stage<'_>, y: usize, row: &[f32], pad: &mut [f32]| {
-        let n = st.width_out();
-        let padded: &[f32] = match st.raw.as_mut() {
-            Some(raw) => {
-                let slot = raw.claim(y);
-                fill_pad(row, st.cin.0, w, st.cout.0, n, st.r, slot);
-                slot
-            }
-            None => {
-                let pad = &mut pad[..n + 2 * st.r];
-                fill_pad(row, st.cin.0, w, st.cout.0, n, st.r, pad);
-                pad
-            }
-        };
+    // The first stage pads its source rows into a scratch row; the others read their input
+    // rows padded where the stage before computed them.
+    let push = |st: &mut Stage<'_>, y: usize, padded: &[f32]| {
         hblur(isa, padded, st.half, st.hor.claim(y));
         st.received = y + 1;
     };
+    // Level rows before the first stage's (level 0 of a later octave: its stored base).
+    let base_row = |t: usize| -> &[f32] {
+        match src {
+            Source::Base(data) => &data[t * w..(t + 1) * w],
+            Source::Image { .. } => {
+                unreachable!("the first level of the first octave is a stage's")
+            }
+        }
+    };
     let mut scratch = Scratch::default();
     let mut angles = Vec::new();
-    // The stage whose input is level `l` (it keeps the input rows, padded by its radius).
-    let stage_of_input = |l: usize| if plan.base_blur { l + 1 } else { l };
+    // The stage that emits level `l` (`l >= 1`).
+    let stage_of_level = |l: usize| if plan.base_blur { l } else { l - 1 };
     let seen = std::cell::RefCell::new(Vec::new());
     let mut refine =
         |stages: &[Stage<'_>], rings: &[RowRing<f32>], e: Extremum, found: &mut BandFound| {
@@ -626,9 +712,8 @@ pub(super) fn run_band(
             };
             match adjust(&dogs, octave, e.0, e.1, e.2, refine) {
                 Adjusted::Found(kp) if refine.orientations => {
-                    let st = &stages[stage_of_input(kp.layer)];
-                    let raw = st.raw.as_ref().expect("a DoG stage keeps its input");
-                    let row = |y: usize| (y < h && raw.has(y)).then(|| &raw.row(y)[st.r..st.r + w]);
+                    let out = &stages[stage_of_level(kp.layer)].out;
+                    let row = |y: usize| (y < h && out.has(y)).then(|| out.level(y));
                     angles.clear();
                     let scl = kp.size * 0.5 / (1u64 << octave) as f32;
                     if orientations(row, 0, w, h, kp.r, kp.c, scl, &mut scratch, &mut angles) {
@@ -649,25 +734,39 @@ pub(super) fn run_band(
     for y in src_lo..src_hi {
         {
             let row = source_rows.row(src, isa, y, w, h);
-            let (c0, c1) = stages[0].cin;
-            push(&mut stages[0], y, &row[c0..c1], &mut pad);
+            let st = &mut stages[0];
+            let (c0, c1) = st.cin;
+            let n = st.width_out();
+            let pad = &mut pad[..n + 2 * st.r];
+            fill_pad(&row[c0..c1], c0, w, st.cout.0, n, st.r, pad);
+            push(st, y, pad);
         }
         // Emit one row at a time from the deepest stage that can, so that a stage consumes
         // each row before the one above it sends the next (its rings hold just its window).
         while let Some(s) = (0..n).rev().find(|&s| stages[s].ready(h)) {
             let (head, tail) = stages.split_at_mut(s + 1);
             head[s].compute(isa, h);
+            let t = head[s].next_out;
+            if let Some(down) = tail.first() {
+                // The next stage's padding, reflected from the row (see `fill_pad`).
+                let (c0, n, r) = (down.cout.0, down.width_out(), down.r);
+                fill_pad_in_place(head[s].out.padded_mut(t), head[s].cout.0, w, c0, n, r);
+            }
             let st = &head[s];
-            let t = st.next_out;
             let own = (out.a..out.b).contains(&t);
-            let emitted = st.next_row();
+            let emitted = st.out.level(t);
             if let Some(layer) = st.dog {
                 // The DoG columns x0..x1 (all of the row when searching; a stage's output
-                // is wider than the last stage's).
-                let ring = st.raw.as_ref().expect("a DoG stage keeps its input");
-                assert!(ring.has(t), "input row {t} left the ring");
-                let raw = ring.row(t);
-                let prev = &raw[x0 + st.r - st.cout.0..];
+                // is wider than the last stage's), minus the level before, from the stage
+                // that emitted it (or the octave's stored base).
+                let prev = match s.checked_sub(1) {
+                    Some(u) => {
+                        let up = &head[u];
+                        assert!(up.out.has(t), "level row {t} left the ring");
+                        &up.out.level(t)[x0 - up.cout.0..]
+                    }
+                    None => &base_row(t)[x0..],
+                };
                 let emitted = &emitted[x0 - st.cout.0..];
                 let d: Option<&mut [f32]> = match &mut out.mode {
                     BandMode::Search { .. } => Some(rings[layer].claim(t)),
@@ -708,7 +807,7 @@ pub(super) fn run_band(
                 }
             }
             if let Some(down) = tail.first_mut() {
-                push(down, t, emitted, &mut pad);
+                push(down, t, st.out.padded(t));
             }
             let dog = st.dog;
             head[s].next_out = t + 1;
