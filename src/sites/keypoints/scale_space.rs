@@ -2,10 +2,12 @@
 //! time from a ring of the previous level's rows, and no level or DoG layer is stored whole.
 //!
 //! An octave is a chain of stages. Stage `s` receives the rows of level `s - 1` in order,
-//! keeps them (for the difference) and their horizontal blur (for the vertical pass) in rings,
-//! and emits level `s` rows `y .. y + 4` (one vertical pass makes four) once rows up to `y + 3 +
-//! r_s` have arrived; each emitted row goes straight to stage `s + 1`. Level `s` minus level
-//! `s - 1` is DoG layer `s - 1`, kept in a ring of recent rows; level `nOctaveLayers` also
+//! keeps their horizontal blur (for the vertical pass) in a ring, and computes level `s` rows
+//! `y .. y + 4` (one vertical pass makes four) once rows up to `y + 3 + r_s` have arrived, into
+//! a ring of its own level's rows, each padded for stage `s + 1`'s horizontal pass; stage `s +
+//! 1` reads them there as they are emitted, one at a time, and so does its difference later
+//! (no level row is copied). Level `s` minus level `s - 1` is DoG layer `s - 1`, kept in a ring
+//! of recent rows; level `nOctaveLayers` also
 //! seeds the next octave (every second pixel of every second row). The first octave starts
 //! with the base blur of the (upsampled) image, whose rows are generated on the fly.
 //!
