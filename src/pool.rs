@@ -161,9 +161,14 @@ mod tests {
         HELD.with(|h| h.get())
     }
 
+    /// Runs `f` on a new thread, whose pool starts empty.
+    fn on_new_thread(f: impl FnOnce() + Send + 'static) {
+        std::thread::spawn(f).join().unwrap();
+    }
+
     #[test]
     fn buffers_come_back_zeroed_and_are_reused() {
-        std::thread::spawn(|| {
+        on_new_thread(|| {
             let n = 100_000;
             let mut a = Pooled::<f32>::zeroed(n);
             a.iter_mut().for_each(|x| *x = 7.0);
@@ -175,14 +180,12 @@ mod tests {
             assert!(b.iter().all(|&x| x == 0.0), "and handed out zeroed");
             assert_eq!(b.len(), n - 10);
             assert_eq!(held(), 0);
-        })
-        .join()
-        .unwrap();
+        });
     }
 
     #[test]
     fn small_buffers_are_not_pooled_and_the_pool_is_bounded() {
-        std::thread::spawn(|| {
+        on_new_thread(|| {
             drop(Pooled::<u8>::zeroed(MIN_POOLED_BYTES - 1));
             assert_eq!(held(), 0);
             // Five buffers of a fifth of the pool and one more: the oldest goes.
@@ -199,14 +202,12 @@ mod tests {
             // pooled buffer, its request freed those).
             drop(Pooled::<u8>::zeroed(POOL_BYTES + 1));
             assert_eq!(held(), 0);
-        })
-        .join()
-        .unwrap();
+        });
     }
 
     #[test]
     fn a_request_larger_than_every_pooled_buffer_frees_them() {
-        std::thread::spawn(|| {
+        on_new_thread(|| {
             let (a, b) = (
                 Pooled::<f32>::zeroed(1 << 14),
                 Pooled::<f32>::zeroed(1 << 15),
@@ -220,14 +221,12 @@ mod tests {
             let small = Pooled::<f32>::zeroed(1 << 14);
             assert_eq!(small.len(), 1 << 14);
             assert_eq!(held(), 0);
-        })
-        .join()
-        .unwrap();
+        });
     }
 
     #[test]
     fn the_smallest_large_enough_buffer_is_taken() {
-        std::thread::spawn(|| {
+        on_new_thread(|| {
             let big = Pooled::<i32>::zeroed(1 << 20);
             let small = Pooled::<i32>::zeroed(1 << 14);
             let (pb, ps) = (big.as_ptr(), small.as_ptr());
@@ -235,8 +234,6 @@ mod tests {
             drop(small);
             assert_eq!(Pooled::<i32>::zeroed(1 << 13).as_ptr(), ps);
             assert_eq!(Pooled::<i32>::zeroed(1 << 15).as_ptr(), pb);
-        })
-        .join()
-        .unwrap();
+        });
     }
 }
