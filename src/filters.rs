@@ -132,12 +132,16 @@ impl<T: Recycle> LineAligned<T> {
     }
 }
 
-/// A ring of row buffers keyed by row index: row `r` lives in slot `r % slots`. The streaming
-/// filters keep the rows of their vertical window here, so each row is computed once. Every row
-/// starts a cache line.
+/// A ring of row buffers keyed by row index: row `r` lives in slot `(r + off) % slots` (`off`
+/// is 0 but for [`RowRing::batched`]). The streaming filters keep the rows of their vertical
+/// window here, so each row is computed once. Every row starts a cache line (or, batched, a
+/// chosen value of every row does).
 pub(crate) struct RowRing<T: Recycle> {
     len: usize,
     stride: usize,
+    off: usize,
+    /// Row data starts `shift` values into its slot.
+    shift: usize,
     keys: Vec<usize>,
     data: LineAligned<T>,
 }
@@ -145,34 +149,88 @@ pub(crate) struct RowRing<T: Recycle> {
 impl<T: Recycle> RowRing<T> {
     /// `slots` rows of `len` values each.
     pub(crate) fn new(slots: usize, len: usize) -> Self {
+        Self::batched(slots, len, 1, 0, 0)
+    }
+
+    /// At least `slots` rows of `len` values, a multiple of `batch`, such that the rows
+    /// `first + k * batch ..` take `batch` consecutive slots ([`RowRing::claim_batch`]), and
+    /// that value `aligned` of every row starts a cache line.
+    pub(crate) fn batched(
+        slots: usize,
+        len: usize,
+        batch: usize,
+        first: usize,
+        aligned: usize,
+    ) -> Self {
         let per_line = (LINE / std::mem::size_of::<T>().max(1)).max(1);
-        let stride = len.next_multiple_of(per_line);
+        let shift = (per_line - aligned % per_line) % per_line;
+        let stride = (len + shift).next_multiple_of(per_line);
+        let slots = slots.max(batch).next_multiple_of(batch);
         RowRing {
             len,
             stride,
+            off: (batch - first % batch) % batch,
+            shift,
             keys: vec![usize::MAX; slots],
             data: LineAligned::new(slots * stride),
         }
     }
 
     #[inline(always)]
+    fn slot(&self, r: usize) -> usize {
+        (r + self.off) % self.keys.len()
+    }
+
+    /// Values between the starts of consecutive slots.
+    pub(crate) fn stride(&self) -> usize {
+        self.stride
+    }
+
+    #[inline(always)]
     pub(crate) fn has(&self, r: usize) -> bool {
-        self.keys[r % self.keys.len()] == r
+        self.keys[self.slot(r)] == r
     }
 
     #[inline(always)]
     pub(crate) fn row(&self, r: usize) -> &[T] {
-        let s = r % self.keys.len();
+        let s = self.slot(r);
         debug_assert_eq!(self.keys[s], r);
-        &self.data.as_slice()[s * self.stride..s * self.stride + self.len]
+        let a = s * self.stride + self.shift;
+        &self.data.as_slice()[a..a + self.len]
+    }
+
+    /// Row `r`, to change in place (it stays row `r`).
+    #[inline(always)]
+    pub(crate) fn row_mut(&mut self, r: usize) -> &mut [T] {
+        let s = self.slot(r);
+        debug_assert_eq!(self.keys[s], r);
+        let a = s * self.stride + self.shift;
+        &mut self.data.as_mut_slice()[a..a + self.len]
     }
 
     /// The buffer of row `r`, claimed for it (its previous content is stale).
     #[inline(always)]
     pub(crate) fn claim(&mut self, r: usize) -> &mut [T] {
-        let s = r % self.keys.len();
+        let s = self.slot(r);
         self.keys[s] = r;
-        &mut self.data.as_mut_slice()[s * self.stride..s * self.stride + self.len]
+        let a = s * self.stride + self.shift;
+        &mut self.data.as_mut_slice()[a..a + self.len]
+    }
+
+    /// Claims rows `r .. r + count`, which must take consecutive slots (see
+    /// [`RowRing::batched`]), and returns the ring from row `r` on: row `r + k` starts `k *
+    /// stride()` values later.
+    pub(crate) fn claim_batch(&mut self, r: usize, count: usize) -> &mut [T] {
+        let s = self.slot(r);
+        assert!(
+            s + count <= self.keys.len(),
+            "a batch wraps around the ring"
+        );
+        for k in 0..count {
+            self.keys[s + k] = r + k;
+        }
+        let a = s * self.stride + self.shift;
+        &mut self.data.as_mut_slice()[a..]
     }
 }
 

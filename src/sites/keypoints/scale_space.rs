@@ -21,8 +21,8 @@
 //! depend on the row bands the work is split into.
 
 use crate::filters::{
-    border_index, fill_pad, fill_pad_in_place, hblur, sub, vblur, vblur_rows, Border, Isa,
-    LineAligned, RowRing, VROWS,
+    border_index, fill_pad, fill_pad_in_place, hblur, sub, vblur, vblur_rows, Border, Isa, RowRing,
+    VROWS,
 };
 use crate::image::GrayView;
 
@@ -333,85 +333,34 @@ impl DogRows for RingDogs<'_> {
 /// The recent rows of the level a stage emits, each padded for the next stage's horizontal pass
 /// (`lo` samples before the `n` the stage computes, `hi` after, filled by reflection when the
 /// row is emitted), so that the next stage reads its input rows where they were computed: no
-/// level row is copied. Rows are computed [`VROWS`] at a time into consecutive slots (the
-/// slots are a multiple of [`VROWS`], and row `first` starts one); the computed samples of
-/// every row start a cache line.
+/// level row is copied. Rows are computed [`VROWS`] at a time into consecutive slots; the
+/// computed samples of every row start a cache line.
 struct LevelRing {
     lo: usize,
     n: usize,
-    hi: usize,
-    stride: usize,
-    /// Row `r` lives in slot `(r + off) % slots`; its padded row starts at `slot * stride + shift`.
-    off: usize,
-    shift: usize,
-    keys: Vec<usize>,
-    data: LineAligned<f32>,
+    rows: RowRing<f32>,
 }
 
 impl LevelRing {
     /// At least `slots` rows of `lo + n + hi` samples; row `first` starts a batch.
     fn new(slots: usize, lo: usize, n: usize, hi: usize, first: usize) -> Self {
-        let slots = slots.max(VROWS).next_multiple_of(VROWS);
-        let stride = (lo + n + hi + 15).next_multiple_of(16);
         LevelRing {
             lo,
             n,
-            hi,
-            stride,
-            off: (VROWS - first % VROWS) % VROWS,
-            shift: (16 - lo % 16) % 16,
-            keys: vec![usize::MAX; slots],
-            data: LineAligned::new(slots * stride),
+            rows: RowRing::batched(slots, lo + n + hi, VROWS, first, lo),
         }
-    }
-
-    #[inline(always)]
-    fn slot(&self, r: usize) -> usize {
-        (r + self.off) % self.keys.len()
-    }
-
-    #[inline(always)]
-    fn has(&self, r: usize) -> bool {
-        self.keys[self.slot(r)] == r
-    }
-
-    /// Row `r` with its padding (`lo + n + hi` samples).
-    #[inline(always)]
-    fn padded(&self, r: usize) -> &[f32] {
-        let s = self.slot(r);
-        debug_assert_eq!(self.keys[s], r);
-        let a = s * self.stride + self.shift;
-        &self.data.as_slice()[a..a + self.lo + self.n + self.hi]
-    }
-
-    #[inline(always)]
-    fn padded_mut(&mut self, r: usize) -> &mut [f32] {
-        let s = self.slot(r);
-        debug_assert_eq!(self.keys[s], r);
-        let a = s * self.stride + self.shift;
-        let len = self.lo + self.n + self.hi;
-        &mut self.data.as_mut_slice()[a..a + len]
     }
 
     /// The computed samples of row `r`.
     #[inline(always)]
     fn level(&self, r: usize) -> &[f32] {
-        &self.padded(r)[self.lo..self.lo + self.n]
+        &self.rows.row(r)[self.lo..self.lo + self.n]
     }
 
-    /// Claims rows `r .. r + count` (consecutive slots) and returns the buffer from row `r`'s
-    /// computed samples on; row `r + k`'s start `k * stride` later.
+    /// Claims rows `r .. r + count` and returns the buffer from row `r`'s computed samples on;
+    /// row `r + k`'s start `k * rows.stride()` later.
     fn claim(&mut self, r: usize, count: usize) -> &mut [f32] {
-        let s = self.slot(r);
-        assert!(
-            s + count <= self.keys.len(),
-            "a batch wraps around the ring"
-        );
-        for k in 0..count {
-            self.keys[s + k] = r + k;
-        }
-        let a = s * self.stride + self.shift + self.lo;
-        &mut self.data.as_mut_slice()[a..]
+        &mut self.rows.claim_batch(r, count)[self.lo..]
     }
 }
 
@@ -477,7 +426,7 @@ impl Stage<'_> {
                     self.hor.row(y)
                 })
                 .collect();
-            let stride = self.out.stride;
+            let stride = self.out.rows.stride();
             let out = self.out.claim(t, count);
             if count == VROWS {
                 vblur_rows(isa, &taps, self.half, out, n, stride);
@@ -715,7 +664,7 @@ pub(super) fn run_band(
             match adjust(&dogs, octave, e.0, e.1, e.2, refine) {
                 Adjusted::Found(kp) if refine.orientations => {
                     let out = &stages[stage_of_level(kp.layer)].out;
-                    let row = |y: usize| (y < h && out.has(y)).then(|| out.level(y));
+                    let row = |y: usize| (y < h && out.rows.has(y)).then(|| out.level(y));
                     angles.clear();
                     let scl = kp.size * 0.5 / (1u64 << octave) as f32;
                     if orientations(row, 0, w, h, kp.r, kp.c, scl, &mut scratch, &mut angles) {
@@ -752,7 +701,7 @@ pub(super) fn run_band(
             if let Some(down) = tail.first() {
                 // The next stage's padding, reflected from the row (see `fill_pad`).
                 let (c0, n, r) = (down.cout.0, down.width_out(), down.r);
-                fill_pad_in_place(head[s].out.padded_mut(t), head[s].cout.0, w, c0, n, r);
+                fill_pad_in_place(head[s].out.rows.row_mut(t), head[s].cout.0, w, c0, n, r);
             }
             let st = &head[s];
             let own = (out.a..out.b).contains(&t);
@@ -764,7 +713,7 @@ pub(super) fn run_band(
                 let prev = match s.checked_sub(1) {
                     Some(u) => {
                         let up = &head[u];
-                        assert!(up.out.has(t), "level row {t} left the ring");
+                        assert!(up.out.rows.has(t), "level row {t} left the ring");
                         &up.out.level(t)[x0 - up.cout.0..]
                     }
                     None => &base_row(t)[x0..],
@@ -809,7 +758,7 @@ pub(super) fn run_band(
                 }
             }
             if let Some(down) = tail.first_mut() {
-                push(down, t, st.out.padded(t));
+                push(down, t, st.out.rows.row(t));
             }
             let dog = st.dog;
             head[s].next_out = t + 1;
