@@ -361,29 +361,33 @@ fn from_counts(counts: &[u32], m: usize) -> Result<Vec<u32>> {
 /// that rounding does not cover the range.
 fn exact_area(site: Point, poly: &[PVertex]) -> Option<f64> {
     let low = exact::common_low(poly.iter().flat_map(|v| construct::def_values(site, &v.v)));
-    let pts: Option<Vec<_>> = poly
-        .iter()
-        .map(|v| construct::exact_ipoint(site, &v.v, low))
-        .collect();
-    if let Some(a2) = exact::area2_rounded(&pts?, low) {
+    // Vertex by vertex: a cell of 100k vertices (the apex of a fan) holds two exact vertices,
+    // not 100k.
+    let mut a2 = exact::Area2::new();
+    for v in poly {
+        a2.push(&construct::exact_ipoint(site, &v.v, low)?);
+    }
+    if let Some(a2) = a2.rounded(low) {
         return Some(a2 * 0.5);
     }
     exact_area_rational(site, poly)
 }
 
-/// [`exact_area`] in rational arithmetic.
+/// [`exact_area`] in rational arithmetic (vertex by vertex, as there).
 fn exact_area_rational(site: Point, poly: &[PVertex]) -> Option<f64> {
-    let pts: Option<Vec<_>> = poly
-        .iter()
-        .map(|v| construct::exact_point(site, &v.v))
-        .collect();
-    let pts = pts?;
-    let n = pts.len();
+    let mut pts = poly.iter().map(|v| construct::exact_point(site, &v.v));
+    let Some(first) = pts.next() else {
+        return Some(0.0);
+    };
+    let first = first?;
     let mut a2 = exact::Q::default();
-    for k in 0..n {
-        let (p, q) = (&pts[k], &pts[(k + 1) % n]);
-        a2 += &p.x * &q.y - &q.x * &p.y;
+    let mut prev = first.clone();
+    for p in pts {
+        let p = p?;
+        a2 += &prev.x * &p.y - &p.x * &prev.y;
+        prev = p;
     }
+    a2 += &prev.x * &first.y - &first.x * &prev.y;
     Some(exact::round(&a2) * 0.5)
 }
 

@@ -150,29 +150,74 @@ fn positive(p: IPoint) -> IPoint {
 
 /// Twice the signed area of the polygon `pts` (units `2^low`, as built), exactly, rounded to
 /// the nearest double (ties to even); `None` when that would be subnormal or beyond the range
-/// the integer rounding covers. On a common denominator: the product of the distinct ones.
+/// the integer rounding covers. See [`Area2`], which this feeds point by point.
+#[cfg(test)]
 pub(crate) fn area2_rounded(pts: &[IPoint], low: i64) -> Option<f64> {
-    let mut distinct: Vec<&BigInt> = Vec::new();
+    let mut a = Area2::new();
     for p in pts {
-        if !distinct.contains(&&p.d) {
-            distinct.push(&p.d);
+        a.push(p);
+    }
+    a.rounded(low)
+}
+
+/// Twice the signed area of a polygon whose vertices arrive one at a time as [`IPoint`]s, in
+/// exact integers, holding no more than the first and the last vertex: the sum of the cross
+/// products of consecutive vertices on one common denominator `C`, the product of the distinct
+/// vertex denominators seen so far. The sum is kept over `C²` with every vertex scaled to
+/// `C`; a new denominator `g` multiplies `C` by `g`, the sum by `g²` and the two kept vertices
+/// by `g`. So the final integers are those of scaling every vertex to the final `C` at once,
+/// and the rounding is the same whatever the order the denominators arrived in.
+pub(crate) struct Area2 {
+    distinct: Vec<BigInt>,
+    common: BigInt,
+    first: Option<(BigInt, BigInt)>,
+    last: Option<(BigInt, BigInt)>,
+    sum: BigInt,
+}
+
+impl Area2 {
+    /// No vertex yet: `C = 1`, the product of no denominators.
+    pub(crate) fn new() -> Area2 {
+        Area2 {
+            distinct: Vec::new(),
+            common: BigInt::from(1),
+            first: None,
+            last: None,
+            sum: BigInt::zero(),
         }
     }
-    let common: BigInt = distinct.into_iter().product();
-    let scaled: Vec<(BigInt, BigInt)> = pts
-        .iter()
-        .map(|p| {
-            let f = &common / &p.d;
-            (&p.x * &f, &p.y * &f)
-        })
-        .collect();
-    let n = scaled.len();
-    let mut sum = BigInt::zero();
-    for k in 0..n {
-        let ((px, py), (qx, qy)) = (&scaled[k], &scaled[(k + 1) % n]);
-        sum += px * qy - qx * py;
+
+    /// Adds the next vertex (counter-clockwise or clockwise, as the polygon runs).
+    pub(crate) fn push(&mut self, p: &IPoint) {
+        if !self.distinct.contains(&p.d) {
+            let g = &p.d;
+            self.common *= g;
+            if !self.sum.is_zero() {
+                self.sum *= g * g;
+            }
+            for v in [&mut self.first, &mut self.last].into_iter().flatten() {
+                v.0 *= g;
+                v.1 *= g;
+            }
+            self.distinct.push(p.d.clone());
+        }
+        let f = &self.common / &p.d;
+        let s = (&p.x * &f, &p.y * &f);
+        match self.last.take() {
+            Some(l) => self.sum += &l.0 * &s.1 - &s.0 * &l.1,
+            None => self.first = Some(s.clone()),
+        }
+        self.last = Some(s);
     }
-    round_quotient(&sum, &(&common * &common), 2 * low)
+
+    /// The closed polygon's twice signed area, rounded as [`round_quotient`] (units `2^low`).
+    pub(crate) fn rounded(mut self, low: i64) -> Option<f64> {
+        let (Some(first), Some(last)) = (self.first, self.last) else {
+            return Some(0.0);
+        };
+        self.sum += &last.0 * &first.1 - &first.0 * &last.1;
+        round_quotient(&self.sum, &(&self.common * &self.common), 2 * low)
+    }
 }
 
 /// The exact circumcentre of the triangle `(s, b, c)`, rounded to the nearest doubles (ties to
@@ -511,6 +556,12 @@ mod tests {
                 a2 += &p.x * &q.y - &q.x * &p.y;
             }
             assert_eq!(area2_rounded(&is, low), Some(round(&a2)), "case {k}");
+            // Streamed, the denominators arrive in another order from every starting vertex:
+            // the same integers, the same rounding.
+            for r in 1..is.len() {
+                is.rotate_left(1);
+                assert_eq!(area2_rounded(&is, low), Some(round(&a2)), "case {k}, {r}");
+            }
         }
     }
 
