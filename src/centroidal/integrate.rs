@@ -366,10 +366,26 @@ impl EdgePass<'_> {
     pub(super) fn run(&self, first: usize, out: &mut [Acc]) {
         #[cfg(target_arch = "x86_64")]
         if std::is_x86_feature_detected!("avx2") {
+            if std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("avx512vl")
+            {
+                // SAFETY: the CPU has AVX2, AVX-512F and AVX-512VL.
+                return unsafe { self.run_avx512(first, out) };
+            }
             // SAFETY: the CPU has AVX2.
             return unsafe { self.run_avx2(first, out) };
         }
         self.run_portable(first, out)
+    }
+
+    /// [`EdgePass::run_avx2`] where the CPU also has AVX-512VL: the same two-lane walk and
+    /// the same instructions' results, with the 32 vector registers of the EVEX encoding, so
+    /// that the walk's values stay in registers (with 16, the compiler spills the running sums
+    /// and the piece's start to the stack, in the chain from one piece to the next).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,avx512f,avx512vl")]
+    pub(super) unsafe fn run_avx512(&self, first: usize, out: &mut [Acc]) {
+        // SAFETY: the CPU has AVX2.
+        unsafe { self.run_x86(first, out) }
     }
 
     /// [`EdgePass::run`] compiled for AVX2, with the two-lane edge walk of [`walk_x86`](super::walk_x86): the
@@ -377,7 +393,19 @@ impl EdgePass<'_> {
     /// same bits as the portable build.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    unsafe fn run_avx2(&self, first: usize, out: &mut [Acc]) {
+    pub(super) unsafe fn run_avx2(&self, first: usize, out: &mut [Acc]) {
+        // SAFETY: the CPU has AVX2.
+        unsafe { self.run_x86(first, out) }
+    }
+
+    /// The pass with the two-lane walk, inlined into [`EdgePass::run_avx2`] and
+    /// [`EdgePass::run_avx512`] and compiled for each one's instruction set.
+    ///
+    /// # Safety
+    /// The CPU has AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    unsafe fn run_x86(&self, first: usize, out: &mut [Acc]) {
         // SAFETY: the CPU has AVX2 and the table view is a density's (`(W + 1) x H` entries).
         self.run_impl(first, out, |tv, p, q, o| {
             o.add(&unsafe { super::walk_x86::edge_walk(tv, p, q) }, 1.0)

@@ -526,6 +526,25 @@ fn edge_pass_is_the_same_bits_with_and_without_avx2() {
         };
         assert_eq!(bits(&a), bits(&b), "{w}x{h}");
         assert!(a.iter().any(|x| x.m != 0.0));
+        // Each vector build the CPU can run, not only the one `run` picks.
+        #[cfg(target_arch = "x86_64")]
+        {
+            let mut c = vec![Acc::default(); n];
+            if std::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU has AVX2.
+                unsafe { pass.run_avx2(0, &mut c) };
+                assert_eq!(bits(&c), bits(&b), "{w}x{h}, AVX2");
+            }
+            if std::is_x86_feature_detected!("avx2")
+                && std::is_x86_feature_detected!("avx512f")
+                && std::is_x86_feature_detected!("avx512vl")
+            {
+                c.fill(Acc::default());
+                // SAFETY: the CPU has AVX2, AVX-512F and AVX-512VL.
+                unsafe { pass.run_avx512(0, &mut c) };
+                assert_eq!(bits(&c), bits(&b), "{w}x{h}, AVX-512VL");
+            }
+        }
     }
 }
 
