@@ -28,16 +28,29 @@ fn be32(b: &[u8]) -> u32 {
 
 const PNG_SIGNATURE: &[u8] = b"\x89PNG\r\n\x1a\n";
 
+/// What [`png_critical_chunks`] found.
+pub(crate) struct PngChunks<'a> {
+    /// The file rebuilt without its ancillary chunks but `tRNS`, when it had any; `None` when
+    /// the file is kept as it is.
+    pub cleaned: Option<Vec<u8>>,
+    /// Strict mode: the data of the IDAT chunks, in order (their zlib stream is not checked yet:
+    /// [`zlib_stream_complete`], or [`inflate_idat`] where the pixels are wanted too).
+    /// Lenient mode: empty.
+    pub idat: Vec<&'a [u8]>,
+    /// Whether the file has a `tRNS` chunk.
+    pub trns: bool,
+}
+
 /// Walks a PNG's chunks. Strict: any CRC error, truncation, missing IHDR/IDAT/IEND is an error.
-/// Always: the ancillary chunks but `tRNS` are dropped; returns the rebuilt file when any was,
-/// `None` when the file is kept as it is.
-pub(crate) fn png_critical_chunks(b: &[u8], strict: bool) -> Check<Option<Vec<u8>>> {
+/// Always: the ancillary chunks but `tRNS` are dropped (see [`PngChunks`]).
+pub(crate) fn png_critical_chunks(b: &[u8], strict: bool) -> Check<PngChunks<'_>> {
     if !b.starts_with(PNG_SIGNATURE) {
         return Err("not a PNG file (bad signature)".into());
     }
     let mut out: Option<Vec<u8>> = None;
     let mut pos = PNG_SIGNATURE.len();
     let (mut seen_idat, mut seen_iend, mut first) = (false, false, true);
+    let mut trns = false;
     let mut idat: Vec<&[u8]> = Vec::new();
     while pos < b.len() {
         if b.len() - pos < 12 {
@@ -85,6 +98,7 @@ pub(crate) fn png_critical_chunks(b: &[u8], strict: bool) -> Check<Option<Vec<u8
             }
         }
         first = false;
+        trns |= ty == b"tRNS";
         let ancillary = ty[0].is_ascii_lowercase() && ty != b"tRNS";
         if ancillary {
             if out.is_none() {
@@ -112,9 +126,12 @@ pub(crate) fn png_critical_chunks(b: &[u8], strict: bool) -> Check<Option<Vec<u8
         if !seen_iend {
             return Err("truncated: no IEND chunk (the file ends early)".into());
         }
-        zlib_stream_complete(&idat)?;
     }
-    Ok(out)
+    Ok(PngChunks {
+        cleaned: out,
+        idat,
+        trns,
+    })
 }
 
 const ZLIB_TRUNCATED: &str = "truncated: the image data's zlib stream ends early (its Adler-32 \
@@ -124,27 +141,45 @@ const ZLIB_TRUNCATED: &str = "truncated: the image data's zlib stream ends early
 /// check what the decoder stops reading before: that the stream ends, with its Adler-32
 /// checksum, within the IDAT chunks. Data after the end of the stream is ignored, as libpng
 /// ignores it. `fdeflate` is the png crate's own inflater.
-fn zlib_stream_complete(parts: &[&[u8]]) -> Check<()> {
-    use fdeflate::{DecompressionError as E, Decompressor};
-    const WINDOW: usize = 1 << 15;
-    let mut d = Decompressor::new();
+pub(crate) fn zlib_stream_complete(parts: &[&[u8]]) -> Check<()> {
     let mut out = vec![0u8; 4 * WINDOW];
+    inflate_parts(parts, &mut out, true).map(|_| ())
+}
+
+/// Inflates the zlib stream of a PNG's image data into `out`, with the checks of
+/// [`zlib_stream_complete`] (the same messages): `Some(n)` when the stream ended, with its
+/// Adler-32, after `n` bytes; `None` when it fills `out` before it ends (the caller checks it
+/// the other way).
+pub(crate) fn inflate_idat(parts: &[&[u8]], out: &mut [u8]) -> Check<Option<usize>> {
+    inflate_parts(parts, out, false)
+}
+
+/// The longest back-reference of deflate.
+const WINDOW: usize = 1 << 15;
+
+/// [`zlib_stream_complete`] (`slide`: `out` is a scratch of at least two windows, its last
+/// 32 KiB kept as the others are overwritten) and [`inflate_idat`] (`out` is the destination).
+fn inflate_parts(parts: &[&[u8]], out: &mut [u8], slide: bool) -> Check<Option<usize>> {
+    use fdeflate::{DecompressionError as E, Decompressor};
+    let mut d = Decompressor::new();
     let mut pos = 0usize;
     for (k, part) in parts.iter().enumerate() {
         let last = k + 1 == parts.len();
         let mut input = *part;
         loop {
-            if pos > out.len() - WINDOW {
+            if slide && pos > out.len() - WINDOW {
                 // Keep the last 32 KiB (the longest back-reference) and write after them.
                 out.copy_within(pos - WINDOW..pos, 0);
                 pos = WINDOW;
+            } else if !slide && pos == out.len() {
+                return Ok(None);
             }
-            match d.read(input, &mut out, pos, last) {
+            match d.read(input, out, pos, last) {
                 Ok((read, written)) => {
                     input = &input[read..];
                     pos += written;
                     if d.is_done() {
-                        return Ok(());
+                        return Ok(Some(pos));
                     }
                     if input.is_empty() && written == 0 {
                         break;

@@ -136,9 +136,19 @@ pub(super) fn decode_impl(bytes: &[u8], label: &str, options: &LoadOptions) -> R
             }
         }
         Some(image::ImageFormat::Png) => {
-            let cleaned = check::png_critical_chunks(bytes, strict)
+            let chunks = check::png_critical_chunks(bytes, strict)
                 .map_err(|m| Error::new(ErrorKind::Decode, format!("{label}: {m}")))?;
-            png::decode(cleaned.as_deref().unwrap_or(bytes), label, options)
+            if strict {
+                // The common files (8-bit, not interlaced, no palette or tRNS) are inflated
+                // once, checked as they are inflated; the others are checked, then decoded.
+                if !chunks.trns {
+                    if let Some(img) = png::decode_direct(bytes, &chunks.idat, label, options)? {
+                        return Ok(img);
+                    }
+                }
+                check(check::zlib_stream_complete(&chunks.idat))?;
+            }
+            png::decode(chunks.cleaned.as_deref().unwrap_or(bytes), label, options)
         }
         Some(_) => decode_with_image_crate(bytes, label, options),
         None => {

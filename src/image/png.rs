@@ -8,10 +8,11 @@
 //! cut before its checksum and any chunk after the image data), so the decoder checks neither;
 //! lenient mode ignores both. Text and ICC chunks are never inflated.
 
-use super::convert::{gray_from_interleaved, ChannelOrder};
+use super::convert::{gray_from_interleaved, gray_rows_into, ChannelOrder};
 use super::decode::{check_declared, LoadOptions};
 use super::GrayImage;
 use crate::error::{Error, ErrorKind, Result};
+use crate::image::GrayView;
 
 /// Decodes a PNG file (its critical chunks already walked by [`super::check`]).
 pub(super) fn decode(bytes: &[u8], label: &str, options: &LoadOptions) -> Result<GrayImage> {
@@ -92,5 +93,278 @@ pub(super) fn decode(bytes: &[u8], label: &str, options: &LoadOptions) -> Result
             ErrorKind::Internal,
             format!("{label}: the PNG decoder did not expand the palette"),
         )),
+    }
+}
+
+/// Strict mode's decoding of the common PNG files in one pass over their image data: 8-bit gray,
+/// gray + alpha, RGB or RGBA, not interlaced, without `tRNS`. The zlib stream (`idat`, the IDAT
+/// chunks' data) is inflated once, with the checks of [`super::check::zlib_stream_complete`]
+/// (their messages), into the filtered rows, which are unfiltered and converted to gray here, as
+/// the png crate and libpng do (the PNG specification's five filters; unfiltering is exact, so
+/// the pixels are [`decode`]'s).
+///
+/// `Ok(None)` where [`decode`] should decode the file after the stream's check: another kind
+/// of PNG, a header [`decode`] refuses, a size beyond the limits, image data that is not
+/// exactly the rows (more or fewer bytes, an unknown filter type). Then the stream is inflated
+/// again, as before, so every error and every decoded pixel stays [`decode`]'s.
+pub(super) fn decode_direct(
+    bytes: &[u8],
+    idat: &[&[u8]],
+    label: &str,
+    options: &LoadOptions,
+) -> Result<Option<GrayImage>> {
+    // IHDR is the first chunk (strict mode checked it and its CRC): 13 bytes after its header.
+    let Some(h) = bytes.get(16..29) else {
+        return Ok(None);
+    };
+    let be = |k: usize| u32::from_be_bytes([h[k], h[k + 1], h[k + 2], h[k + 3]]);
+    if &bytes[12..16] != b"IHDR"
+        || u32::from_be_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]) != 13
+    {
+        return Ok(None);
+    }
+    let (w, ht) = (be(0), be(4));
+    let (depth, color, compression, filter, interlace) = (h[8], h[9], h[10], h[11], h[12]);
+    let channels = match color {
+        0 => 1usize,
+        4 => 2,
+        2 => 3,
+        6 => 4,
+        _ => return Ok(None),
+    };
+    if depth != 8 || compression != 0 || filter != 0 || interlace != 0 || w == 0 || ht == 0 {
+        return Ok(None);
+    }
+    // PNG allows at most 2^31 - 1 in either dimension.
+    if w > 0x7fff_ffff || ht > 0x7fff_ffff || check_declared(label, &options.limits, w, ht).is_err()
+    {
+        return Ok(None);
+    }
+    let (w, ht) = (w as usize, ht as usize);
+    let Some(row) = w.checked_mul(channels) else {
+        return Ok(None);
+    };
+    let line = row + 1;
+    let Some(size) = line.checked_mul(ht) else {
+        return Ok(None);
+    };
+    if (w * ht) as u64 * channels as u64 > options.limits.max_alloc {
+        return Ok(None);
+    }
+    // One byte more than the rows: a stream that ends exactly after them leaves it unwritten
+    // (it has room to read its end and checksum); one that writes it holds more data than rows.
+    let mut buf = crate::limits::try_with_capacity::<u8>(size + 1, "PNG image data")?;
+    buf.resize(size + 1, 0);
+    let written = super::check::inflate_idat(idat, &mut buf)
+        .map_err(|m| Error::new(ErrorKind::Decode, format!("{label}: {m}")))?;
+    if written != Some(size) {
+        return Ok(None);
+    }
+    buf.truncate(size);
+    let ok = match channels {
+        1 => unfilter_rows::<1>(&mut buf, line),
+        2 => unfilter_rows::<2>(&mut buf, line),
+        3 => unfilter_rows::<3>(&mut buf, line),
+        _ => unfilter_rows::<4>(&mut buf, line),
+    };
+    if !ok {
+        return Ok(None);
+    }
+    // The rows start after their filter byte: a view of `row` bytes with stride `line`.
+    let rows = GrayView::new(&buf[1..], row, ht, line)?;
+    let mut out = GrayImage::filled(w, ht, 0)?;
+    let dst = out.as_bytes_mut();
+    match channels {
+        1 | 2 => {
+            for y in 0..ht {
+                let src = rows.row(y);
+                let d = &mut dst[y * w..(y + 1) * w];
+                for (d, px) in d.iter_mut().zip(src.chunks_exact(channels)) {
+                    *d = px[0];
+                }
+            }
+        }
+        3 => gray_rows_into(&rows, w, ChannelOrder::Rgb, dst, w),
+        _ => gray_rows_into(&rows, w, ChannelOrder::Rgba, dst, w),
+    }
+    Ok(Some(out))
+}
+
+/// Unfilters the rows of `buf` in place (`line` bytes each: the filter type, then the row's
+/// bytes; `BPP` bytes a pixel), row `k` predicted from row `k - 1` (zeros above the first).
+/// False at an unknown filter type.
+fn unfilter_rows<const BPP: usize>(buf: &mut [u8], line: usize) -> bool {
+    let zeros = vec![0u8; line - 1];
+    let mut rest: &mut [u8] = buf;
+    let mut prev: &[u8] = &zeros;
+    while !rest.is_empty() {
+        let (cur, tail) = std::mem::take(&mut rest).split_at_mut(line);
+        let (f, x) = cur.split_first_mut().expect("a line holds its filter byte");
+        if !unfilter::<BPP>(*f, x, prev) {
+            return false;
+        }
+        prev = x;
+        rest = tail;
+    }
+    true
+}
+
+/// Unfilters one row `x` with filter type `f`, `prev` the row above (unfiltered). False at an
+/// unknown filter type. The left pixel (and for Paeth the upper-left one) is carried in
+/// registers from pixel to pixel rather than read back from the row just written.
+#[inline]
+fn unfilter<const BPP: usize>(f: u8, x: &mut [u8], prev: &[u8]) -> bool {
+    debug_assert_eq!(prev.len(), x.len());
+    let px = x.chunks_exact_mut(BPP).zip(prev.chunks_exact(BPP));
+    match f {
+        0 => {}
+        // Sub: the byte of the pixel to the left.
+        1 => {
+            let mut a = [0u8; BPP];
+            for (x, _) in px {
+                for k in 0..BPP {
+                    a[k] = x[k].wrapping_add(a[k]);
+                    x[k] = a[k];
+                }
+            }
+        }
+        // Up: the byte above.
+        2 => {
+            for (v, &b) in x.iter_mut().zip(prev) {
+                *v = v.wrapping_add(b);
+            }
+        }
+        // Average of the left and upper bytes, rounded down.
+        3 => {
+            let mut a = [0u8; BPP];
+            for (x, up) in px {
+                for k in 0..BPP {
+                    let m = ((u16::from(a[k]) + u16::from(up[k])) >> 1) as u8;
+                    a[k] = x[k].wrapping_add(m);
+                    x[k] = a[k];
+                }
+            }
+        }
+        // Paeth: of left, up and upper-left, the nearest to left + up - upper-left (ties in
+        // that order).
+        4 => {
+            let (mut a, mut c) = ([0i16; BPP], [0i16; BPP]);
+            for (x, up) in px {
+                for k in 0..BPP {
+                    let b = i16::from(up[k]);
+                    let pa = (b - c[k]).abs();
+                    let pb = (a[k] - c[k]).abs();
+                    let pc = (a[k] + b - c[k] - c[k]).abs();
+                    let p = if pa <= pb && pa <= pc {
+                        a[k]
+                    } else if pb <= pc {
+                        b
+                    } else {
+                        c[k]
+                    };
+                    let v = x[k].wrapping_add(p as u8);
+                    x[k] = v;
+                    a[k] = i16::from(v);
+                    c[k] = b;
+                }
+            }
+        }
+        _ => return false,
+    }
+    true
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A PNG of `w x h` pseudo-random pixels (`color`, 8-bit) written with `filter`.
+    fn png_file(
+        w: u32,
+        h: u32,
+        color: ::png::ColorType,
+        filter: ::png::Filter,
+        seed: u64,
+    ) -> Vec<u8> {
+        let cn = match color {
+            ::png::ColorType::Grayscale => 1,
+            ::png::ColorType::GrayscaleAlpha => 2,
+            ::png::ColorType::Rgb => 3,
+            _ => 4,
+        };
+        let mut st = seed;
+        // Smooth gradients with noise, so that every filter's predictions matter.
+        let data: Vec<u8> = (0..(w * h) as usize * cn)
+            .map(|k| {
+                st = st
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                let (x, y) = ((k / cn) % w as usize, (k / cn) / w as usize);
+                ((x * 3 + y * 5 + (k % cn) * 40) as u64 + (st >> 61)) as u8
+            })
+            .collect();
+        let mut out = Vec::new();
+        {
+            let mut e = ::png::Encoder::new(&mut out, w, h);
+            e.set_color(color);
+            e.set_depth(::png::BitDepth::Eight);
+            e.set_filter(filter);
+            let mut wr = e.write_header().unwrap();
+            wr.write_image_data(&data).unwrap();
+        }
+        out
+    }
+
+    fn both(bytes: &[u8]) -> (Option<GrayImage>, GrayImage) {
+        let o = LoadOptions::default();
+        let chunks = super::super::check::png_critical_chunks(bytes, true).unwrap();
+        let direct = decode_direct(bytes, &chunks.idat, "t", &o).unwrap();
+        (direct, decode(bytes, "t", &o).unwrap())
+    }
+
+    #[test]
+    fn direct_decoding_is_the_png_crates_for_every_filter_and_colour() {
+        use ::png::{ColorType as C, Filter as F};
+        let mut n = 0;
+        for color in [C::Grayscale, C::GrayscaleAlpha, C::Rgb, C::Rgba] {
+            for filter in [F::NoFilter, F::Sub, F::Up, F::Avg, F::Paeth, F::Adaptive] {
+                for (w, h) in [(1, 1), (1, 7), (5, 1), (3, 4), (37, 23), (64, 64)] {
+                    let f = png_file(w, h, color, filter, (w * 31 + h) as u64);
+                    let (direct, reference) = both(&f);
+                    let direct = direct.expect("taken by the direct path");
+                    assert_eq!(
+                        direct.as_bytes(),
+                        reference.as_bytes(),
+                        "{color:?} {filter:?} {w}x{h}"
+                    );
+                    n += 1;
+                }
+            }
+        }
+        assert_eq!(n, 144);
+    }
+
+    #[test]
+    fn other_files_and_odd_data_go_to_the_png_crate() {
+        use ::png::{ColorType as C, Filter as F};
+        // Interlaced, 16-bit, palette: not the direct path.
+        let f = png_file(8, 8, C::Rgb, F::Paeth, 1);
+        let (direct, _) = both(&f);
+        assert!(direct.is_some());
+        let mut interlaced = f.clone();
+        // IHDR's interlace byte (offset 8 + 8 + 12), then its CRC.
+        interlaced[28] = 1;
+        let crc = super::super::check::crc32(&interlaced[12..29]);
+        interlaced[29..33].copy_from_slice(&crc.to_be_bytes());
+        let chunks = super::super::check::png_critical_chunks(&interlaced, true).unwrap();
+        assert!(
+            decode_direct(&interlaced, &chunks.idat, "t", &LoadOptions::default())
+                .unwrap()
+                .is_none()
+        );
+        // An unknown filter type: the png crate's error.
+        let mut rows = vec![0u8; 3 * 2];
+        rows[0] = 7;
+        assert!(!unfilter_rows::<1>(&mut rows, 3));
     }
 }
