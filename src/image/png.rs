@@ -247,6 +247,11 @@ fn unfilter<const BPP: usize>(f: u8, x: &mut [u8], prev: &[u8]) -> bool {
         }
         // Paeth: of left, up and upper-left, the nearest to left + up - upper-left (ties in
         // that order).
+        #[cfg(target_arch = "x86_64")]
+        4 if BPP >= 3 => {
+            // SAFETY: SSE2 is part of x86-64.
+            unsafe { paeth_sse2::<BPP>(x, prev) }
+        }
         4 => {
             let (mut a, mut c) = ([0i16; BPP], [0i16; BPP]);
             for (x, up) in px {
@@ -272,6 +277,44 @@ fn unfilter<const BPP: usize>(f: u8, x: &mut [u8], prev: &[u8]) -> bool {
         _ => return false,
     }
     true
+}
+
+/// The Paeth filter of a row of 3- or 4-byte pixels (RGB, RGBA) with the channels of a pixel in
+/// the 16-bit lanes of one SSE2 register: [`unfilter`]'s operations, the same bytes.
+///
+/// # Safety
+/// The CPU has SSE2 (every x86-64 CPU).
+#[cfg(target_arch = "x86_64")]
+#[inline]
+unsafe fn paeth_sse2<const BPP: usize>(x: &mut [u8], prev: &[u8]) {
+    use std::arch::x86_64::*;
+    debug_assert!(BPP == 3 || BPP == 4);
+    let zero = _mm_setzero_si128();
+    let low = _mm_set1_epi16(0xff);
+    let load = |s: &[u8]| {
+        let mut t = [0u8; 4];
+        t[..BPP].copy_from_slice(s);
+        _mm_unpacklo_epi8(_mm_cvtsi32_si128(i32::from_le_bytes(t)), zero)
+    };
+    let abs = |v: __m128i| _mm_max_epi16(v, _mm_sub_epi16(zero, v));
+    let (mut a, mut c) = (zero, zero);
+    for (xp, up) in x.chunks_exact_mut(BPP).zip(prev.chunks_exact(BPP)) {
+        let b = load(up);
+        let d = load(xp);
+        let pa = abs(_mm_sub_epi16(b, c));
+        let pb = abs(_mm_sub_epi16(a, c));
+        let pc = abs(_mm_sub_epi16(_mm_add_epi16(a, b), _mm_add_epi16(c, c)));
+        // Not a: pa > pb or pa > pc; then c rather than b: pb > pc.
+        let not_a = _mm_or_si128(_mm_cmpgt_epi16(pa, pb), _mm_cmpgt_epi16(pa, pc));
+        let c_not_b = _mm_cmpgt_epi16(pb, pc);
+        let bc = _mm_or_si128(_mm_and_si128(c_not_b, c), _mm_andnot_si128(c_not_b, b));
+        let p = _mm_or_si128(_mm_and_si128(not_a, bc), _mm_andnot_si128(not_a, a));
+        let v = _mm_and_si128(_mm_add_epi16(d, p), low);
+        let out = (_mm_cvtsi128_si32(_mm_packus_epi16(v, v)) as u32).to_le_bytes();
+        xp.copy_from_slice(&out[..BPP]);
+        a = v;
+        c = b;
+    }
 }
 
 #[cfg(test)]
@@ -342,6 +385,74 @@ mod tests {
             }
         }
         assert_eq!(n, 144);
+    }
+
+    /// The portable Paeth filter, for the SSE2 one to be compared with.
+    fn paeth_portable<const BPP: usize>(x: &mut [u8], prev: &[u8]) {
+        for i in 0..x.len() {
+            let a = if i >= BPP { i16::from(x[i - BPP]) } else { 0 };
+            let c = if i >= BPP {
+                i16::from(prev[i - BPP])
+            } else {
+                0
+            };
+            let b = i16::from(prev[i]);
+            let p = a + b - c;
+            let (pa, pb, pc) = ((p - a).abs(), (p - b).abs(), (p - c).abs());
+            let pred = if pa <= pb && pa <= pc {
+                a
+            } else if pb <= pc {
+                b
+            } else {
+                c
+            };
+            x[i] = x[i].wrapping_add(pred as u8);
+        }
+    }
+
+    #[test]
+    fn paeth_of_every_kind_of_row_is_the_specifications() {
+        let mut st = 7u64;
+        let mut byte = || {
+            st = st
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            // Runs of equal and near values as well as arbitrary ones (the ties matter).
+            match st >> 62 {
+                0 => 0,
+                1 => 255,
+                _ => (st >> 40) as u8,
+            }
+        };
+        for n in [1usize, 2, 5, 17, 300] {
+            for _ in 0..200 {
+                let prev3: Vec<u8> = (0..3 * n).map(|_| byte()).collect();
+                let row3: Vec<u8> = (0..3 * n).map(|_| byte()).collect();
+                let (mut got, mut want) = (row3.clone(), row3.clone());
+                assert!(unfilter::<3>(4, &mut got, &prev3));
+                paeth_portable::<3>(&mut want, &prev3);
+                assert_eq!(got, want);
+                let prev4: Vec<u8> = (0..4 * n).map(|_| byte()).collect();
+                let row4: Vec<u8> = (0..4 * n).map(|_| byte()).collect();
+                let (mut got, mut want) = (row4.clone(), row4.clone());
+                assert!(unfilter::<4>(4, &mut got, &prev4));
+                paeth_portable::<4>(&mut want, &prev4);
+                assert_eq!(got, want);
+                for (k, bpp) in [(1usize, 1usize), (2, 2)] {
+                    let prev: Vec<u8> = (0..bpp * n).map(|_| byte()).collect();
+                    let row: Vec<u8> = (0..bpp * n).map(|_| byte()).collect();
+                    let (mut got, mut want) = (row.clone(), row.clone());
+                    if k == 1 {
+                        assert!(unfilter::<1>(4, &mut got, &prev));
+                        paeth_portable::<1>(&mut want, &prev);
+                    } else {
+                        assert!(unfilter::<2>(4, &mut got, &prev));
+                        paeth_portable::<2>(&mut want, &prev);
+                    }
+                    assert_eq!(got, want);
+                }
+            }
+        }
     }
 
     #[test]
