@@ -200,6 +200,17 @@ fn unfilter_rows<const BPP: usize>(buf: &mut [u8], line: usize) -> bool {
     while !rest.is_empty() {
         let (cur, tail) = std::mem::take(&mut rest).split_at_mut(line);
         let (f, x) = cur.split_first_mut().expect("a line holds its filter byte");
+        // Two Paeth rows of colour pixels: side by side, the second a pixel behind.
+        #[cfg(target_arch = "x86_64")]
+        if BPP >= 3 && *f == 4 && tail.first() == Some(&4) {
+            let (next, tail) = tail.split_at_mut(line);
+            let x1 = &mut next[1..];
+            // SAFETY: SSE2 is part of x86-64.
+            unsafe { paeth2_sse2::<BPP>(x, x1, prev) };
+            prev = x1;
+            rest = tail;
+            continue;
+        }
         if !unfilter::<BPP>(*f, x, prev) {
             return false;
         }
@@ -314,6 +325,72 @@ unsafe fn paeth_sse2<const BPP: usize>(x: &mut [u8], prev: &[u8]) {
         xp.copy_from_slice(&out[..BPP]);
         a = v;
         c = b;
+    }
+}
+
+/// The Paeth filter of two consecutive rows `x0` and `x1` (below `prev`) of 3- or 4-byte
+/// pixels, in one SSE2 register: the low four 16-bit lanes hold pixel `i` of `x0`, the high four
+/// pixel `i - 1` of `x1`, whose upper and upper-left neighbours are then pixels `i - 1` and
+/// `i - 2` of `x0`, computed in the two steps before. The two rows' dependency chains (each
+/// pixel waits for its left neighbour) run side by side: the same operations as
+/// [`paeth_sse2`] on each lane, the same bytes, half the steps.
+///
+/// # Safety
+/// The CPU has SSE2 (every x86-64 CPU).
+#[cfg(target_arch = "x86_64")]
+#[inline]
+unsafe fn paeth2_sse2<const BPP: usize>(x0: &mut [u8], x1: &mut [u8], prev: &[u8]) {
+    use std::arch::x86_64::*;
+    debug_assert!(BPP == 3 || BPP == 4);
+    let n = x0.len() / BPP;
+    debug_assert!(x1.len() == n * BPP && prev.len() == n * BPP);
+    let zero = _mm_setzero_si128();
+    let low = _mm_set1_epi16(0xff);
+    let load = |s: &[u8]| {
+        let mut t = [0u8; 4];
+        t[..BPP].copy_from_slice(s);
+        _mm_unpacklo_epi8(_mm_cvtsi32_si128(i32::from_le_bytes(t)), zero)
+    };
+    let abs = |v: __m128i| _mm_max_epi16(v, _mm_sub_epi16(zero, v));
+    // v: the last step's pixels (a, the left neighbours); b_prev: its upper ones (this step's
+    // upper-left).
+    let (mut v, mut b_prev) = (zero, zero);
+    for i in 0..=n {
+        let up0 = if i < n {
+            load(&prev[i * BPP..][..BPP])
+        } else {
+            zero
+        };
+        let d0 = if i < n {
+            load(&x0[i * BPP..][..BPP])
+        } else {
+            zero
+        };
+        let d1 = if i > 0 {
+            load(&x1[(i - 1) * BPP..][..BPP])
+        } else {
+            zero
+        };
+        let (a, c) = (v, b_prev);
+        // Row 1's upper neighbour is row 0's pixel i - 1: the low lanes of the last step.
+        let b = _mm_unpacklo_epi64(up0, v);
+        let d = _mm_unpacklo_epi64(d0, d1);
+        let pa = abs(_mm_sub_epi16(b, c));
+        let pb = abs(_mm_sub_epi16(a, c));
+        let pc = abs(_mm_sub_epi16(_mm_add_epi16(a, b), _mm_add_epi16(c, c)));
+        let not_a = _mm_or_si128(_mm_cmpgt_epi16(pa, pb), _mm_cmpgt_epi16(pa, pc));
+        let c_not_b = _mm_cmpgt_epi16(pb, pc);
+        let bc = _mm_or_si128(_mm_and_si128(c_not_b, c), _mm_andnot_si128(c_not_b, b));
+        let p = _mm_or_si128(_mm_and_si128(not_a, bc), _mm_andnot_si128(not_a, a));
+        v = _mm_and_si128(_mm_add_epi16(d, p), low);
+        b_prev = b;
+        let out = (_mm_cvtsi128_si64(_mm_packus_epi16(v, v)) as u64).to_le_bytes();
+        if i < n {
+            x0[i * BPP..][..BPP].copy_from_slice(&out[..BPP]);
+        }
+        if i > 0 {
+            x1[(i - 1) * BPP..][..BPP].copy_from_slice(&out[4..4 + BPP]);
+        }
     }
 }
 
@@ -450,6 +527,55 @@ mod tests {
                         paeth_portable::<2>(&mut want, &prev);
                     }
                     assert_eq!(got, want);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn paeth_row_pairs_are_two_paeth_rows() {
+        let mut st = 11u64;
+        let mut byte = || {
+            st = st
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            match st >> 62 {
+                0 => 0,
+                1 => 255,
+                _ => (st >> 40) as u8,
+            }
+        };
+        for bpp in [3usize, 4] {
+            for n in [1usize, 2, 3, 9, 100] {
+                for _ in 0..100 {
+                    // Three rows (a pair and one more) and one Sub row between pairs.
+                    let line = n * bpp + 1;
+                    let mut buf: Vec<u8> = (0..4 * line).map(|_| byte()).collect();
+                    for (k, f) in [4u8, 4, 1, 4].iter().enumerate() {
+                        buf[k * line] = *f;
+                    }
+                    let mut want = buf.clone();
+                    let mut prev = vec![0u8; n * bpp];
+                    for k in 0..4 {
+                        let row = &mut want[k * line + 1..(k + 1) * line];
+                        if buf[k * line] == 4 {
+                            match bpp {
+                                3 => paeth_portable::<3>(row, &prev),
+                                _ => paeth_portable::<4>(row, &prev),
+                            }
+                        } else {
+                            for i in bpp..row.len() {
+                                row[i] = row[i].wrapping_add(row[i - bpp]);
+                            }
+                        }
+                        prev = row.to_vec();
+                    }
+                    let ok = match bpp {
+                        3 => unfilter_rows::<3>(&mut buf, line),
+                        _ => unfilter_rows::<4>(&mut buf, line),
+                    };
+                    assert!(ok);
+                    assert_eq!(buf, want, "bpp {bpp}, {n} pixels");
                 }
             }
         }
