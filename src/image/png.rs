@@ -170,23 +170,32 @@ pub(super) fn decode_direct(
     if !ok {
         return Ok(None);
     }
-    // The rows start after their filter byte: a view of `row` bytes with stride `line`.
-    let rows = GrayView::new(&buf[1..], row, ht, line)?;
-    let mut out = GrayImage::filled(w, ht, 0)?;
-    let dst = out.as_bytes_mut();
-    match channels {
-        1 | 2 => {
-            for y in 0..ht {
-                let src = rows.row(y);
-                let d = &mut dst[y * w..(y + 1) * w];
-                for (d, px) in d.iter_mut().zip(src.chunks_exact(channels)) {
-                    *d = px[0];
+    if channels <= 2 {
+        // Gray: each row's first bytes moved down over the filter bytes and the alpha, in place
+        // (pixel x of row y goes from `y * line + 1 + x * channels` to `y * w + x`, never
+        // ahead of what is still to be read), so that no second image is allocated.
+        for y in 0..ht {
+            let from = y * line + 1;
+            if channels == 1 {
+                buf.copy_within(from..from + w, y * w);
+            } else {
+                for x in 0..w {
+                    buf[y * w + x] = buf[from + 2 * x];
                 }
             }
         }
-        3 => gray_rows_into(&rows, w, ChannelOrder::Rgb, dst, w),
-        _ => gray_rows_into(&rows, w, ChannelOrder::Rgba, dst, w),
+        buf.truncate(w * ht);
+        return GrayImage::from_vec(buf, w, ht).map(Some);
     }
+    // Colour: the rows start after their filter byte, a view of `row` bytes with stride `line`.
+    let rows = GrayView::new(&buf[1..], row, ht, line)?;
+    let mut out = GrayImage::filled(w, ht, 0)?;
+    let order = if channels == 3 {
+        ChannelOrder::Rgb
+    } else {
+        ChannelOrder::Rgba
+    };
+    gray_rows_into(&rows, w, order, out.as_bytes_mut(), w);
     Ok(Some(out))
 }
 
