@@ -615,38 +615,14 @@ pub fn gftt_pixels(view: &GrayView<'_>, params: &GfttParams) -> Result<Vec<(u32,
 pub fn select_corners(map: &FloatImage, params: &GfttParams) -> Vec<(u32, u32)> {
     let (w, h) = (map.width(), map.height());
     let eig = map.as_slice();
-    let max = eig
-        .iter()
-        .fold(f32::NEG_INFINITY, |m, &v| if v > m { v } else { m });
+    let max = max_response(eig);
     let thr = (max as f64 * params.quality_level) as f32;
-    let t = |v: f32| if v > thr { v } else { 0.0 };
-    // Candidates: thresholded value non-zero and equal to its 3x3 maximum.
     let mut cand: Vec<(f32, u32)> = Vec::new();
     if w >= 3 && h >= 3 {
-        for y in 1..h - 1 {
-            let (r0, r1, r2) = (
-                &eig[(y - 1) * w..y * w],
-                &eig[y * w..(y + 1) * w],
-                &eig[(y + 1) * w..(y + 2) * w],
-            );
-            for x in 1..w - 1 {
-                let v = t(r1[x]);
-                if v == 0.0 {
-                    continue;
-                }
-                let mut m = v;
-                for r in [r0, r1, r2] {
-                    for &n in &r[x - 1..x + 2] {
-                        let n = t(n);
-                        if n > m {
-                            m = n;
-                        }
-                    }
-                }
-                if v == m {
-                    cand.push((v, (y * w + x) as u32));
-                }
-            }
+        if thr >= 0.0 {
+            local_maxima_fast(eig, w, h, thr, &mut cand);
+        } else {
+            local_maxima(eig, w, h, thr, &mut cand);
         }
     }
     cand.sort_unstable_by(|a, b| b.0.total_cmp(&a.0).then(b.1.cmp(&a.1)));
@@ -660,7 +636,13 @@ pub fn select_corners(map: &FloatImage, params: &GfttParams) -> Vec<(u32, u32)> 
         let cell = (params.min_distance.round() as usize).max(1);
         let gw = w.div_ceil(cell);
         let gh = h.div_ceil(cell);
-        let mut grid: Vec<Vec<(u32, u32)>> = vec![Vec::new(); gw * gh];
+        // The accepted corners of each grid cell, as linked lists in flat arrays (`head` per
+        // cell, `next` per corner; 0 ends a list, corner k is k + 1): at the default distance
+        // of 1 the grid has a cell per pixel, and a vector per cell cost more than the rest of
+        // the selection. `head` is the thread's pooled buffer (no fresh pages a call).
+        const NONE: i32 = 0;
+        let mut head = crate::pool::Pooled::<i32>::zeroed(gw * gh);
+        let mut next: Vec<i32> = Vec::new();
         let md2 = params.min_distance * params.min_distance;
         for &(_, idx) in &cand {
             let (x, y) = (idx as usize % w, idx as usize / w);
@@ -670,19 +652,24 @@ pub fn select_corners(map: &FloatImage, params: &GfttParams) -> Vec<(u32, u32)> 
             let mut good = true;
             'outer: for yy in y1..=y2 {
                 for xx in x1..=x2 {
-                    for &(px, py) in &grid[yy * gw + xx] {
+                    let mut k = head[yy * gw + xx];
+                    while k != NONE {
+                        let (px, py) = out[k as usize - 1];
                         let dx = x as f32 - px as f32;
                         let dy = y as f32 - py as f32;
                         if ((dx * dx + dy * dy) as f64) < md2 {
                             good = false;
                             break 'outer;
                         }
+                        k = next[k as usize - 1];
                     }
                 }
             }
             if good {
-                grid[cy * gw + cx].push((x as u32, y as u32));
+                let c = cy * gw + cx;
+                next.push(head[c]);
                 out.push((x as u32, y as u32));
+                head[c] = out.len() as i32;
                 if out.len() == limit {
                     break;
                 }
@@ -694,6 +681,102 @@ pub fn select_corners(map: &FloatImage, params: &GfttParams) -> Vec<(u32, u32)> 
         }
     }
     out
+}
+
+/// The largest response (NaN ignored; minus infinity for none), in eight lanes so that the scan
+/// vectorises; each lane and the lanes' reduction keep the first of equal values, as a plain
+/// fold does (the two zeros, the only equal values that differ, give the same threshold).
+fn max_response(eig: &[f32]) -> f32 {
+    let pick = |m: f32, v: f32| if v > m { v } else { m };
+    let mut lanes = [f32::NEG_INFINITY; 8];
+    let mut chunks = eig.chunks_exact(8);
+    for c in &mut chunks {
+        for k in 0..8 {
+            lanes[k] = pick(lanes[k], c[k]);
+        }
+    }
+    let m = lanes.iter().fold(f32::NEG_INFINITY, |m, &v| pick(m, v));
+    chunks.remainder().iter().fold(m, |m, &v| pick(m, v))
+}
+
+/// Candidates of `goodFeaturesToTrack`: the inner pixels whose thresholded value (0 at or below
+/// `thr`) is non-zero and equal to the largest thresholded value of their 3x3 neighbourhood, as
+/// OpenCV's dilate-and-compare finds them.
+fn local_maxima(eig: &[f32], w: usize, h: usize, thr: f32, cand: &mut Vec<(f32, u32)>) {
+    let t = |v: f32| if v > thr { v } else { 0.0 };
+    for y in 1..h - 1 {
+        let (r0, r1, r2) = (
+            &eig[(y - 1) * w..y * w],
+            &eig[y * w..(y + 1) * w],
+            &eig[(y + 1) * w..(y + 2) * w],
+        );
+        for x in 1..w - 1 {
+            let v = t(r1[x]);
+            if v == 0.0 {
+                continue;
+            }
+            let mut m = v;
+            for r in [r0, r1, r2] {
+                for &n in &r[x - 1..x + 2] {
+                    let n = t(n);
+                    if n > m {
+                        m = n;
+                    }
+                }
+            }
+            if v == m {
+                cand.push((v, (y * w + x) as u32));
+            }
+        }
+    }
+}
+
+/// [`local_maxima`] for a threshold of at least 0: a kept value `v > thr >= 0` is positive, so a
+/// neighbour at or below the threshold (thresholded to 0) never exceeds it, and the test is
+/// `v > thr` and `v` at least every raw value of the neighbourhood (NaN ignored, as there): the
+/// maxima of three rows, then of the columns, over whole rows, which vectorise.
+fn local_maxima_fast(eig: &[f32], w: usize, h: usize, thr: f32, cand: &mut Vec<(f32, u32)>) {
+    let hmax = |r: &[f32], out: &mut [f32]| {
+        for ((o, a), (b, c)) in out[1..w - 1]
+            .iter_mut()
+            .zip(&r[..w - 2])
+            .zip(r[1..w - 1].iter().zip(&r[2..]))
+        {
+            *o = a.max(*b).max(*c);
+        }
+    };
+    let mut rows = [vec![0f32; w], vec![0f32; w], vec![0f32; w]];
+    hmax(&eig[..w], &mut rows[0]);
+    hmax(&eig[w..2 * w], &mut rows[1]);
+    let mut m = vec![0f32; w];
+    for y in 1..h - 1 {
+        // rows[(y - 1) % 3], rows[y % 3] hold the row maxima of y - 1 and y; add y + 1.
+        let (a, b, c) = ((y - 1) % 3, y % 3, (y + 1) % 3);
+        let mut next = std::mem::take(&mut rows[c]);
+        hmax(&eig[(y + 1) * w..(y + 2) * w], &mut next);
+        rows[c] = next;
+        for (((o, p), q), r) in m[1..w - 1]
+            .iter_mut()
+            .zip(&rows[a][1..w - 1])
+            .zip(&rows[b][1..w - 1])
+            .zip(&rows[c][1..w - 1])
+        {
+            *o = p.max(*q).max(*r);
+        }
+        // The test on 64 pixels at a time into a bit mask (no branch per pixel), then its bits.
+        let r1 = &eig[y * w + 1..(y + 1) * w - 1];
+        for (k, (vs, ms)) in r1.chunks(64).zip(m[1..w - 1].chunks(64)).enumerate() {
+            let mut bits = 0u64;
+            for (i, (&v, &mx)) in vs.iter().zip(ms).enumerate() {
+                bits |= u64::from(v > thr && v >= mx) << i;
+            }
+            while bits != 0 {
+                let x = 1 + 64 * k + bits.trailing_zeros() as usize;
+                cand.push((eig[y * w + x], (y * w + x) as u32));
+                bits &= bits - 1;
+            }
+        }
+    }
 }
 
 /// 3x3 local maxima of a response map above `quality_level * max`, strongest first (the Harris
@@ -713,6 +796,38 @@ pub fn response_maxima(map: &FloatImage, quality_level: f64) -> Vec<(u32, u32)> 
 mod tests {
     use super::*;
     use crate::image::GrayImage;
+
+    #[test]
+    fn fast_local_maxima_are_the_thresholded_ones() {
+        let mut st = 5u64;
+        let mut next = || {
+            st = st
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            st >> 33
+        };
+        for (w, h) in [(3usize, 3usize), (4, 7), (17, 5), (64, 48)] {
+            for round in 0..60 {
+                // Few distinct values (plateaus, ties), negatives, zeros, a NaN now and then.
+                let eig: Vec<f32> = (0..w * h)
+                    .map(|_| match next() % 23 {
+                        0 if round % 3 == 0 => f32::NAN,
+                        k => (k as f32 - 6.0) * if round % 2 == 0 { 1.0 } else { 0.37 },
+                    })
+                    .collect();
+                let fold = eig
+                    .iter()
+                    .fold(f32::NEG_INFINITY, |m, &v| if v > m { v } else { m });
+                assert_eq!(max_response(&eig).to_bits(), fold.to_bits());
+                for thr in [0.0f32, 0.5, 3.0, 7.4, 100.0] {
+                    let (mut a, mut b) = (Vec::new(), Vec::new());
+                    local_maxima(&eig, w, h, thr, &mut a);
+                    local_maxima_fast(&eig, w, h, thr, &mut b);
+                    assert_eq!(a, b, "{w}x{h} round {round} thr {thr}");
+                }
+            }
+        }
+    }
 
     fn checkerboard(w: usize, h: usize, cell: usize) -> GrayImage {
         let mut v = Vec::with_capacity(w * h);
