@@ -30,9 +30,12 @@ const PNG_SIGNATURE: &[u8] = b"\x89PNG\r\n\x1a\n";
 
 /// What [`png_critical_chunks`] found.
 pub(crate) struct PngChunks<'a> {
-    /// The file rebuilt without its ancillary chunks but `tRNS`, when it had any; `None` when
-    /// the file is kept as it is.
-    pub cleaned: Option<Vec<u8>>,
+    /// The file.
+    bytes: &'a [u8],
+    /// The byte ranges of the chunks kept (every chunk read but the dropped ancillary ones).
+    kept: Vec<(usize, usize)>,
+    /// Whether an ancillary chunk was dropped.
+    dropped: bool,
     /// Strict mode: the data of the IDAT chunks, in order (their zlib stream is not checked yet:
     /// [`zlib_stream_complete`], or [`inflate_idat`] where the pixels are wanted too).
     /// Lenient mode: empty.
@@ -41,13 +44,30 @@ pub(crate) struct PngChunks<'a> {
     pub trns: bool,
 }
 
+impl PngChunks<'_> {
+    /// The file rebuilt without its ancillary chunks but `tRNS` (and, in lenient mode, without
+    /// what follows a chunk that could not be read), when it had any such chunk; `None` when
+    /// the file is kept as it is. Built only when asked (the direct decoding reads the IDAT
+    /// chunks in place).
+    pub fn cleaned(&self) -> Option<Vec<u8>> {
+        if !self.dropped {
+            return None;
+        }
+        let mut out = self.bytes[..PNG_SIGNATURE.len()].to_vec();
+        for &(a, b) in &self.kept {
+            out.extend_from_slice(&self.bytes[a..b]);
+        }
+        Some(out)
+    }
+}
+
 /// Walks a PNG's chunks. Strict: any CRC error, truncation, missing IHDR/IDAT/IEND is an error.
 /// Always: the ancillary chunks but `tRNS` are dropped (see [`PngChunks`]).
 pub(crate) fn png_critical_chunks(b: &[u8], strict: bool) -> Check<PngChunks<'_>> {
     if !b.starts_with(PNG_SIGNATURE) {
         return Err("not a PNG file (bad signature)".into());
     }
-    let mut out: Option<Vec<u8>> = None;
+    let (mut kept, mut dropped) = (Vec::new(), false);
     let mut pos = PNG_SIGNATURE.len();
     let (mut seen_idat, mut seen_iend, mut first) = (false, false, true);
     let mut trns = false;
@@ -101,11 +121,9 @@ pub(crate) fn png_critical_chunks(b: &[u8], strict: bool) -> Check<PngChunks<'_>
         trns |= ty == b"tRNS";
         let ancillary = ty[0].is_ascii_lowercase() && ty != b"tRNS";
         if ancillary {
-            if out.is_none() {
-                out = Some(b[..pos].to_vec());
-            }
-        } else if let Some(o) = out.as_mut() {
-            o.extend_from_slice(&b[pos..end]);
+            dropped = true;
+        } else {
+            kept.push((pos, end));
         }
         if ty == b"IDAT" {
             seen_idat = true;
@@ -128,7 +146,9 @@ pub(crate) fn png_critical_chunks(b: &[u8], strict: bool) -> Check<PngChunks<'_>
         }
     }
     Ok(PngChunks {
-        cleaned: out,
+        bytes: b,
+        kept,
+        dropped,
         idat,
         trns,
     })

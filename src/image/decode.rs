@@ -148,7 +148,7 @@ pub(super) fn decode_impl(bytes: &[u8], label: &str, options: &LoadOptions) -> R
                 }
                 check(check::zlib_stream_complete(&chunks.idat))?;
             }
-            png::decode(chunks.cleaned.as_deref().unwrap_or(bytes), label, options)
+            png::decode(chunks.cleaned().as_deref().unwrap_or(bytes), label, options)
         }
         Some(_) => decode_with_image_crate(bytes, label, options),
         None => {
