@@ -590,6 +590,103 @@ mod tests {
         }
     }
 
+    /// The strict decoding before the direct path: the stream's check, then the png crate.
+    fn decode_as_before(bytes: &[u8]) -> Result<GrayImage> {
+        let fail = |m: String| Error::new(ErrorKind::Decode, format!("t: {m}"));
+        let chunks = super::super::check::png_critical_chunks(bytes, true).map_err(fail)?;
+        super::super::check::zlib_stream_complete(&chunks.idat).map_err(fail)?;
+        decode(
+            chunks.cleaned().as_deref().unwrap_or(bytes),
+            "t",
+            &LoadOptions::default(),
+        )
+    }
+
+    #[test]
+    fn damaged_files_give_the_errors_and_pixels_of_before() {
+        use ::png::{ColorType as C, Filter as F};
+        let mut st = 3u64;
+        let mut next = |n: usize| {
+            st = st
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (st >> 33) as usize % n.max(1)
+        };
+        let (mut same_ok, mut same_err) = (0, 0);
+        for (k, color) in [C::Grayscale, C::GrayscaleAlpha, C::Rgb, C::Rgba]
+            .into_iter()
+            .enumerate()
+        {
+            let good = png_file(29, 17, color, F::Adaptive, k as u64);
+            // The IDAT chunk: after the signature (8) and IHDR (25).
+            let idat = 33;
+            assert_eq!(&good[idat + 4..idat + 8], b"IDAT");
+            let len = u32::from_be_bytes(good[idat..idat + 4].try_into().unwrap()) as usize;
+            // The file with its IDAT data replaced by `chunks` (each made a chunk).
+            let with_idat = |chunks: &[&[u8]]| {
+                let mut g = good[..idat].to_vec();
+                for c in chunks {
+                    g.extend_from_slice(&(c.len() as u32).to_be_bytes());
+                    let start = g.len();
+                    g.extend_from_slice(b"IDAT");
+                    g.extend_from_slice(c);
+                    let crc = super::super::check::crc32(&g[start..]);
+                    g.extend_from_slice(&crc.to_be_bytes());
+                }
+                g.extend_from_slice(&good[idat + 12 + len..]);
+                g
+            };
+            let data = &good[idat + 8..idat + 8 + len];
+            for round in 0..250 {
+                let mut f = good.clone();
+                match round % 5 {
+                    // Bytes after the end of the stream (ignored, as libpng ignores them).
+                    3 => {
+                        let mut d = data.to_vec();
+                        d.extend((0..1 + next(40)).map(|_| next(256) as u8));
+                        f = with_idat(&[&d]);
+                    }
+                    // The stream split over two IDAT chunks.
+                    4 => {
+                        let at = next(len + 1);
+                        f = with_idat(&[&data[..at], &data[at..]]);
+                    }
+                    // A changed byte of the compressed data, the CRC made right again: the
+                    // zlib stream's own errors (or other rows).
+                    0 | 1 => {
+                        let at = idat + 8 + next(len);
+                        f[at] ^= 1 << next(8);
+                        let crc = super::super::check::crc32(&f[idat + 4..idat + 8 + len]);
+                        f[idat + 8 + len..idat + 12 + len].copy_from_slice(&crc.to_be_bytes());
+                    }
+                    // The stream cut short inside its chunk (length and CRC made right).
+                    _ => f = with_idat(&[&data[..1 + next(len - 1)]]),
+                }
+                let now = super::super::decode::decode_impl(&f, "t", &LoadOptions::default());
+                match (now, decode_as_before(&f)) {
+                    (Ok(a), Ok(b)) => {
+                        assert_eq!(a.as_bytes(), b.as_bytes(), "{color:?} round {round}");
+                        same_ok += 1;
+                    }
+                    (Err(a), Err(b)) => {
+                        assert_eq!((a.kind(), a.message()), (b.kind(), b.message()));
+                        same_err += 1;
+                    }
+                    (a, b) => panic!(
+                        "{color:?} round {round}: now {:?}, before {:?}",
+                        a.err(),
+                        b.err()
+                    ),
+                }
+            }
+        }
+        // Both kinds of outcome were met: the damaged files refused, the others decoded.
+        assert!(
+            same_err > 400 && same_ok >= 400,
+            "{same_ok} decoded, {same_err} refused"
+        );
+    }
+
     #[test]
     fn other_files_and_odd_data_go_to_the_png_crate() {
         use ::png::{ColorType as C, Filter as F};
