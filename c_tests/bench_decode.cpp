@@ -13,6 +13,7 @@
 // c_tests/test_opencv_imread.cpp), else the benchmark fails.
 
 #include "voronoi_quality.h"
+#include "vq_bench_child.hpp"
 
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -97,11 +98,7 @@ static long long sum_of(const uchar *p, size_t w, size_t h, size_t stride) {
 
 // which: 0 OpenCV's equal pixels, 1 ours, 2 OpenCV's IMREAD_GRAYSCALE.
 static Result measure(const File &file, int which, int reps) {
-    int fd[2];
-    if (pipe(fd) != 0) std::abort();
-    pid_t pid = fork();
-    if (pid == 0) {
-        close(fd[0]);
+    return vqb::run_in_child<Result>([&]() -> Result {
         cv::setNumThreads(1);
         struct rusage ru;
         getrusage(RUSAGE_SELF, &ru);
@@ -126,21 +123,8 @@ static Result measure(const File &file, int which, int reps) {
             return s;
         };
         r.ms = best_ms(run, reps, &r.checksum);
-        if (write(fd[1], &r, sizeof r) != (ssize_t)sizeof r) std::abort();
-        _exit(0);
-    }
-    close(fd[1]);
-    Result r{};
-    if (read(fd[0], &r, sizeof r) != (ssize_t)sizeof r) {
-        std::printf("child failed\n");
-        std::exit(2);
-    }
-    close(fd[0]);
-    int status = 0;
-    struct rusage ru;
-    wait4(pid, &status, 0, &ru);
-    r.peak_kb = ru.ru_maxrss;
-    return r;
+        return r;
+    });
 }
 
 int main() {

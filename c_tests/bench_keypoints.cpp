@@ -8,6 +8,7 @@
 // on a loaded machine it is the steadier figure for the one-thread comparison.
 
 #include "voronoi_quality.h"
+#include "vq_bench_child.hpp"
 
 #include <opencv2/core.hpp>
 #include <opencv2/features2d.hpp>
@@ -74,11 +75,7 @@ static cv::Mat image_of(bool big) {
 
 // which: 0 OpenCV, 1 ours one thread, 2 ours two threads.
 static Result measure(bool big, int which, int reps) {
-    int fd[2];
-    if (pipe(fd) != 0) std::abort();
-    pid_t pid = fork();
-    if (pid == 0) {
-        close(fd[0]);
+    return vqb::run_in_child<Result>([&]() -> Result {
         cv::setNumThreads(1);
         cv::Mat img = image_of(big);
         auto sift = cv::SIFT::create(0, 3, 0.04, 10, 1.6);
@@ -102,21 +99,8 @@ static Result measure(bool big, int which, int reps) {
             return n;
         };
         r.ms = best_ms(run, reps, &r.count, &r.cpu_ms);
-        if (write(fd[1], &r, sizeof r) != (ssize_t)sizeof r) std::abort();
-        _exit(0);
-    }
-    close(fd[1]);
-    Result r{};
-    if (read(fd[0], &r, sizeof r) != (ssize_t)sizeof r) {
-        std::printf("child failed\n");
-        std::exit(2);
-    }
-    close(fd[0]);
-    int status = 0;
-    struct rusage ru;
-    wait4(pid, &status, 0, &ru);
-    r.peak_kb = ru.ru_maxrss;
-    return r;
+        return r;
+    });
 }
 
 int main() {

@@ -496,64 +496,49 @@ mod tests {
         }
     }
 
-    #[test]
-    fn paeth_of_every_kind_of_row_is_the_specifications() {
-        let mut st = 7u64;
-        let mut byte = || {
+    /// Pseudo-random bytes, a quarter of them 0 and a quarter 255 (runs of equal values: the
+    /// ties of the Paeth predictor).
+    fn tie_bytes(seed: u64) -> impl FnMut() -> u8 {
+        let mut st = seed;
+        move || {
             st = st
                 .wrapping_mul(6364136223846793005)
                 .wrapping_add(1442695040888963407);
-            // Runs of equal and near values as well as arbitrary ones (the ties matter).
             match st >> 62 {
                 0 => 0,
                 1 => 255,
                 _ => (st >> 40) as u8,
             }
-        };
+        }
+    }
+
+    /// A random Paeth row of `n` pixels under a random row: [`unfilter`] against the portable
+    /// filter.
+    fn check_paeth_row<const BPP: usize>(n: usize, byte: &mut impl FnMut() -> u8) {
+        let prev: Vec<u8> = (0..BPP * n).map(|_| byte()).collect();
+        let row: Vec<u8> = (0..BPP * n).map(|_| byte()).collect();
+        let (mut got, mut want) = (row.clone(), row);
+        assert!(unfilter::<BPP>(4, &mut got, &prev));
+        paeth_portable::<BPP>(&mut want, &prev);
+        assert_eq!(got, want, "{BPP} bytes a pixel, {n} pixels");
+    }
+
+    #[test]
+    fn paeth_of_every_kind_of_row_is_the_specifications() {
+        let mut byte = tie_bytes(7);
         for n in [1usize, 2, 5, 17, 300] {
             for _ in 0..200 {
-                let prev3: Vec<u8> = (0..3 * n).map(|_| byte()).collect();
-                let row3: Vec<u8> = (0..3 * n).map(|_| byte()).collect();
-                let (mut got, mut want) = (row3.clone(), row3.clone());
-                assert!(unfilter::<3>(4, &mut got, &prev3));
-                paeth_portable::<3>(&mut want, &prev3);
-                assert_eq!(got, want);
-                let prev4: Vec<u8> = (0..4 * n).map(|_| byte()).collect();
-                let row4: Vec<u8> = (0..4 * n).map(|_| byte()).collect();
-                let (mut got, mut want) = (row4.clone(), row4.clone());
-                assert!(unfilter::<4>(4, &mut got, &prev4));
-                paeth_portable::<4>(&mut want, &prev4);
-                assert_eq!(got, want);
-                for (k, bpp) in [(1usize, 1usize), (2, 2)] {
-                    let prev: Vec<u8> = (0..bpp * n).map(|_| byte()).collect();
-                    let row: Vec<u8> = (0..bpp * n).map(|_| byte()).collect();
-                    let (mut got, mut want) = (row.clone(), row.clone());
-                    if k == 1 {
-                        assert!(unfilter::<1>(4, &mut got, &prev));
-                        paeth_portable::<1>(&mut want, &prev);
-                    } else {
-                        assert!(unfilter::<2>(4, &mut got, &prev));
-                        paeth_portable::<2>(&mut want, &prev);
-                    }
-                    assert_eq!(got, want);
-                }
+                check_paeth_row::<1>(n, &mut byte);
+                check_paeth_row::<2>(n, &mut byte);
+                check_paeth_row::<3>(n, &mut byte);
+                check_paeth_row::<4>(n, &mut byte);
             }
         }
     }
 
     #[test]
     fn paeth_row_pairs_are_two_paeth_rows() {
-        let mut st = 11u64;
-        let mut byte = || {
-            st = st
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            match st >> 62 {
-                0 => 0,
-                1 => 255,
-                _ => (st >> 40) as u8,
-            }
-        };
+        let mut byte = tie_bytes(11);
         for bpp in [3usize, 4] {
             for n in [1usize, 2, 3, 9, 100] {
                 for _ in 0..100 {
