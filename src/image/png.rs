@@ -299,6 +299,49 @@ fn unfilter<const BPP: usize>(f: u8, x: &mut [u8], prev: &[u8]) -> bool {
     true
 }
 
+/// A 3- or 4-byte pixel in the low four 16-bit lanes.
+///
+/// # Safety
+/// The CPU has SSE2 (every x86-64 CPU).
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn load_pixel<const BPP: usize>(s: &[u8]) -> std::arch::x86_64::__m128i {
+    use std::arch::x86_64::*;
+    let mut t = [0u8; 4];
+    t[..BPP].copy_from_slice(s);
+    _mm_unpacklo_epi8(
+        _mm_cvtsi32_si128(i32::from_le_bytes(t)),
+        _mm_setzero_si128(),
+    )
+}
+
+/// One Paeth step on every 16-bit lane: the byte `d` plus the predictor of the left, upper and
+/// upper-left bytes `a`, `b`, `c` (the nearest to `a + b - c`, ties in that order), modulo 256.
+///
+/// # Safety
+/// The CPU has SSE2 (every x86-64 CPU).
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn paeth_step(
+    a: std::arch::x86_64::__m128i,
+    b: std::arch::x86_64::__m128i,
+    c: std::arch::x86_64::__m128i,
+    d: std::arch::x86_64::__m128i,
+) -> std::arch::x86_64::__m128i {
+    use std::arch::x86_64::*;
+    let zero = _mm_setzero_si128();
+    let abs = |v: __m128i| _mm_max_epi16(v, _mm_sub_epi16(zero, v));
+    let pa = abs(_mm_sub_epi16(b, c));
+    let pb = abs(_mm_sub_epi16(a, c));
+    let pc = abs(_mm_sub_epi16(_mm_add_epi16(a, b), _mm_add_epi16(c, c)));
+    // Not a: pa > pb or pa > pc; then c rather than b: pb > pc.
+    let not_a = _mm_or_si128(_mm_cmpgt_epi16(pa, pb), _mm_cmpgt_epi16(pa, pc));
+    let c_not_b = _mm_cmpgt_epi16(pb, pc);
+    let bc = _mm_or_si128(_mm_and_si128(c_not_b, c), _mm_andnot_si128(c_not_b, b));
+    let p = _mm_or_si128(_mm_and_si128(not_a, bc), _mm_andnot_si128(not_a, a));
+    _mm_and_si128(_mm_add_epi16(d, p), _mm_set1_epi16(0xff))
+}
+
 /// The Paeth filter of a row of 3- or 4-byte pixels (RGB, RGBA) with the channels of a pixel in
 /// the 16-bit lanes of one SSE2 register: [`unfilter`]'s operations, the same bytes.
 ///
@@ -309,27 +352,10 @@ fn unfilter<const BPP: usize>(f: u8, x: &mut [u8], prev: &[u8]) -> bool {
 unsafe fn paeth_sse2<const BPP: usize>(x: &mut [u8], prev: &[u8]) {
     use std::arch::x86_64::*;
     debug_assert!(BPP == 3 || BPP == 4);
-    let zero = _mm_setzero_si128();
-    let low = _mm_set1_epi16(0xff);
-    let load = |s: &[u8]| {
-        let mut t = [0u8; 4];
-        t[..BPP].copy_from_slice(s);
-        _mm_unpacklo_epi8(_mm_cvtsi32_si128(i32::from_le_bytes(t)), zero)
-    };
-    let abs = |v: __m128i| _mm_max_epi16(v, _mm_sub_epi16(zero, v));
-    let (mut a, mut c) = (zero, zero);
+    let (mut a, mut c) = (_mm_setzero_si128(), _mm_setzero_si128());
     for (xp, up) in x.chunks_exact_mut(BPP).zip(prev.chunks_exact(BPP)) {
-        let b = load(up);
-        let d = load(xp);
-        let pa = abs(_mm_sub_epi16(b, c));
-        let pb = abs(_mm_sub_epi16(a, c));
-        let pc = abs(_mm_sub_epi16(_mm_add_epi16(a, b), _mm_add_epi16(c, c)));
-        // Not a: pa > pb or pa > pc; then c rather than b: pb > pc.
-        let not_a = _mm_or_si128(_mm_cmpgt_epi16(pa, pb), _mm_cmpgt_epi16(pa, pc));
-        let c_not_b = _mm_cmpgt_epi16(pb, pc);
-        let bc = _mm_or_si128(_mm_and_si128(c_not_b, c), _mm_andnot_si128(c_not_b, b));
-        let p = _mm_or_si128(_mm_and_si128(not_a, bc), _mm_andnot_si128(not_a, a));
-        let v = _mm_and_si128(_mm_add_epi16(d, p), low);
+        let b = load_pixel::<BPP>(up);
+        let v = paeth_step(a, b, c, load_pixel::<BPP>(xp));
         let out = (_mm_cvtsi128_si32(_mm_packus_epi16(v, v)) as u32).to_le_bytes();
         xp.copy_from_slice(&out[..BPP]);
         a = v;
@@ -354,44 +380,17 @@ unsafe fn paeth2_sse2<const BPP: usize>(x0: &mut [u8], x1: &mut [u8], prev: &[u8
     let n = x0.len() / BPP;
     debug_assert!(x1.len() == n * BPP && prev.len() == n * BPP);
     let zero = _mm_setzero_si128();
-    let low = _mm_set1_epi16(0xff);
-    let load = |s: &[u8]| {
-        let mut t = [0u8; 4];
-        t[..BPP].copy_from_slice(s);
-        _mm_unpacklo_epi8(_mm_cvtsi32_si128(i32::from_le_bytes(t)), zero)
-    };
-    let abs = |v: __m128i| _mm_max_epi16(v, _mm_sub_epi16(zero, v));
+    let px = |s: &[u8], k: usize| load_pixel::<BPP>(&s[k * BPP..][..BPP]);
     // v: the last step's pixels (a, the left neighbours); b_prev: its upper ones (this step's
     // upper-left).
     let (mut v, mut b_prev) = (zero, zero);
     for i in 0..=n {
-        let up0 = if i < n {
-            load(&prev[i * BPP..][..BPP])
-        } else {
-            zero
-        };
-        let d0 = if i < n {
-            load(&x0[i * BPP..][..BPP])
-        } else {
-            zero
-        };
-        let d1 = if i > 0 {
-            load(&x1[(i - 1) * BPP..][..BPP])
-        } else {
-            zero
-        };
-        let (a, c) = (v, b_prev);
+        let up0 = if i < n { px(prev, i) } else { zero };
+        let d0 = if i < n { px(x0, i) } else { zero };
+        let d1 = if i > 0 { px(x1, i - 1) } else { zero };
         // Row 1's upper neighbour is row 0's pixel i - 1: the low lanes of the last step.
         let b = _mm_unpacklo_epi64(up0, v);
-        let d = _mm_unpacklo_epi64(d0, d1);
-        let pa = abs(_mm_sub_epi16(b, c));
-        let pb = abs(_mm_sub_epi16(a, c));
-        let pc = abs(_mm_sub_epi16(_mm_add_epi16(a, b), _mm_add_epi16(c, c)));
-        let not_a = _mm_or_si128(_mm_cmpgt_epi16(pa, pb), _mm_cmpgt_epi16(pa, pc));
-        let c_not_b = _mm_cmpgt_epi16(pb, pc);
-        let bc = _mm_or_si128(_mm_and_si128(c_not_b, c), _mm_andnot_si128(c_not_b, b));
-        let p = _mm_or_si128(_mm_and_si128(not_a, bc), _mm_andnot_si128(not_a, a));
-        v = _mm_and_si128(_mm_add_epi16(d, p), low);
+        v = paeth_step(v, b, b_prev, _mm_unpacklo_epi64(d0, d1));
         b_prev = b;
         let out = (_mm_cvtsi128_si64(_mm_packus_epi16(v, v)) as u64).to_le_bytes();
         if i < n {
