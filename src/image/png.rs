@@ -148,7 +148,7 @@ pub(super) fn decode_direct(
     let Some(size) = line.checked_mul(ht) else {
         return Ok(None);
     };
-    if (w * ht) as u64 * channels as u64 > options.limits.max_alloc {
+    if w as u64 * ht as u64 * channels as u64 > options.limits.max_alloc {
         return Ok(None);
     }
     // One byte more than the rows: a stream that ends exactly after them leaves it unwritten
