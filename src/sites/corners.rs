@@ -632,7 +632,10 @@ pub fn select_corners(map: &FloatImage, params: &GfttParams) -> Vec<(u32, u32)> 
         params.max_corners
     };
     let mut out = Vec::new();
-    if params.min_distance >= 1.0 {
+    // Distinct pixels are at least 1 apart, so a distance of 1 or less refuses none of them
+    // (OpenCV's grid test is `d^2 < min_distance^2`): then every candidate is kept, without the
+    // grid.
+    if params.min_distance > 1.0 {
         let cell = (params.min_distance.round() as usize).max(1);
         let gw = w.div_ceil(cell);
         let gh = h.div_ceil(cell);
@@ -796,6 +799,23 @@ pub fn response_maxima(map: &FloatImage, quality_level: f64) -> Vec<(u32, u32)> 
 mod tests {
     use super::*;
     use crate::image::GrayImage;
+
+    #[test]
+    fn a_distance_of_one_keeps_adjacent_corners() {
+        // Two adjacent maxima of equal value (a plateau) and a third corner further away.
+        let mut m = FloatImage::zeros(9, 7).unwrap();
+        m.as_mut_slice()[3 * 9 + 3] = 5.0;
+        m.as_mut_slice()[3 * 9 + 4] = 5.0;
+        m.as_mut_slice()[5 * 9 + 7] = 4.0;
+        let p = |d: f64| GfttParams {
+            min_distance: d,
+            ..GfttParams::default()
+        };
+        assert_eq!(select_corners(&m, &p(1.0)), vec![(4, 3), (3, 3), (7, 5)]);
+        assert_eq!(select_corners(&m, &p(0.5)), vec![(4, 3), (3, 3), (7, 5)]);
+        // Beyond 1 the grid refuses the neighbour at distance 1.
+        assert_eq!(select_corners(&m, &p(1.0 + 1e-9)), vec![(4, 3), (7, 5)]);
+    }
 
     #[test]
     fn fast_local_maxima_are_the_thresholded_ones() {
