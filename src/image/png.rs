@@ -153,7 +153,10 @@ pub(super) fn decode_direct(
     }
     // One byte more than the rows: a stream that ends exactly after them leaves it unwritten
     // (it has room to read its end and checksum); one that writes it holds more data than rows.
-    let mut buf = crate::limits::try_with_capacity::<u8>(size + 1, "PNG image data")?;
+    // Where even that cannot be allocated, the png crate's path gives its own error.
+    let Ok(mut buf) = crate::limits::try_with_capacity::<u8>(size + 1, "PNG image data") else {
+        return Ok(None);
+    };
     buf.resize(size + 1, 0);
     let written = super::check::inflate_idat(idat, &mut buf)
         .map_err(|m| Error::new(ErrorKind::Decode, format!("{label}: {m}")))?;
